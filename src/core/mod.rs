@@ -1,8 +1,11 @@
 //! The motion engine: everything the app does to motion, with no UI, no GPU and no
 //! threads of its own (the solver reports through a callback).
+pub mod character;
 pub mod clip;
 pub mod export;
 pub mod import;
 pub mod math;
+pub mod markers;
 pub mod mesh;
+pub mod pca;
 pub mod skeleton;
