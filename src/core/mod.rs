@@ -2,10 +2,16 @@
 //! threads of its own (the solver reports through a callback).
 pub mod character;
 pub mod clip;
+pub mod constraints;
+pub mod correspondence;
+pub mod demo_assets;
 pub mod export;
 pub mod import;
 pub mod math;
+pub mod measures;
 pub mod markers;
 pub mod mesh;
 pub mod pca;
+pub mod pipeline;
 pub mod skeleton;
+pub mod transfer;

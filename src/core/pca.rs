@@ -2,9 +2,10 @@
 //! eigenmotion, with the rule for how many components to keep.
 
 use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
 
 /// How many components to keep (ALGORITHM.md §3).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ComponentRule {
     pub variance_fraction: f64,
     pub min: usize,

@@ -1,0 +1,355 @@
+//! Structural correspondence, the default mode. The eigenvector modes confuse limbs
+//! and sides (ALGORITHM.md §8: 18 % right from one human skeleton to another, 25 % to
+//! the dog) because a walk's leading component swings every limb. Here the body parts
+//! come first, from topology and travel-frame geometry only (never from names):
+//!
+//! 1. From the body root, follow the *spine*: at each joint, children whose subtrees sit
+//!    mirrored left and right of the travel direction form a *limb pair*; of the
+//!    remaining (central) children the largest subtree continues the spine, the others
+//!    are *appendages* (a tail). Branches shorter than 0.15 h belong to the spine.
+//! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
+//!    then arms at the chest; a dog's hind legs, then front legs). B's k-th pair is
+//!    matched to A's k-th pair, side to side (same sign of lateral position).
+//! 3. Each marker gets an arc coordinate along its chain (the spine is measured
+//!    piecewise between limb attachments, so necks match necks); a B marker takes the
+//!    moving A marker of the matched chain nearest in arc coordinate.
+//! 4. The score is how alike the two markers move: the cosine similarity of their 3×3
+//!    displacement covariances (1 = same directions and proportions). The sign is +1:
+//!    both travel frames face +Z, so displacements correspond directly.
+
+use super::{gain, marker_energy, moving_markers, Correspondence, CorrespondenceSettings, Match, MotionSide};
+use crate::core::character::Character;
+use crate::core::markers::MarkerKind;
+use glam::DVec3;
+use nalgebra::{DMatrix, Matrix3};
+
+/// Branches shorter than this (in h) are part of the spine (eyes, small fingers).
+pub const MIN_LIMB_LENGTH_H: f64 = 0.15;
+
+/// Which chain a marker belongs to and where along it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Part {
+    Spine { s: f64 },
+    /// `pair` in attachment order; `side` is the sign of the lateral position.
+    Limb { pair: usize, side: i8, s: f64 },
+    Appendage { index: usize, s: f64 },
+}
+
+impl Part {
+    fn arc(self) -> f64 {
+        match self {
+            Part::Spine { s } | Part::Limb { s, .. } | Part::Appendage { s, .. } => s,
+        }
+    }
+}
+
+/// The body-part decomposition of one character.
+#[derive(Clone, Debug)]
+pub struct BodyStructure {
+    pub spine: Vec<usize>,
+    /// (spine index of attachment, [joint on side -1, joint on side +1]).
+    pub limb_pairs: Vec<(usize, [usize; 2])>,
+    pub appendages: Vec<(usize, usize)>,
+    /// Per marker, its chain and arc coordinate.
+    pub marker_parts: Vec<Part>,
+}
+
+struct Tree {
+    children: Vec<Vec<usize>>,
+    position: Vec<DVec3>,
+    size: Vec<usize>,
+    lateral: Vec<f64>,
+    reach: Vec<f64>,
+}
+
+fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
+    let sk = &character.skeleton;
+    let n = sk.len();
+    let mean = markers.column_mean();
+    let mut position = vec![DVec3::ZERO; n];
+    let mut known = vec![false; n];
+    for (i, m) in character.markers.markers.iter().enumerate() {
+        if matches!(m.kind, MarkerKind::Joint | MarkerKind::EndSite) {
+            position[m.joint] = DVec3::new(mean[3 * i], mean[3 * i + 1], mean[3 * i + 2]);
+            known[m.joint] = true;
+        }
+    }
+    for j in 0..n {
+        if !known[j] {
+            if let Some(p) = sk.joints[j].parent {
+                position[j] = position[p];
+            }
+        }
+    }
+    let in_body = |j: usize| sk.is_descendant(j, character.body_root);
+    let mut children = vec![Vec::new(); n];
+    for j in 0..n {
+        if let Some(p) = sk.joints[j].parent {
+            if in_body(j) && known[j] {
+                children[p].push(j);
+            }
+        }
+    }
+    let mut size = vec![1usize; n];
+    let mut lateral_sum: Vec<f64> = position.iter().map(|p| p.x).collect();
+    let mut reach = vec![0.0f64; n];
+    for j in (0..n).rev() {
+        for &c in &children[j] {
+            size[j] += size[c];
+            lateral_sum[j] += lateral_sum[c];
+            reach[j] = reach[j].max(reach[c] + (position[c] - position[j]).length());
+        }
+    }
+    let lateral = (0..n).map(|j| lateral_sum[j] / size[j] as f64).collect();
+    Tree { children, position, size, lateral, reach }
+}
+
+/// Mirrored pairs among `kids`: opposite lateral sides, similar size, near-symmetric.
+fn find_pairs(t: &Tree, kids: &[usize]) -> Vec<[usize; 2]> {
+    let mut used = vec![false; kids.len()];
+    let mut pairs = Vec::new();
+    for a in 0..kids.len() {
+        for b in a + 1..kids.len() {
+            if used[a] || used[b] {
+                continue;
+            }
+            let (xa, xb) = (t.lateral[kids[a]], t.lateral[kids[b]]);
+            let similar_size = t.size[kids[a]].abs_diff(t.size[kids[b]]) <= 1;
+            if similar_size && xa * xb < 0.0 && (xa + xb).abs() < 0.5 * (xa - xb).abs() {
+                used[a] = true;
+                used[b] = true;
+                pairs.push(if xa < 0.0 { [kids[a], kids[b]] } else { [kids[b], kids[a]] });
+            }
+        }
+    }
+    pairs
+}
+
+fn subtree(t: &Tree, root: usize) -> Vec<usize> {
+    let mut out = vec![root];
+    let mut k = 0;
+    while k < out.len() {
+        out.extend(t.children[out[k]].iter().copied());
+        k += 1;
+    }
+    out
+}
+
+/// Arc coordinate of every joint of a branch hanging off `attach`, in [0, 1].
+fn branch_arcs(t: &Tree, attach: usize, first: usize, arcs: &mut [Option<f64>], make: impl Fn(f64) -> Part, parts: &mut [Option<Part>]) {
+    let total = (t.position[first] - t.position[attach]).length() + t.reach[first];
+    let mut stack = vec![(first, (t.position[first] - t.position[attach]).length())];
+    while let Some((j, d)) = stack.pop() {
+        let s = if total > 1e-12 { (d / total).min(1.0) } else { 1.0 };
+        arcs[j] = Some(s);
+        parts[j] = Some(make(s));
+        for &c in &t.children[j] {
+            stack.push((c, d + (t.position[c] - t.position[j]).length()));
+        }
+    }
+}
+
+impl BodyStructure {
+    pub fn new(character: &Character, markers: &DMatrix<f64>) -> BodyStructure {
+        let t = tree(character, markers);
+        let n = character.skeleton.len();
+        let mut spine = vec![character.body_root];
+        let mut pairs: Vec<(usize, [usize; 2])> = Vec::new();
+        let mut appendages = Vec::new();
+        let mut small: Vec<(usize, usize)> = Vec::new();
+        loop {
+            let cur = *spine.last().unwrap();
+            let idx = spine.len() - 1;
+            let kids = &t.children[cur];
+            let found = find_pairs(&t, kids);
+            let length = |c: usize| (t.position[c] - t.position[cur]).length() + t.reach[c];
+            for p in &found {
+                if length(p[0]).max(length(p[1])) >= MIN_LIMB_LENGTH_H {
+                    pairs.push((idx, *p));
+                } else {
+                    small.extend(p.iter().map(|&c| (c, idx)));
+                }
+            }
+            let central: Vec<usize> = kids.iter().copied().filter(|c| !found.iter().any(|p| p.contains(c))).collect();
+            let next = central.iter().copied().max_by_key(|&c| (t.size[c], (t.reach[c] * 1e6) as i64));
+            for &c in central.iter().filter(|&&c| Some(c) != next) {
+                if length(c) >= MIN_LIMB_LENGTH_H {
+                    appendages.push((idx, c));
+                } else {
+                    small.push((c, idx));
+                }
+            }
+            match next {
+                Some(c) => spine.push(c),
+                None => break,
+            }
+        }
+        pairs.sort_by(|a, b| a.0.cmp(&b.0).then(forward(&t, a.1).total_cmp(&forward(&t, b.1))));
+        let mut parts: Vec<Option<Part>> = vec![None; n];
+        let mut arcs: Vec<Option<f64>> = vec![None; n];
+        let spine_s = spine_arcs(&t, &spine, &pairs);
+        for (k, &j) in spine.iter().enumerate() {
+            parts[j] = Some(Part::Spine { s: spine_s[k] });
+            arcs[j] = Some(spine_s[k]);
+        }
+        for (pair, (idx, joints)) in pairs.iter().enumerate() {
+            for (side_k, &first) in joints.iter().enumerate() {
+                let side = if side_k == 0 { -1 } else { 1 };
+                branch_arcs(&t, spine[*idx], first, &mut arcs, |s| Part::Limb { pair, side, s }, &mut parts);
+            }
+        }
+        for (index, &(idx, first)) in appendages.iter().enumerate() {
+            branch_arcs(&t, spine[idx], first, &mut arcs, |s| Part::Appendage { index, s }, &mut parts);
+        }
+        for &(first, idx) in &small {
+            for j in subtree(&t, first) {
+                parts[j] = Some(Part::Spine { s: spine_s[idx] });
+            }
+        }
+        let marker_parts = marker_parts(character, &parts);
+        BodyStructure {
+            spine,
+            limb_pairs: pairs,
+            appendages,
+            marker_parts,
+        }
+    }
+}
+
+fn forward(t: &Tree, pair: [usize; 2]) -> f64 {
+    0.5 * (t.position[pair[0]].z + t.position[pair[1]].z)
+}
+
+/// Spine arc coordinates, piecewise linear between limb attachments, in [0, 1].
+fn spine_arcs(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> Vec<f64> {
+    let mut cumulative = vec![0.0];
+    for w in spine.windows(2) {
+        let d = (t.position[w[1]] - t.position[w[0]]).length();
+        cumulative.push(cumulative.last().unwrap() + d);
+    }
+    let last = spine.len() - 1;
+    let mut anchors: Vec<usize> = vec![0];
+    anchors.extend(pairs.iter().map(|p| p.0).filter(|&i| i > 0 && i < last));
+    anchors.push(last);
+    anchors.dedup();
+    let segments = (anchors.len() - 1).max(1) as f64;
+    (0..spine.len())
+        .map(|k| {
+            let seg = anchors.windows(2).position(|w| k >= w[0] && k <= w[1]).unwrap_or(0);
+            if anchors.len() < 2 {
+                return 0.0;
+            }
+            let (a, b) = (anchors[seg], anchors[seg + 1]);
+            let len = cumulative[b] - cumulative[a];
+            let frac = if len > 1e-12 { (cumulative[k] - cumulative[a]) / len } else { 0.0 };
+            (seg as f64 + frac) / segments
+        })
+        .collect()
+}
+
+fn marker_parts(character: &Character, parts: &[Option<Part>]) -> Vec<Part> {
+    let fallback = Part::Spine { s: 0.0 };
+    character
+        .markers
+        .markers
+        .iter()
+        .map(|m| match m.kind {
+            MarkerKind::Joint | MarkerKind::EndSite => parts[m.joint].unwrap_or(fallback),
+            MarkerKind::Midpoint { child } => {
+                let c = parts[child].unwrap_or(fallback);
+                let p = parts[m.joint].unwrap_or(fallback);
+                let same_chain = std::mem::discriminant(&c) == std::mem::discriminant(&p) && !matches!(c, Part::Limb { .. })
+                    || matches!((c, p), (Part::Limb { pair: a, side: x, .. }, Part::Limb { pair: b, side: y, .. }) if a == b && x == y);
+                let s = if same_chain { 0.5 * (c.arc() + p.arc()) } else { 0.5 * c.arc() };
+                with_arc(c, s)
+            }
+        })
+        .collect()
+}
+
+fn with_arc(p: Part, s: f64) -> Part {
+    match p {
+        Part::Spine { .. } => Part::Spine { s },
+        Part::Limb { pair, side, .. } => Part::Limb { pair, side, s },
+        Part::Appendage { index, .. } => Part::Appendage { index, s },
+    }
+}
+
+/// The A chain that B's chain corresponds to, if any.
+fn counterpart(b: Part, a_pairs: usize, b_pairs: usize, a_appendages: usize) -> Option<Part> {
+    match b {
+        Part::Spine { .. } => Some(Part::Spine { s: 0.0 }),
+        Part::Limb { pair, side, .. } => {
+            if a_pairs == 0 {
+                return None;
+            }
+            let mapped = if b_pairs <= 1 || a_pairs == b_pairs {
+                pair.min(a_pairs - 1)
+            } else {
+                ((pair as f64) * (a_pairs - 1) as f64 / (b_pairs - 1) as f64).round() as usize
+            };
+            Some(Part::Limb { pair: mapped, side, s: 0.0 })
+        }
+        Part::Appendage { index, .. } => (index < a_appendages).then_some(Part::Appendage { index, s: 0.0 }),
+    }
+}
+
+fn same_chain(a: Part, b: Part) -> bool {
+    match (a, b) {
+        (Part::Spine { .. }, Part::Spine { .. }) => true,
+        (Part::Limb { pair: p, side: s, .. }, Part::Limb { pair: q, side: t, .. }) => p == q && s == t,
+        (Part::Appendage { index: i, .. }, Part::Appendage { index: j, .. }) => i == j,
+        _ => false,
+    }
+}
+
+fn covariance(centred: &DMatrix<f64>, marker: usize) -> Matrix3<f64> {
+    let rows = centred.rows(3 * marker, 3);
+    let c = &rows * rows.transpose();
+    Matrix3::from_fn(|r, k| c[(r, k)])
+}
+
+/// Cosine similarity of two displacement covariances, in [0, 1].
+pub fn direction_similarity(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    let (na, nb) = (a.norm(), b.norm());
+    if na < 1e-300 || nb < 1e-300 {
+        return 0.0;
+    }
+    (a.component_mul(b).sum() / (na * nb)).clamp(0.0, 1.0)
+}
+
+/// Structural mode (see the module documentation).
+pub fn structural(a: &MotionSide, b: &MotionSide, settings: &CorrespondenceSettings) -> Correspondence {
+    let sa = BodyStructure::new(a.character, a.markers);
+    let sb = BodyStructure::new(b.character, b.markers);
+    let (ca, cb) = (a.centred(), b.centred());
+    let (ea, eb) = (marker_energy(&ca), marker_energy(&cb));
+    let (ma, mb) = (moving_markers(&ea, settings.min_energy_fraction), moving_markers(&eb, settings.min_energy_fraction));
+    let mut matches = Vec::new();
+    for i in (0..eb.len()).filter(|&i| mb[i]) {
+        let part_b = sb.marker_parts[i];
+        let Some(target_chain) = counterpart(part_b, sa.limb_pairs.len(), sb.limb_pairs.len(), sa.appendages.len()) else {
+            continue;
+        };
+        let cov_b = covariance(&cb, i);
+        let best = (0..ea.len())
+            .filter(|&j| ma[j] && same_chain(sa.marker_parts[j], target_chain))
+            .map(|j| {
+                let similarity = direction_similarity(&covariance(&ca, j), &cov_b);
+                let distance = (sa.marker_parts[j].arc() - part_b.arc()).abs();
+                (j, distance - 1e-3 * similarity, similarity)
+            })
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((j, _, similarity)) = best {
+            matches.push(Match {
+                target_marker: i,
+                source_marker: j,
+                score: similarity,
+                sign: 1.0,
+                gain: gain(eb[i], ea[j]),
+                manual: false,
+            });
+        }
+    }
+    Correspondence { matches }
+}

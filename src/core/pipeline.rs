@@ -1,0 +1,315 @@
+//! The whole transfer, stage by stage (ALGORITHM.md §1–§7): characters and analyses,
+//! correspondence, the transfer problem, and the synthesis of Q_B' from a solution.
+//! Each stage is a function the app can call on its own (it re-solves after an edit
+//! without redoing the analysis); `run` chains them for the command line.
+
+use crate::core::character::{AnalysisError, Character, ClipAnalysis};
+use crate::core::clip::Clip;
+use crate::core::constraints::{to_dof_constraints, ConstraintError, PoseConstraint};
+use crate::core::correspondence::{
+    automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings, ManualPair, MotionSide,
+};
+use crate::core::pca::Pca;
+use crate::core::transfer::kinematics::BodyKinematics;
+use crate::core::transfer::{Coordinations, TrackedMarker, TransferProblem, TransferSettings};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Common analysis rate (ALGORITHM.md §1).
+pub const DEFAULT_FPS: f64 = 30.0;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PipelineSettings {
+    pub fps: f64,
+    pub correspondence: CorrespondenceSettings,
+    /// Components L; the rule of ALGORITHM.md §3 on Q_A' when `None`.
+    pub components: Option<usize>,
+    pub transfer: TransferSettings,
+    /// Facing of a target without example motion: its rest pose faces +Z.
+    pub foot_planting: bool,
+}
+
+impl Default for PipelineSettings {
+    fn default() -> Self {
+        PipelineSettings {
+            fps: DEFAULT_FPS,
+            correspondence: CorrespondenceSettings::default(),
+            components: None,
+            transfer: TransferSettings::default(),
+            foot_planting: false,
+        }
+    }
+}
+
+/// The inputs of one transfer.
+#[derive(Clone, Debug)]
+pub struct TransferRequest {
+    /// Q_A: the source's example motion.
+    pub source: Clip,
+    /// Q_A': the source's new motion.
+    pub source_new: Clip,
+    /// B: its example motion Q_B, or only its skeleton (`target_has_example` false).
+    pub target: Clip,
+    pub target_has_example: bool,
+    pub pairs: Vec<ManualPair>,
+    pub constraints: Vec<PoseConstraint>,
+    pub settings: PipelineSettings,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+    #[error(transparent)]
+    Correspondence(#[from] CorrespondenceError),
+    #[error(transparent)]
+    Constraint(#[from] ConstraintError),
+    #[error("the source example and the source's new motion are on different skeletons ({a} and {b} joints); Q_A and Q_A' must share one")]
+    SourceSkeletons { a: usize, b: usize },
+    #[error("the target has no example motion and no manual pairs were given: without Q_B only manual pairs can say which markers correspond (give --pairs)")]
+    NoPairsWithoutExample,
+    #[error("no target marker is matched to a source marker ({mode} mode, threshold {threshold}); lower the threshold or add manual pairs")]
+    NoMatches { mode: &'static str, threshold: f64 },
+    #[error("the target has no degrees of freedom below its body root")]
+    NoTargetDofs,
+    #[error("the source's new motion does not move (all its DOFs are constant); nothing to transfer")]
+    StaticSource,
+}
+
+/// Wall time of each stage, seconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Timings {
+    pub import: f64,
+    pub pca: f64,
+    pub correspondence: f64,
+    pub solve: f64,
+    pub export: f64,
+    pub total: f64,
+}
+
+/// Everything computed before the solve.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    pub source: Character,
+    pub target: Character,
+    pub source_analysis: ClipAnalysis,
+    pub source_new_analysis: ClipAnalysis,
+    pub target_analysis: Option<ClipAnalysis>,
+    /// DOF-space eigen analysis of Q_A', truncated to L.
+    pub source_new_dof_pca: Pca,
+    pub correspondence: Correspondence,
+    pub problem: TransferProblem,
+    pub target_clip: Clip,
+    pub source_new_name: String,
+    pub timings: Timings,
+}
+
+impl Prepared {
+    /// Body scale h_B of the target.
+    pub fn target_scale(&self) -> f64 {
+        self.target_analysis.as_ref().map_or(self.target.example_scale, |a| a.h)
+    }
+
+    pub fn target_travel_angle(&self) -> f64 {
+        self.target_analysis.as_ref().map_or(0.0, |a| a.travel_angle)
+    }
+}
+
+fn mean_of_rows(m: &DMatrix<f64>) -> DVector<f64> {
+    m.column_mean()
+}
+
+/// B's mean pose v_B: the mean body DOFs of Q_B, or the rest pose.
+fn target_mean_pose(target: &Character, analysis: Option<&ClipAnalysis>) -> DVector<f64> {
+    match analysis {
+        Some(a) => mean_of_rows(&a.body_dofs),
+        None => {
+            let world = target.skeleton.world_transforms(&target.fixed_pose);
+            let (h, ground) = crate::core::character::body_scale(&[world.clone()], target.body_root);
+            let mut v = DVector::zeros(target.dof_count());
+            v[0] = (world[target.body_root].position.y - ground) / h.max(1e-9);
+            v
+        }
+    }
+}
+
+/// Correspondence for a request: automatic (when B has an example) with manual pairs
+/// overriding.
+pub fn correspond(
+    source: &Character,
+    source_analysis: &ClipAnalysis,
+    target: &Character,
+    target_analysis: Option<&ClipAnalysis>,
+    pairs: &[ManualPair],
+    settings: &CorrespondenceSettings,
+) -> Result<Correspondence, PipelineError> {
+    let auto = match target_analysis {
+        Some(b) => {
+            let a_side = MotionSide { character: source, markers: &source_analysis.markers, fps: source_analysis.fps };
+            let b_side = MotionSide { character: target, markers: &b.markers, fps: b.fps };
+            automatic(&a_side, &b_side, settings)
+        }
+        None if pairs.is_empty() => return Err(PipelineError::NoPairsWithoutExample),
+        None => Correspondence::default(),
+    };
+    let c = with_manual_pairs(auto, pairs, source, target)?;
+    if c.matches.is_empty() {
+        return Err(PipelineError::NoMatches {
+            mode: settings.mode.name(),
+            threshold: settings.threshold(),
+        });
+    }
+    Ok(c)
+}
+
+/// Tracked markers of the transfer: B' marker i moves like s ρ (x_A',j − x̄_A',j).
+fn tracked_markers(
+    correspondence: &Correspondence,
+    source_analysis: &ClipAnalysis,
+    source_new: &ClipAnalysis,
+    target_analysis: Option<&ClipAnalysis>,
+) -> Vec<TrackedMarker> {
+    let mean_new = source_new.markers.column_mean();
+    let mean_a = source_analysis.markers.column_mean();
+    let mean_b = target_analysis.map(|b| b.markers.column_mean());
+    correspondence
+        .matches
+        .iter()
+        .map(|m| {
+            let j = m.source_marker;
+            let k = source_new.frames;
+            let sg = m.sign * m.gain;
+            let target = DMatrix::from_fn(3, k, |r, t| sg * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r]));
+            let mean_target = mean_b.as_ref().map(|mb| {
+                let i = m.target_marker;
+                [0, 1, 2].map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]))
+            });
+            TrackedMarker {
+                marker: m.target_marker,
+                weight: m.score.max(1e-3),
+                target,
+                mean_target,
+            }
+        })
+        .collect()
+}
+
+/// All stages before the solve.
+pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
+    let started = Instant::now();
+    let s = &request.settings;
+    if request.source.skeleton.len() != request.source_new.skeleton.len() {
+        return Err(PipelineError::SourceSkeletons {
+            a: request.source.skeleton.len(),
+            b: request.source_new.skeleton.len(),
+        });
+    }
+    let source_clip = request.source.resampled(s.fps);
+    let source_new_clip = request.source_new.resampled(s.fps);
+    let target_clip = request.target.resampled(s.fps);
+    let source = Character::new(source_clip.skeleton.clone(), Some(&source_clip));
+    let target_example = request.target_has_example.then_some(&target_clip);
+    let target = Character::new(target_clip.skeleton.clone(), target_example);
+    if target.dof_count() <= 1 {
+        return Err(PipelineError::NoTargetDofs);
+    }
+    let source_analysis = source.analyze(&source_clip)?;
+    let source_new_analysis = source.analyze(&source_new_clip)?;
+    let target_analysis = target_example.map(|c| target.analyze(c)).transpose()?;
+    let dof_pca_full = Pca::new(&source_new_analysis.body_dofs);
+    if dof_pca_full.total_variance() <= 1e-18 {
+        return Err(PipelineError::StaticSource);
+    }
+    let l = s
+        .components
+        .unwrap_or_else(|| s.correspondence.components.count(&dof_pca_full))
+        .clamp(1, dof_pca_full.variances.len());
+    let source_new_dof_pca = dof_pca_full.truncated(l);
+    let pca_done = Instant::now();
+    let correspondence = correspond(
+        &source,
+        &source_analysis,
+        &target,
+        target_analysis.as_ref(),
+        &request.pairs,
+        &s.correspondence,
+    )?;
+    let correspondence_done = Instant::now();
+    let mean_pose_b = target_mean_pose(&target, target_analysis.as_ref());
+    let constraints = to_dof_constraints(&request.constraints, &target, source_new_analysis.frames, mean_pose_b.as_slice())?;
+    let h_b = target_analysis.as_ref().map_or(target.example_scale, |a| a.h);
+    let c_b = target_analysis.as_ref().map_or(0.0, |a| a.travel_angle);
+    let problem = TransferProblem {
+        kinematics: BodyKinematics::new(&target, h_b, c_b),
+        eigenmotion: source_new_dof_pca.eigenmotion.clone(),
+        tracked: tracked_markers(&correspondence, &source_analysis, &source_new_analysis, target_analysis.as_ref()),
+        mean_pose_b,
+        constraints,
+        settings: s.transfer.clone(),
+    };
+    let timings = Timings {
+        pca: (pca_done - started).as_secs_f64(),
+        correspondence: (correspondence_done - pca_done).as_secs_f64(),
+        ..Timings::default()
+    };
+    Ok(Prepared {
+        source,
+        target,
+        source_analysis,
+        source_new_analysis,
+        target_analysis,
+        source_new_dof_pca,
+        correspondence,
+        problem,
+        target_clip,
+        source_new_name: request.source_new.name.clone(),
+        timings,
+    })
+}
+
+/// B's ground trajectory and heading for Q_B' (ALGORITHM.md §6): A''s travel-frame
+/// velocity scaled by the ratio of B's to A's mean speed (in body scales per second),
+/// turning as A' turns.
+pub fn root_trajectory(p: &Prepared) -> (Vec<[f64; 2]>, Vec<f64>) {
+    let a2 = &p.source_new_analysis;
+    let speed_a = p.source_analysis.mean_speed_h_per_sec();
+    let ratio = match &p.target_analysis {
+        Some(b) if speed_a > 1e-9 => b.mean_speed_h_per_sec() / speed_a,
+        _ => 1.0,
+    };
+    let h_b = p.target_scale();
+    let c_b = p.target_travel_angle();
+    let mut ground = Vec::with_capacity(a2.frames);
+    let mut heading = Vec::with_capacity(a2.frames);
+    let mut pos = [0.0, 0.0];
+    for t in 0..a2.frames {
+        let turn = a2.heading[t] - a2.heading[0];
+        heading.push(c_b + turn);
+        ground.push(pos);
+        let u = a2.ground_velocity[t];
+        let w = crate::core::character::rotate_ground([u[0] * ratio, u[1] * ratio], -turn);
+        pos = [pos[0] + w[0] * h_b / a2.fps, pos[1] + w[1] * h_b / a2.fps];
+    }
+    (ground, heading)
+}
+
+/// Q_B' on B's skeleton from a solution (any iterate), at the common rate.
+pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
+    let q = x.motion(&p.problem.eigenmotion);
+    let (ground, heading) = root_trajectory(p);
+    let h_b = p.target_scale();
+    let poses = (0..q.ncols())
+        .map(|t| {
+            let col: Vec<f64> = q.column(t).iter().copied().collect();
+            p.target.pose_from_body_dofs(&col, heading[t], ground[t], h_b, 0.0)
+        })
+        .collect();
+    Clip {
+        name: format!("{} as {}", p.source_new_name, p.target_clip.name),
+        skeleton: p.target.skeleton.clone(),
+        fps: p.source_new_analysis.fps,
+        poses,
+        mesh: p.target_clip.mesh.clone(),
+    }
+}

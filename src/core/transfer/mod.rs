@@ -1,0 +1,8 @@
+//! The motion transfer of paper §2.2 (ALGORITHM.md §5): problem, objective, solver.
+pub mod kinematics;
+pub mod objective;
+pub mod problem;
+pub mod solver;
+
+pub use problem::{Coordinations, DofConstraint, TrackedMarker, TransferProblem, TransferSettings};
+pub use solver::{solve, solve_from, Iterate, SolveResult, StopReason};

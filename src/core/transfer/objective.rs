@@ -1,0 +1,292 @@
+//! The objective E of ALGORITHM.md §5 and its Gauss–Newton normal equations.
+//!
+//! Structure exploited: ∂q(t)/∂x = [I, n_0(t) I, …, n_{L-1}(t) I], so the tracking
+//! Hessian is Σ_t (ñ(t) ñ(t)ᵀ) ⊗ H_t with H_t = Σ_i w_i J_i(t)ᵀ J_i(t) (one d×d matrix
+//! per frame, sparse along the skeleton), assembled with one matrix product, minus the
+//! rank-3M correction for the per-marker means the residuals are centred on. The
+//! unknowns never grow with clip length; frames are split across threads.
+
+use super::kinematics::FrameKinematics;
+use super::problem::{Coordinations, TransferProblem};
+use glam::DVec3;
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+/// The terms of E (each already weighted).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ObjectiveTerms {
+    pub total: f64,
+    pub track: f64,
+    pub pose: f64,
+    pub mean: f64,
+    pub regularization: f64,
+    pub mean_shift: f64,
+}
+
+/// Per-frame kinematics of the tracked markers.
+struct FrameData {
+    positions: Vec<DVec3>,
+    /// Per tracked marker, the non-zero Jacobian columns (dof, ∂x/∂q_dof).
+    jacobians: Vec<Vec<(usize, DVec3)>>,
+}
+
+fn frame_data(problem: &TransferProblem, x: &Coordinations, t: usize, with_jacobian: bool, fk: &mut FrameKinematics) -> FrameData {
+    let q = x.pose(&problem.eigenmotion, t);
+    problem.kinematics.forward(q.as_slice(), fk);
+    let positions = problem.tracked.iter().map(|m| fk.markers[m.marker]).collect();
+    let jacobians = if with_jacobian {
+        problem
+            .tracked
+            .iter()
+            .map(|m| {
+                let mut cols = Vec::with_capacity(32);
+                problem.kinematics.marker_jacobian(fk, m.marker, |d, v| cols.push((d, v)));
+                cols
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    FrameData { positions, jacobians }
+}
+
+/// Frame data for all frames, computed on up to two threads.
+fn all_frames(problem: &TransferProblem, x: &Coordinations, with_jacobian: bool) -> Vec<FrameData> {
+    let k = problem.frames();
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
+    if workers == 1 || k < 64 {
+        let mut fk = FrameKinematics::default();
+        return (0..k).map(|t| frame_data(problem, x, t, with_jacobian, &mut fk)).collect();
+    }
+    let mid = k / 2;
+    std::thread::scope(|s| {
+        let second = s.spawn(|| {
+            let mut fk = FrameKinematics::default();
+            (mid..k).map(|t| frame_data(problem, x, t, with_jacobian, &mut fk)).collect::<Vec<_>>()
+        });
+        let mut fk = FrameKinematics::default();
+        let mut out: Vec<FrameData> = (0..mid).map(|t| frame_data(problem, x, t, with_jacobian, &mut fk)).collect();
+        out.extend(second.join().expect("frame worker panicked"));
+        out
+    })
+}
+
+fn means(problem: &TransferProblem, frames: &[FrameData]) -> Vec<DVec3> {
+    let k = frames.len().max(1) as f64;
+    (0..problem.tracked.len())
+        .map(|i| frames.iter().map(|f| f.positions[i]).sum::<DVec3>() / k)
+        .collect()
+}
+
+fn target(problem: &TransferProblem, i: usize, t: usize) -> DVec3 {
+    let m = &problem.tracked[i].target;
+    DVec3::new(m[(0, t)], m[(1, t)], m[(2, t)])
+}
+
+fn regularization_terms(problem: &TransferProblem, x: &Coordinations) -> (f64, f64, f64) {
+    let s = &problem.settings;
+    let mean = s.w_mean * (&x.mean_pose - &problem.mean_pose_b).norm_squared();
+    let reg = s.w_reg * x.coordinations.norm_squared();
+    let mut pose = 0.0;
+    for c in &problem.constraints {
+        let q = x.pose(&problem.eigenmotion, c.frame);
+        pose += s.w_pose * c.weight * c.values.iter().map(|&(d, v)| (q[d] - v).powi(2)).sum::<f64>();
+    }
+    (pose, mean, reg)
+}
+
+fn mean_shift_term(problem: &TransferProblem, mu: &[DVec3]) -> f64 {
+    let k = problem.frames() as f64;
+    problem
+        .tracked
+        .iter()
+        .zip(mu)
+        .filter_map(|(m, x)| m.mean_target.map(|t| m.weight * k * (*x - DVec3::from(t)).length_squared()))
+        .sum::<f64>()
+        * problem.settings.w_mean_shift
+}
+
+fn terms_from(problem: &TransferProblem, x: &Coordinations, frames: &[FrameData]) -> ObjectiveTerms {
+    let mu = means(problem, frames);
+    let mut track = 0.0;
+    for (t, f) in frames.iter().enumerate() {
+        for (i, m) in problem.tracked.iter().enumerate() {
+            track += m.weight * (f.positions[i] - mu[i] - target(problem, i, t)).length_squared();
+        }
+    }
+    let (pose, mean, regularization) = regularization_terms(problem, x);
+    let mean_shift = mean_shift_term(problem, &mu);
+    ObjectiveTerms {
+        total: track + pose + mean + regularization + mean_shift,
+        track,
+        pose,
+        mean,
+        regularization,
+        mean_shift,
+    }
+}
+
+/// E at `x`.
+pub fn evaluate(problem: &TransferProblem, x: &Coordinations) -> ObjectiveTerms {
+    let frames = all_frames(problem, x, false);
+    terms_from(problem, x, &frames)
+}
+
+/// Gauss–Newton model at a point: E, H ≈ JᵀJ and g = Jᵀr (E = Σ r², so ∇E = 2g).
+pub struct NormalEquations {
+    pub terms: ObjectiveTerms,
+    pub hessian: DMatrix<f64>,
+    pub gradient: DVector<f64>,
+}
+
+/// ñ(t) = [1, n_0(t), …, n_{L-1}(t)].
+fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
+    std::iter::once(1.0).chain(problem.eigenmotion.column(t).iter().copied()).collect()
+}
+
+pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalEquations {
+    let d = problem.dofs();
+    let l1 = problem.components() + 1;
+    let k = problem.frames();
+    let p = d * l1;
+    let frames = all_frames(problem, x, true);
+    let terms = terms_from(problem, x, &frames);
+    let mu = means(problem, &frames);
+    // Per-frame H_t (as columns of a d² × K matrix) and b_t.
+    let mut h_frames = DMatrix::<f64>::zeros(d * d, k);
+    let mut gradient = DVector::<f64>::zeros(p);
+    // Σ_t ñ_a(t) J_i(t): per tracked marker, 3 × P.
+    let mut mean_jac: Vec<DMatrix<f64>> = vec![DMatrix::zeros(3, p); problem.tracked.len()];
+    for (t, f) in frames.iter().enumerate() {
+        let n = extended(problem, t);
+        let mut h_t = h_frames.column_mut(t);
+        let mut b_t = vec![0.0; d];
+        for (i, m) in problem.tracked.iter().enumerate() {
+            let r = f.positions[i] - mu[i] - target(problem, i, t);
+            let cols = &f.jacobians[i];
+            for &(da, ja) in cols {
+                b_t[da] += m.weight * ja.dot(r);
+                for &(db, jb) in cols {
+                    h_t[da * d + db] += m.weight * ja.dot(jb);
+                }
+            }
+            let mj = &mut mean_jac[i];
+            for (a, &na) in n.iter().enumerate() {
+                for &(dof, j) in cols {
+                    let c = a * d + dof;
+                    mj[(0, c)] += na * j.x;
+                    mj[(1, c)] += na * j.y;
+                    mj[(2, c)] += na * j.z;
+                }
+            }
+        }
+        for (a, &na) in n.iter().enumerate() {
+            for dof in 0..d {
+                gradient[a * d + dof] += na * b_t[dof];
+            }
+        }
+    }
+    let mut hessian = kronecker_sum(problem, &h_frames, d, l1);
+    mean_corrections(problem, &mean_jac, &mu, &mut hessian, &mut gradient);
+    add_regularizers(problem, x, &mut hessian, &mut gradient);
+    NormalEquations { terms, hessian, gradient }
+}
+
+/// Σ_t (ñ ñᵀ) ⊗ H_t via one product of (d² × K) by (K × blocks), upper blocks only.
+fn kronecker_sum(problem: &TransferProblem, h_frames: &DMatrix<f64>, d: usize, l1: usize) -> DMatrix<f64> {
+    let k = problem.frames();
+    let pairs: Vec<(usize, usize)> = (0..l1).flat_map(|a| (a..l1).map(move |b| (a, b))).collect();
+    let coeff = DMatrix::from_fn(k, pairs.len(), |t, c| {
+        let (a, b) = pairs[c];
+        let na = if a == 0 { 1.0 } else { problem.eigenmotion[(a - 1, t)] };
+        let nb = if b == 0 { 1.0 } else { problem.eigenmotion[(b - 1, t)] };
+        na * nb
+    });
+    let blocks = parallel_product(h_frames, &coeff);
+    let mut hessian = DMatrix::<f64>::zeros(d * l1, d * l1);
+    for (c, &(a, b)) in pairs.iter().enumerate() {
+        let col = blocks.column(c);
+        for r in 0..d {
+            for s in 0..d {
+                let v = col[r * d + s];
+                hessian[(a * d + r, b * d + s)] = v;
+                hessian[(b * d + s, a * d + r)] = v;
+            }
+        }
+    }
+    hessian
+}
+
+/// `a · b`, with the columns of b split over two threads when it pays.
+fn parallel_product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let cols = b.ncols();
+    if cols < 8 || std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        return a * b;
+    }
+    let mid = cols / 2;
+    let (left, right) = (b.columns(0, mid).into_owned(), b.columns(mid, cols - mid).into_owned());
+    let (pl, pr) = std::thread::scope(|s| {
+        let h = s.spawn(|| a * &right);
+        (a * &left, h.join().expect("product worker panicked"))
+    });
+    let mut out = DMatrix::zeros(a.nrows(), cols);
+    out.columns_mut(0, mid).copy_from(&pl);
+    out.columns_mut(mid, cols - mid).copy_from(&pr);
+    out
+}
+
+/// The centring correction −K Σ w ḡᵀḡ and the mean-shift term's w_ms K Σ w ḡᵀḡ.
+fn mean_corrections(problem: &TransferProblem, mean_jac: &[DMatrix<f64>], mu: &[DVec3], h: &mut DMatrix<f64>, g: &mut DVector<f64>) {
+    let k = problem.frames() as f64;
+    let w_ms = problem.settings.w_mean_shift;
+    let rows = 3 * problem.tracked.len();
+    let p = h.nrows();
+    let mut stacked = DMatrix::<f64>::zeros(rows, p);
+    let mut shift_rows = DMatrix::<f64>::zeros(rows, p);
+    for (i, m) in problem.tracked.iter().enumerate() {
+        let gbar = &mean_jac[i] / k;
+        stacked.rows_mut(3 * i, 3).copy_from(&(&gbar * (m.weight * k).sqrt()));
+        if let (Some(t), true) = (m.mean_target, w_ms > 0.0) {
+            let scale = (w_ms * m.weight * k).sqrt();
+            shift_rows.rows_mut(3 * i, 3).copy_from(&(&gbar * scale));
+            let r = (mu[i] - DVec3::from(t)) * scale;
+            let rv = nalgebra::Vector3::new(r.x, r.y, r.z);
+            *g += (&gbar * scale).transpose() * rv;
+        }
+    }
+    *h -= stacked.transpose() * &stacked;
+    if w_ms > 0.0 {
+        *h += shift_rows.transpose() * &shift_rows;
+    }
+}
+
+fn add_regularizers(problem: &TransferProblem, x: &Coordinations, h: &mut DMatrix<f64>, g: &mut DVector<f64>) {
+    let s = &problem.settings;
+    let d = problem.dofs();
+    let l1 = problem.components() + 1;
+    for r in 0..d {
+        h[(r, r)] += s.w_mean;
+        g[r] += s.w_mean * (x.mean_pose[r] - problem.mean_pose_b[r]);
+    }
+    for c in 0..l1 - 1 {
+        for r in 0..d {
+            let i = d * (c + 1) + r;
+            h[(i, i)] += s.w_reg;
+            g[i] += s.w_reg * x.coordinations[(r, c)];
+        }
+    }
+    for con in &problem.constraints {
+        let n = extended(problem, con.frame);
+        let q = x.pose(&problem.eigenmotion, con.frame);
+        let w = s.w_pose * con.weight;
+        for &(dof, value) in &con.values {
+            let r = q[dof] - value;
+            for (a, &na) in n.iter().enumerate() {
+                g[a * d + dof] += w * na * r;
+                for (b, &nb) in n.iter().enumerate() {
+                    h[(a * d + dof, b * d + dof)] += w * na * nb;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,154 @@
+//! The transfer problem of paper §2.2 / ALGORITHM.md §5: unknown mean pose v and
+//! coordinations F over B's body DOFs, `q_B'(t) = v + F n(t)` with n the DOF-space
+//! eigenmotion of Q_A', and the objective's data.
+
+use super::kinematics::BodyKinematics;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// Weights and solver settings (ALGORITHM.md §5 defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransferSettings {
+    pub w_pose: f64,
+    pub w_mean: f64,
+    pub w_reg: f64,
+    /// Weight of the mean-shift analogy term (0 = the reference formulation). See
+    /// `TransferProblem::mean_targets`.
+    pub w_mean_shift: f64,
+    /// Keep the columns of F mutually orthogonal (paper §2.2).
+    pub orthogonal: bool,
+    /// Safety net only; a run that reaches it reports `converged: false`.
+    pub max_iterations: usize,
+    pub relative_decrease_tolerance: f64,
+    pub gradient_tolerance: f64,
+    /// Start from the linearised least-squares solution (default) or from F ≈ 0.
+    pub linear_initial_guess: bool,
+}
+
+impl Default for TransferSettings {
+    fn default() -> Self {
+        TransferSettings {
+            w_pose: 100.0,
+            w_mean: 10.0,
+            w_reg: 1e-3,
+            w_mean_shift: 0.0,
+            orthogonal: true,
+            max_iterations: 200,
+            relative_decrease_tolerance: 1e-8,
+            gradient_tolerance: 1e-8,
+            linear_initial_guess: true,
+        }
+    }
+}
+
+/// One tracked marker: B's marker `marker` should move by `target` (3 × K, centred).
+#[derive(Clone, Debug)]
+pub struct TrackedMarker {
+    pub marker: usize,
+    pub weight: f64,
+    pub target: DMatrix<f64>,
+    /// Desired mean position of the marker (travel frame / h) for the mean-shift term.
+    pub mean_target: Option<[f64; 3]>,
+}
+
+/// A pose constraint in body-DOF terms.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DofConstraint {
+    pub frame: usize,
+    pub weight: f64,
+    /// (body DOF index, value).
+    pub values: Vec<(usize, f64)>,
+}
+
+#[derive(Clone, Debug)]
+pub struct TransferProblem {
+    pub kinematics: BodyKinematics,
+    /// n(t): L × K eigenmotion of Q_A'.
+    pub eigenmotion: DMatrix<f64>,
+    pub tracked: Vec<TrackedMarker>,
+    /// B's mean pose v_B.
+    pub mean_pose_b: DVector<f64>,
+    pub constraints: Vec<DofConstraint>,
+    pub settings: TransferSettings,
+}
+
+/// The unknowns: v (d) and F (d × L).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coordinations {
+    pub mean_pose: DVector<f64>,
+    pub coordinations: DMatrix<f64>,
+}
+
+impl Coordinations {
+    /// The body DOFs at frame t: `v + F n(t)` (paper eq. 1).
+    pub fn pose(&self, eigenmotion: &DMatrix<f64>, t: usize) -> DVector<f64> {
+        &self.mean_pose + &self.coordinations * eigenmotion.column(t)
+    }
+
+    /// All frames, d × K.
+    pub fn motion(&self, eigenmotion: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut q = &self.coordinations * eigenmotion;
+        for mut c in q.column_iter_mut() {
+            c += &self.mean_pose;
+        }
+        q
+    }
+
+    /// Packs into one parameter vector: [v; F[:,0]; …; F[:,L-1]].
+    pub fn to_vector(&self) -> DVector<f64> {
+        let d = self.mean_pose.len();
+        let l = self.coordinations.ncols();
+        let mut x = DVector::zeros(d * (l + 1));
+        x.rows_mut(0, d).copy_from(&self.mean_pose);
+        for c in 0..l {
+            x.rows_mut(d * (c + 1), d).copy_from(&self.coordinations.column(c));
+        }
+        x
+    }
+
+    pub fn from_vector(x: &DVector<f64>, d: usize, l: usize) -> Coordinations {
+        Coordinations {
+            mean_pose: x.rows(0, d).into_owned(),
+            coordinations: DMatrix::from_fn(d, l, |r, c| x[d * (c + 1) + r]),
+        }
+    }
+
+    /// Largest |cos| between two columns of F (0 when fewer than two are non-zero).
+    pub fn max_abs_cos_between_columns(&self) -> f64 {
+        let f = &self.coordinations;
+        let mut worst: f64 = 0.0;
+        for a in 0..f.ncols() {
+            for b in a + 1..f.ncols() {
+                let (na, nb) = (f.column(a).norm(), f.column(b).norm());
+                if na > 1e-12 && nb > 1e-12 {
+                    worst = worst.max((f.column(a).dot(&f.column(b)) / (na * nb)).abs());
+                }
+            }
+        }
+        worst
+    }
+}
+
+impl TransferProblem {
+    pub fn dofs(&self) -> usize {
+        self.mean_pose_b.len()
+    }
+
+    pub fn components(&self) -> usize {
+        self.eigenmotion.nrows()
+    }
+
+    pub fn frames(&self) -> usize {
+        self.eigenmotion.ncols()
+    }
+
+    pub fn unknowns(&self) -> usize {
+        self.dofs() * (self.components() + 1)
+    }
+
+    pub fn residual_count(&self) -> usize {
+        3 * self.tracked.len() * self.frames()
+            + self.constraints.iter().map(|c| c.values.len()).sum::<usize>()
+            + self.unknowns()
+    }
+}

@@ -1,0 +1,261 @@
+//! Levenberg–Marquardt on the transfer objective (ALGORITHM.md §5), with the columns of
+//! F kept exactly orthogonal: each step is solved in the tangent space of
+//! {F : FᵀF diagonal} (a KKT system with the linearised constraints) and then
+//! retracted by symmetric (Löwdin) orthogonalisation, which keeps column lengths.
+//! Progress goes to a callback that sees every iterate and can cancel; the solver
+//! knows nothing of threads.
+
+use super::objective::{evaluate, normal_equations, ObjectiveTerms};
+use super::problem::{Coordinations, TransferProblem};
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+use std::ops::ControlFlow;
+
+/// What the callback sees after each iteration.
+#[derive(Clone, Debug)]
+pub struct Iterate {
+    pub iteration: usize,
+    pub terms: ObjectiveTerms,
+    pub solution: Coordinations,
+    pub damping: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    RelativeDecrease,
+    ProjectedGradient,
+    /// No step lowers E even with the largest damping: a local minimum to precision.
+    NoFurtherDecrease,
+    IterationCap,
+    Cancelled,
+}
+
+#[derive(Clone, Debug)]
+pub struct SolveResult {
+    pub solution: Coordinations,
+    pub terms: ObjectiveTerms,
+    pub initial_terms: ObjectiveTerms,
+    pub iterations: usize,
+    pub converged: bool,
+    pub stop_reason: StopReason,
+    pub history: Vec<f64>,
+    pub projected_gradient_norm: f64,
+}
+
+/// The initial guess of ALGORITHM.md §5: v = v_B and the least-squares F of the
+/// tracking term linearised at v_B (columns decouple because the rows of n are
+/// orthogonal), or a small deterministic perturbation of F = 0.
+pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
+    let d = problem.dofs();
+    let l = problem.components();
+    let v = problem.mean_pose_b.clone();
+    let mut f = DMatrix::<f64>::zeros(d, l);
+    if !problem.settings.linear_initial_guess {
+        for c in 0..l {
+            for r in 0..d {
+                f[(r, c)] = 1e-3 * (((r * 7 + c * 13) % 11) as f64 / 11.0 - 0.5);
+            }
+        }
+        return orthogonalized(Coordinations { mean_pose: v, coordinations: f }, problem.settings.orthogonal);
+    }
+    let mut fk = super::kinematics::FrameKinematics::default();
+    problem.kinematics.forward(v.as_slice(), &mut fk);
+    let mut a = DMatrix::<f64>::zeros(d, d);
+    let mut rhs = DMatrix::<f64>::zeros(d, l);
+    for m in &problem.tracked {
+        let mut cols = Vec::new();
+        problem.kinematics.marker_jacobian(&fk, m.marker, |dof, j| cols.push((dof, j)));
+        // Σ_t T(t) n_l(t): 3 × L.
+        let tn = &m.target * problem.eigenmotion.transpose();
+        for &(da, ja) in &cols {
+            for &(db, jb) in &cols {
+                a[(da, db)] += m.weight * ja.dot(jb);
+            }
+            for c in 0..l {
+                rhs[(da, c)] += m.weight * (ja.x * tn[(0, c)] + ja.y * tn[(1, c)] + ja.z * tn[(2, c)]);
+            }
+        }
+    }
+    for c in 0..l {
+        let s2: f64 = problem.eigenmotion.row(c).iter().map(|v| v * v).sum();
+        let mut m = &a * s2;
+        for r in 0..d {
+            m[(r, r)] += problem.settings.w_reg + 1e-9;
+        }
+        if let Some(ch) = m.cholesky() {
+            f.set_column(c, &ch.solve(&rhs.column(c).into_owned()));
+        }
+    }
+    orthogonalized(Coordinations { mean_pose: v, coordinations: f }, problem.settings.orthogonal)
+}
+
+/// Symmetric orthogonalisation of F's columns, keeping their lengths (the retraction).
+pub fn orthogonalized(mut x: Coordinations, orthogonal: bool) -> Coordinations {
+    if !orthogonal {
+        return x;
+    }
+    let f = &x.coordinations;
+    let l = f.ncols();
+    let norms: Vec<f64> = (0..l).map(|c| f.column(c).norm()).collect();
+    let live: Vec<usize> = (0..l).filter(|&c| norms[c] > 1e-14).collect();
+    if live.len() < 2 {
+        return x;
+    }
+    let unit = DMatrix::from_fn(f.nrows(), live.len(), |r, k| f[(r, live[k])] / norms[live[k]]);
+    let gram = unit.transpose() * &unit;
+    let eig = nalgebra::SymmetricEigen::new(gram);
+    if eig.eigenvalues.iter().any(|&e| e <= 1e-12) {
+        // Linearly dependent columns: fall back to Gram–Schmidt via QR.
+        let qr = unit.qr();
+        let q = qr.q();
+        for (k, &c) in live.iter().enumerate() {
+            x.coordinations.set_column(c, &(q.column(k) * norms[c]));
+        }
+        return x;
+    }
+    let inv_sqrt = &eig.eigenvectors
+        * DMatrix::from_diagonal(&eig.eigenvalues.map(|e| 1.0 / e.sqrt()))
+        * eig.eigenvectors.transpose();
+    let ortho = unit * inv_sqrt;
+    for (k, &c) in live.iter().enumerate() {
+        x.coordinations.set_column(c, &(ortho.column(k) * norms[c]));
+    }
+    x
+}
+
+/// Rows of the linearised orthogonality constraints: d(f_aᵀ f_b) = 0 for a < b.
+fn tangent_constraints(x: &Coordinations) -> DMatrix<f64> {
+    let f = &x.coordinations;
+    let (d, l) = f.shape();
+    let pairs: Vec<(usize, usize)> = (0..l)
+        .flat_map(|a| (a + 1..l).map(move |b| (a, b)))
+        .filter(|&(a, b)| f.column(a).norm() > 1e-10 && f.column(b).norm() > 1e-10)
+        .collect();
+    let mut c = DMatrix::zeros(pairs.len(), d * (l + 1));
+    for (row, &(a, b)) in pairs.iter().enumerate() {
+        for r in 0..d {
+            c[(row, d * (a + 1) + r)] = f[(r, b)];
+            c[(row, d * (b + 1) + r)] = f[(r, a)];
+        }
+    }
+    c
+}
+
+/// Projects g onto the null space of the constraint rows.
+fn project(g: &DVector<f64>, c: &DMatrix<f64>) -> DVector<f64> {
+    if c.nrows() == 0 {
+        return g.clone();
+    }
+    let cct = c * c.transpose();
+    match cct.cholesky() {
+        Some(ch) => g - c.transpose() * ch.solve(&(c * g)),
+        None => g.clone(),
+    }
+}
+
+/// Solves (H + λD) δ = −g subject to C δ = 0.
+fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64) -> Option<DVector<f64>> {
+    let p = h.nrows();
+    let max_diag = (0..p).map(|i| h[(i, i)]).fold(0.0f64, f64::max).max(1e-12);
+    let mut a = h.clone();
+    for i in 0..p {
+        a[(i, i)] += lambda * h[(i, i)].max(1e-6 * max_diag);
+    }
+    let ch = a.cholesky()?;
+    let delta0 = -ch.solve(g);
+    if c.nrows() == 0 {
+        return Some(delta0);
+    }
+    let y = ch.solve(&c.transpose());
+    let mut s = c * &y;
+    let ridge = 1e-12 * (0..s.nrows()).map(|i| s[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
+    for i in 0..s.nrows() {
+        s[(i, i)] += ridge;
+    }
+    let mu = s.cholesky()?.solve(&(c * &delta0));
+    Some(delta0 - y * mu)
+}
+
+const MAX_DAMPING: f64 = 1e16;
+
+/// Minimises E from the default initial guess.
+pub fn solve(problem: &TransferProblem, progress: impl FnMut(&Iterate) -> ControlFlow<()>) -> SolveResult {
+    solve_from(problem, initial_guess(problem), progress)
+}
+
+/// Minimises E from `start` (a warm start after an edit).
+pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress: impl FnMut(&Iterate) -> ControlFlow<()>) -> SolveResult {
+    let settings = &problem.settings;
+    let (d, l) = (problem.dofs(), problem.components());
+    let mut x = orthogonalized(start, settings.orthogonal);
+    let initial_terms = evaluate(problem, &x);
+    let mut terms = initial_terms;
+    let mut history = vec![terms.total];
+    let mut lambda = 1e-4;
+    let mut iterations = 0;
+    let mut projected_gradient_norm;
+    let stop_reason = loop {
+        let ne = normal_equations(problem, &x);
+        terms = ne.terms;
+        let c = if settings.orthogonal { tangent_constraints(&x) } else { DMatrix::zeros(0, d * (l + 1)) };
+        projected_gradient_norm = 2.0 * project(&ne.gradient, &c).norm();
+        if projected_gradient_norm < settings.gradient_tolerance * (1.0 + terms.total) {
+            break StopReason::ProjectedGradient;
+        }
+        if iterations >= settings.max_iterations {
+            break StopReason::IterationCap;
+        }
+        let x_vec = x.to_vector();
+        let accepted = loop {
+            if lambda > MAX_DAMPING {
+                break None;
+            }
+            let Some(delta) = damped_step(&ne.hessian, &ne.gradient, &c, lambda) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let candidate = orthogonalized(Coordinations::from_vector(&(&x_vec + delta), d, l), settings.orthogonal);
+            let t = evaluate(problem, &candidate);
+            if t.total.is_finite() && t.total < terms.total {
+                lambda = (lambda / 3.0).max(1e-12);
+                break Some((candidate, t));
+            }
+            lambda *= 4.0;
+        };
+        iterations += 1;
+        let Some((candidate, new_terms)) = accepted else {
+            break StopReason::NoFurtherDecrease;
+        };
+        let decrease = (terms.total - new_terms.total) / terms.total.max(1e-300);
+        x = candidate;
+        terms = new_terms;
+        history.push(terms.total);
+        let it = Iterate {
+            iteration: iterations,
+            terms,
+            solution: x.clone(),
+            damping: lambda,
+        };
+        if progress(&it).is_break() {
+            break StopReason::Cancelled;
+        }
+        if decrease < settings.relative_decrease_tolerance {
+            break StopReason::RelativeDecrease;
+        }
+    };
+    let converged = matches!(
+        stop_reason,
+        StopReason::RelativeDecrease | StopReason::ProjectedGradient | StopReason::NoFurtherDecrease
+    );
+    SolveResult {
+        solution: x,
+        terms,
+        initial_terms,
+        iterations,
+        converged,
+        stop_reason,
+        history,
+        projected_gradient_norm,
+    }
+}
