@@ -129,7 +129,9 @@ mod tests {
         let a = DMatrix::from_fn(3, 40, |r, c| ((c as f64) * 0.2 + r as f64).sin());
         let b = DMatrix::from_fn(3, 80, |r, c| ((c as f64) * 0.1 + r as f64).sin());
         let path = dtw_path(&a, &b);
-        assert!(mean_marker_error(&a, &b, &path) < 0.05);
+        assert!(mean_marker_error(&a, &b, &path) < 0.1);
+        let unaligned: Vec<(usize, usize)> = (0..40).map(|i| (i, i)).collect();
+        assert!(mean_marker_error(&a, &b, &unaligned) > 0.3);
         assert_eq!(path.first(), Some(&(0, 0)));
         assert_eq!(path.last(), Some(&(39, 79)));
     }

@@ -1,5 +1,6 @@
 //! Exporters: BVH and glTF 2.0. Files are written to a temporary name and renamed.
 pub mod bvh;
+pub mod gltf;
 
 use std::path::Path;
 

@@ -155,20 +155,25 @@ impl BodyKinematics {
             .extend(self.markers.iter().map(|&(s, p)| out.positions[s] + rotations[s] * p));
     }
 
-    /// The non-zero columns of ∂x_marker/∂q after `forward`: calls `f(dof, ∂x/∂q_dof)`.
-    pub fn marker_jacobian(&self, frame: &FrameKinematics, marker: usize, mut f: impl FnMut(usize, DVec3)) {
+    /// The non-zero columns of ∂x_marker/∂q after `forward`, outermost DOF first:
+    /// calls `f(dof, ∂x/∂q_dof, axis)` where `axis` is the world rotation axis of a
+    /// rotational DOF. For DOFs a before b on the chain the second derivative is
+    /// ∂²x/∂q_a∂q_b = ω_a × ∂x/∂q_b (zero when a is not rotational), which the objective
+    /// uses for its exact Hessian.
+    pub fn marker_jacobian(&self, frame: &FrameKinematics, marker: usize, mut f: impl FnMut(usize, DVec3, Option<DVec3>)) {
         let x = frame.markers[marker];
-        f(0, DVec3::Y);
+        f(0, DVec3::Y, None);
         for &s in &self.chains[marker] {
+            if let Some(d) = self.dofs[s].translation {
+                for k in 0..3 {
+                    f(d + k, frame.translation_axes[s][k], None);
+                }
+            }
             if let Some(d) = self.dofs[s].rotation {
                 let r = x - frame.positions[s];
                 for k in 0..3 {
-                    f(d + k, frame.axes[s][k].cross(r));
-                }
-            }
-            if let Some(d) = self.dofs[s].translation {
-                for k in 0..3 {
-                    f(d + k, frame.translation_axes[s][k]);
+                    let w = frame.axes[s][k];
+                    f(d + k, w.cross(r), Some(w));
                 }
             }
         }

@@ -23,11 +23,15 @@ pub struct ObjectiveTerms {
     pub mean_shift: f64,
 }
 
+/// One Jacobian column: DOF, ∂x/∂q, and the rotation axis of a rotational DOF.
+type Column = (usize, DVec3, Option<DVec3>);
+
 /// Per-frame kinematics of the tracked markers.
 struct FrameData {
     positions: Vec<DVec3>,
-    /// Per tracked marker, the non-zero Jacobian columns (dof, ∂x/∂q_dof).
-    jacobians: Vec<Vec<(usize, DVec3)>>,
+    /// Per tracked marker, the non-zero Jacobian columns (dof, ∂x/∂q_dof, axis),
+    /// outermost first.
+    jacobians: Vec<Vec<Column>>,
 }
 
 fn frame_data(problem: &TransferProblem, x: &Coordinations, t: usize, with_jacobian: bool, fk: &mut FrameKinematics) -> FrameData {
@@ -40,7 +44,7 @@ fn frame_data(problem: &TransferProblem, x: &Coordinations, t: usize, with_jacob
             .iter()
             .map(|m| {
                 let mut cols = Vec::with_capacity(32);
-                problem.kinematics.marker_jacobian(fk, m.marker, |d, v| cols.push((d, v)));
+                problem.kinematics.marker_jacobian(fk, m.marker, |d, v, w| cols.push((d, v, w)));
                 cols
             })
             .collect()
@@ -144,7 +148,41 @@ fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
     std::iter::once(1.0).chain(problem.eigenmotion.column(t).iter().copied()).collect()
 }
 
+/// Adds one marker's contribution to H_t and b_t: w JᵀJ, plus with `newton` the
+/// second-order term w Σ_c r_c ∇²x_c (so that the Hessian is exact; the centring
+/// correction has no second-order part because centred residuals sum to zero).
+fn accumulate_frame_hessian(
+    h_t: &mut nalgebra::DVectorViewMut<f64>,
+    b_t: &mut [f64],
+    d: usize,
+    cols: &[Column],
+    r: DVec3,
+    w: f64,
+    newton: bool,
+) {
+    for (a, &(da, ja, axis)) in cols.iter().enumerate() {
+        b_t[da] += w * ja.dot(r);
+        let r_cross = axis.filter(|_| newton).map(|om| r.cross(om));
+        for &(db, jb, _) in &cols[a..] {
+            // r · (ω_a × J_b) = J_b · (r × ω_a).
+            let second = r_cross.map_or(0.0, |rc| jb.dot(rc));
+            let v = w * (ja.dot(jb) + second);
+            h_t[da * d + db] += v;
+            if da != db {
+                h_t[db * d + da] += v;
+            }
+        }
+    }
+}
+
+/// The Gauss–Newton model: H = JᵀJ (positive semi-definite).
 pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalEquations {
+    model(problem, x, false)
+}
+
+/// The Gauss–Newton model (`newton` false) or the exact Newton model (`newton` true,
+/// H = JᵀJ + Σ r ∇²r, possibly indefinite).
+pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> NormalEquations {
     let d = problem.dofs();
     let l1 = problem.components() + 1;
     let k = problem.frames();
@@ -164,15 +202,10 @@ pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalE
         for (i, m) in problem.tracked.iter().enumerate() {
             let r = f.positions[i] - mu[i] - target(problem, i, t);
             let cols = &f.jacobians[i];
-            for &(da, ja) in cols {
-                b_t[da] += m.weight * ja.dot(r);
-                for &(db, jb) in cols {
-                    h_t[da * d + db] += m.weight * ja.dot(jb);
-                }
-            }
+            accumulate_frame_hessian(&mut h_t, &mut b_t, d, cols, r, m.weight, newton);
             let mj = &mut mean_jac[i];
             for (a, &na) in n.iter().enumerate() {
-                for &(dof, j) in cols {
+                for &(dof, j, _) in cols {
                     let c = a * d + dof;
                     mj[(0, c)] += na * j.x;
                     mj[(1, c)] += na * j.y;

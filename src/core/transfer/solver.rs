@@ -18,6 +18,10 @@ pub struct Iterate {
     pub terms: ObjectiveTerms,
     pub solution: Coordinations,
     pub damping: f64,
+    /// Whether the step used the exact Newton Hessian (else Gauss–Newton).
+    pub newton: bool,
+    /// Actual over predicted decrease of the accepted step.
+    pub gain_ratio: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -65,7 +69,7 @@ pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
     let mut rhs = DMatrix::<f64>::zeros(d, l);
     for m in &problem.tracked {
         let mut cols = Vec::new();
-        problem.kinematics.marker_jacobian(&fk, m.marker, |dof, j| cols.push((dof, j)));
+        problem.kinematics.marker_jacobian(&fk, m.marker, |dof, j, _| cols.push((dof, j)));
         // Σ_t T(t) n_l(t): 3 × L.
         let tn = &m.target * problem.eigenmotion.transpose();
         for &(da, ja) in &cols {
@@ -154,13 +158,37 @@ fn project(g: &DVector<f64>, c: &DMatrix<f64>) -> DVector<f64> {
     }
 }
 
+/// Adds Σ_k μ_k ∇²c_k to H, the curvature of the orthogonality constraints weighted
+/// by their least-squares Lagrange multipliers μ = −(CCᵀ)⁻¹Cg, so that the step is a
+/// Newton step on the Lagrangian (quadratic convergence on the manifold).
+fn add_constraint_curvature(h: &mut DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, x: &Coordinations) {
+    if c.nrows() == 0 {
+        return;
+    }
+    let Some(ch) = (c * c.transpose()).cholesky() else { return };
+    let mu = -ch.solve(&(c * g));
+    let f = &x.coordinations;
+    let (d, l) = f.shape();
+    let pairs = (0..l)
+        .flat_map(|a| (a + 1..l).map(move |b| (a, b)))
+        .filter(|&(a, b)| f.column(a).norm() > 1e-10 && f.column(b).norm() > 1e-10);
+    for (k, (a, b)) in pairs.enumerate() {
+        for r in 0..d {
+            let (i, j) = (d * (a + 1) + r, d * (b + 1) + r);
+            h[(i, j)] += mu[k];
+            h[(j, i)] += mu[k];
+        }
+    }
+}
+
 /// Solves (H + λD) δ = −g subject to C δ = 0.
 fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64) -> Option<DVector<f64>> {
     let p = h.nrows();
-    let max_diag = (0..p).map(|i| h[(i, i)]).fold(0.0f64, f64::max).max(1e-12);
+    let max_diag = (0..p).map(|i| h[(i, i)].abs()).fold(0.0f64, f64::max).max(1e-12);
+    let floor = 1e-6;
     let mut a = h.clone();
     for i in 0..p {
-        a[(i, i)] += lambda * h[(i, i)].max(1e-6 * max_diag);
+        a[(i, i)] += lambda * h[(i, i)].abs().max(floor * max_diag);
     }
     let ch = a.cholesky()?;
     let delta0 = -ch.solve(g);
@@ -179,12 +207,48 @@ fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64
 
 const MAX_DAMPING: f64 = 1e16;
 
+/// E's decrease predicted by the quadratic model for step δ (E = Σr², g and H are
+/// the half-gradient and half-Hessian): −2(gᵀδ + ½ δᵀHδ).
+fn predicted_decrease(h: &DMatrix<f64>, g: &DVector<f64>, delta: &DVector<f64>) -> f64 {
+    -2.0 * (g.dot(delta) + 0.5 * delta.dot(&(h * delta)))
+}
+
+/// Doubles the step while E keeps falling (at most 5 doublings).
+fn extrapolate(
+    problem: &TransferProblem,
+    x_vec: &DVector<f64>,
+    delta: &DVector<f64>,
+    mut best: Coordinations,
+    mut best_terms: ObjectiveTerms,
+    d: usize,
+    l: usize,
+) -> (Coordinations, ObjectiveTerms) {
+    let mut alpha = 1.0;
+    for _ in 0..5 {
+        alpha *= 2.0;
+        let c = orthogonalized(Coordinations::from_vector(&(x_vec + delta * alpha), d, l), problem.settings.orthogonal);
+        let t = evaluate(problem, &c);
+        if !(t.total.is_finite() && t.total < best_terms.total) {
+            break;
+        }
+        best = c;
+        best_terms = t;
+    }
+    (best, best_terms)
+}
+
 /// Minimises E from the default initial guess.
 pub fn solve(problem: &TransferProblem, progress: impl FnMut(&Iterate) -> ControlFlow<()>) -> SolveResult {
     solve_from(problem, initial_guess(problem), progress)
 }
 
 /// Minimises E from `start` (a warm start after an edit).
+///
+/// Levenberg–Marquardt with Nielsen's gain-ratio damping. Far from the minimum the
+/// model is Gauss–Newton (always positive semi-definite); once steps are trusted
+/// (gain ratio > 0.5 at small damping) it switches to the exact Newton Hessian with
+/// the constraint curvature, which converges quadratically, and falls back to
+/// Gauss–Newton whenever that Hessian is not positive definite or a step fails.
 pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress: impl FnMut(&Iterate) -> ControlFlow<()>) -> SolveResult {
     let settings = &problem.settings;
     let (d, l) = (problem.dofs(), problem.components());
@@ -192,11 +256,12 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
     let initial_terms = evaluate(problem, &x);
     let mut terms = initial_terms;
     let mut history = vec![terms.total];
-    let mut lambda = 1e-4;
+    let (mut lambda, mut nu) = (1e-3, 2.0);
+    let mut newton = false;
     let mut iterations = 0;
     let mut projected_gradient_norm;
     let stop_reason = loop {
-        let ne = normal_equations(problem, &x);
+        let ne = super::objective::model(problem, &x, newton);
         terms = ne.terms;
         let c = if settings.orthogonal { tangent_constraints(&x) } else { DMatrix::zeros(0, d * (l + 1)) };
         projected_gradient_norm = 2.0 * project(&ne.gradient, &c).norm();
@@ -206,27 +271,57 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
         if iterations >= settings.max_iterations {
             break StopReason::IterationCap;
         }
+        let mut hessian = ne.hessian;
+        if settings.orthogonal && newton && projected_gradient_norm < 0.01 * (1.0 + terms.total) {
+            add_constraint_curvature(&mut hessian, &ne.gradient, &c, &x);
+        }
         let x_vec = x.to_vector();
-        let accepted = loop {
-            if lambda > MAX_DAMPING {
-                break None;
-            }
-            let Some(delta) = damped_step(&ne.hessian, &ne.gradient, &c, lambda) else {
-                lambda *= 10.0;
+        let mut accepted = None;
+        while lambda <= MAX_DAMPING {
+            let Some(delta) = damped_step(&hessian, &ne.gradient, &c, lambda) else {
+                if newton {
+                    break; // not positive definite: redo this iteration with Gauss–Newton
+                }
+                lambda *= nu;
+                nu *= 2.0;
                 continue;
             };
-            let candidate = orthogonalized(Coordinations::from_vector(&(&x_vec + delta), d, l), settings.orthogonal);
+            let predicted = predicted_decrease(&hessian, &ne.gradient, &delta);
+            let candidate = orthogonalized(Coordinations::from_vector(&(&x_vec + &delta), d, l), settings.orthogonal);
             let t = evaluate(problem, &candidate);
-            if t.total.is_finite() && t.total < terms.total {
-                lambda = (lambda / 3.0).max(1e-12);
-                break Some((candidate, t));
+            let actual = terms.total - t.total;
+            if t.total.is_finite() && actual > 0.0 {
+                let rho = if predicted > 0.0 { actual / predicted } else { 0.0 };
+                // The model underestimates the decrease along negative curvature:
+                // evaluating E is ~40× cheaper than a model, so extrapolate.
+                let (candidate, t) = if rho > 1.2 {
+                    extrapolate(problem, &x_vec, &delta, candidate, t, d, l)
+                } else {
+                    (candidate, t)
+                };
+                let actual = terms.total - t.total;
+                lambda = (lambda * (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-12);
+                nu = 2.0;
+                accepted = Some((candidate, t, rho));
+                break;
             }
-            lambda *= 4.0;
-        };
-        iterations += 1;
-        let Some((candidate, new_terms)) = accepted else {
+            if newton {
+                break;
+            }
+            lambda *= nu;
+            nu *= 2.0;
+        }
+        let Some((candidate, new_terms, rho)) = accepted else {
+            if newton {
+                newton = false;
+                continue;
+            }
+            iterations += 1;
             break StopReason::NoFurtherDecrease;
         };
+        iterations += 1;
+        let used_newton = newton;
+        newton = rho > 0.5 && lambda < 1e-2;
         let decrease = (terms.total - new_terms.total) / terms.total.max(1e-300);
         x = candidate;
         terms = new_terms;
@@ -236,11 +331,13 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
             terms,
             solution: x.clone(),
             damping: lambda,
+            newton: used_newton,
+            gain_ratio: rho,
         };
         if progress(&it).is_break() {
             break StopReason::Cancelled;
         }
-        if decrease < settings.relative_decrease_tolerance {
+        if decrease < settings.relative_decrease_tolerance && rho > 0.25 {
             break StopReason::RelativeDecrease;
         }
     };
