@@ -13,5 +13,6 @@ pub mod markers;
 pub mod mesh;
 pub mod pca;
 pub mod pipeline;
+pub mod report;
 pub mod skeleton;
 pub mod transfer;

@@ -102,6 +102,7 @@ pub struct Prepared {
     pub problem: TransferProblem,
     pub target_clip: Clip,
     pub source_new_name: String,
+    pub correspondence_mode: &'static str,
     pub timings: Timings,
 }
 
@@ -109,6 +110,10 @@ impl Prepared {
     /// Body scale h_B of the target.
     pub fn target_scale(&self) -> f64 {
         self.target_analysis.as_ref().map_or(self.target.example_scale, |a| a.h)
+    }
+
+    pub fn problem_mode_name(&self) -> &'static str {
+        self.correspondence_mode
     }
 
     pub fn target_travel_angle(&self) -> f64 {
@@ -264,6 +269,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         problem,
         target_clip,
         source_new_name: request.source_new.name.clone(),
+        correspondence_mode: s.correspondence.mode.name(),
         timings,
     })
 }
@@ -312,4 +318,25 @@ pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
         poses,
         mesh: p.target_clip.mesh.clone(),
     }
+}
+
+/// The outcome of `run`: the prepared problem, the solve and Q_B'.
+pub struct TransferOutcome {
+    pub prepared: Prepared,
+    pub result: crate::core::transfer::SolveResult,
+    pub clip: Clip,
+}
+
+/// Prepare, solve (reporting every iterate to `progress`, which may cancel) and
+/// synthesise Q_B'. `timings` of the outcome cover pca, correspondence and solve.
+pub fn run(
+    request: &TransferRequest,
+    progress: impl FnMut(&crate::core::transfer::Iterate) -> std::ops::ControlFlow<()>,
+) -> Result<TransferOutcome, PipelineError> {
+    let mut prepared = prepare(request)?;
+    let started = Instant::now();
+    let result = crate::core::transfer::solve(&prepared.problem, progress);
+    let clip = synthesize(&prepared, &result.solution);
+    prepared.timings.solve = started.elapsed().as_secs_f64();
+    Ok(TransferOutcome { prepared, result, clip })
 }

@@ -7,7 +7,7 @@
 //! scored by how alike they move; see `structure.rs` and the README for the
 //! measurements behind the choice). Manual pairs override automatic ones.
 
-mod eigen;
+pub mod eigen;
 pub mod structure;
 
 use crate::core::character::Character;

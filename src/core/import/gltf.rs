@@ -50,6 +50,21 @@ pub fn load(path: &Path, animation: Option<&str>) -> Result<Clip, ImportError> {
     parse(&bytes, &super::file_label(path), base_dir, animation)
 }
 
+/// The names of a glTF file's animations, in file order (`#i` for unnamed ones).
+pub fn animation_names(path: &Path) -> Result<Vec<String>, ImportError> {
+    let bytes = super::read_bytes(path)?;
+    let label = super::file_label(path);
+    let ctx = Ctx { file: &label };
+    let parts = container::split(&bytes, &ctx)?;
+    let root = parse_json(parts.json, &ctx)?;
+    Ok(root
+        .animations
+        .iter()
+        .enumerate()
+        .map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("#{i}")))
+        .collect())
+}
+
 /// Parses glTF or GLB bytes. `file` names the file in errors; external buffer URIs are
 /// resolved relative to `base_dir` (refused when it is `None`). `animation` picks one by
 /// name, or by index when it is a number; the first when `None`.

@@ -1,0 +1,290 @@
+//! The commands: inspect, correspond, transfer, evaluate, bench, demo.
+
+use super::args::{time_range, Args};
+use crate::core::character::Character;
+use crate::core::clip::Clip;
+use crate::core::constraints::PoseConstraint;
+use crate::core::correspondence::{CorrespondenceMode, ManualPair};
+use crate::core::import::{load_clip, ImportOptions};
+use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
+use crate::core::{export, report};
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub const USAGE: &str = "\
+motion-analogies — transfer a motion between characters of different builds
+
+USAGE
+  motion-analogies                         open the app on the built-in demo
+  motion-analogies inspect CLIP [--animation NAME] [--json]
+  motion-analogies correspond --source A --target B [--mode structural|paper|aligned]
+                   [--threshold S] [--source-range S:E] [--target-range S:E] [--out pairs.json]
+  motion-analogies transfer --source A --source-new A2 (--target B | --target-skeleton B)
+                   [--source-animation N] [--source-new-animation N] [--target-animation N]
+                   [--source-range S:E] [--source-new-range S:E] [--target-range S:E]
+                   [--pairs pairs.json] [--constraints constraints.json]
+                   [--mode structural|paper|aligned] [--threshold S] [--components L]
+                   [--no-orthogonal] [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
+  motion-analogies evaluate [--data DIR] [--json]
+  motion-analogies bench [--data DIR] [--json]
+  motion-analogies demo CASE --out DIR      (CASE: child-march, dog-march, dog-march-pose,
+                                             dog-sneaky, spider-walk, spider-march, all)
+
+Clips are BVH (.bvh, centimetres unless --units-m sets metres per unit) or glTF 2.0
+(.gltf, .glb). Ranges are in seconds. Marker names: JOINT, JOINT.end, PARENT~CHILD.
+";
+
+/// Runs a command; returns the process exit code.
+pub fn run(raw: &[String]) -> Result<i32> {
+    let Some((cmd, rest)) = raw.split_first() else {
+        return crate::app_entry();
+    };
+    match cmd.as_str() {
+        "inspect" => inspect(rest),
+        "correspond" => correspond(rest),
+        "transfer" => transfer(rest),
+        "evaluate" => crate::evaluate::command(rest),
+        "bench" => crate::bench::command(rest),
+        "demo" => crate::demo::command(rest),
+        "help" | "--help" | "-h" => {
+            print!("{USAGE}");
+            Ok(0)
+        }
+        other => bail!("unknown command '{other}'\n\n{USAGE}"),
+    }
+}
+
+/// Loads a clip with an optional animation name and time range.
+pub fn load(path: &Path, animation: Option<String>, range: Option<String>, metres_per_unit: Option<f64>) -> Result<Clip> {
+    let options = ImportOptions { animation, metres_per_unit };
+    let clip = load_clip(path, &options)?;
+    Ok(match range {
+        Some(r) => {
+            let (a, b) = time_range(&r)?;
+            let c = clip.trimmed_secs(a, b);
+            if c.frame_count() < 2 {
+                bail!("{}: the range {r} keeps {} frame(s) of a {:.2} s clip", path.display(), c.frame_count(), clip.duration_secs());
+            }
+            c
+        }
+        None => clip,
+    })
+}
+
+#[derive(Serialize)]
+struct Inspection {
+    file: String,
+    name: String,
+    joints: usize,
+    end_sites: usize,
+    dofs: usize,
+    body_dofs: usize,
+    markers: usize,
+    frames: usize,
+    fps: f64,
+    duration_secs: f64,
+    body_root: String,
+    body_scale: f64,
+    body_scale_m: f64,
+    mean_speed_h_per_sec: f64,
+    has_mesh: bool,
+    animations: Vec<String>,
+}
+
+fn inspect(raw: &[String]) -> Result<i32> {
+    let mut a = Args::parse(raw, &["json"])?;
+    let json = a.flag("json");
+    let animation = a.value("animation");
+    let units = a.number("units-m")?;
+    a.finish()?;
+    let [path] = a.positional() else { bail!("inspect takes one CLIP\n\n{USAGE}") };
+    let path = PathBuf::from(path);
+    let clip = load(&path, animation, None, units)?;
+    let resampled = clip.resampled(pipeline::DEFAULT_FPS);
+    let ch = Character::new(resampled.skeleton.clone(), Some(&resampled));
+    let analysis = ch.analyze(&resampled).ok();
+    let is_gltf = path.extension().is_some_and(|e| e == "glb" || e == "gltf");
+    let info = Inspection {
+        file: path.display().to_string(),
+        name: clip.name.clone(),
+        joints: clip.skeleton.joints.iter().filter(|j| !j.end_site).count(),
+        end_sites: clip.skeleton.joints.iter().filter(|j| j.end_site).count(),
+        dofs: clip.skeleton.joints.iter().map(|j| j.channels.len()).sum(),
+        body_dofs: ch.dof_count(),
+        markers: ch.markers.len(),
+        frames: clip.frame_count(),
+        fps: clip.fps,
+        duration_secs: clip.duration_secs(),
+        body_root: ch.skeleton.joints[ch.body_root].name.clone(),
+        body_scale: analysis.as_ref().map_or(ch.example_scale, |x| x.h),
+        body_scale_m: analysis.as_ref().map_or(ch.example_scale, |x| x.h) * clip.skeleton.metres_per_unit,
+        mean_speed_h_per_sec: analysis.as_ref().map_or(0.0, |x| x.mean_speed_h_per_sec()),
+        has_mesh: clip.mesh.is_some(),
+        animations: if is_gltf { crate::core::import::gltf::animation_names(&path)? } else { Vec::new() },
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+    } else {
+        println!("{}  ({})", info.name, info.file);
+        println!("  joints {} (+{} end sites), channels {}, body DOFs {}, markers {}", info.joints, info.end_sites, info.dofs, info.body_dofs, info.markers);
+        println!("  {} frames at {} fps ({:.2} s)", info.frames, info.fps, info.duration_secs);
+        println!("  body root {}, body scale h = {:.3} units ({:.3} m), speed {:.2} h/s", info.body_root, info.body_scale, info.body_scale_m, info.mean_speed_h_per_sec);
+        if !info.animations.is_empty() {
+            println!("  animations: {}", info.animations.join(", "));
+        }
+        if info.has_mesh {
+            println!("  skinned mesh: yes");
+        }
+    }
+    Ok(0)
+}
+
+fn correspondence_settings(a: &mut Args, settings: &mut PipelineSettings) -> Result<()> {
+    if let Some(m) = a.value("mode") {
+        settings.correspondence.mode =
+            CorrespondenceMode::parse(&m).ok_or_else(|| anyhow::anyhow!("--mode expects structural, paper or aligned, found '{m}'"))?;
+    }
+    settings.correspondence.threshold = a.number("threshold")?;
+    Ok(())
+}
+
+fn correspond(raw: &[String]) -> Result<i32> {
+    let mut a = Args::parse(raw, &[])?;
+    let mut settings = PipelineSettings::default();
+    correspondence_settings(&mut a, &mut settings)?;
+    let units = a.number("units-m")?;
+    let source = load(Path::new(&a.required("source")?), a.value("source-animation"), a.value("source-range"), units)?;
+    let target = load(Path::new(&a.required("target")?), a.value("target-animation"), a.value("target-range"), units)?;
+    let out = a.value("out");
+    a.finish()?;
+    let (sc, tc) = (source.resampled(settings.fps), target.resampled(settings.fps));
+    let (sa, ta) = (Character::new(sc.skeleton.clone(), Some(&sc)), Character::new(tc.skeleton.clone(), Some(&tc)));
+    let (san, tan) = (sa.analyze(&sc)?, ta.analyze(&tc)?);
+    let c = pipeline::correspond(&sa, &san, &ta, Some(&tan), &[], &settings.correspondence)?;
+    println!("{:>28}  {:<28} {:>6} {:>5} {:>6}", "target marker", "source marker", "score", "sign", "gain");
+    let mut pairs = Vec::new();
+    for m in &c.matches {
+        let (t, s) = (&ta.markers.markers[m.target_marker].name, &sa.markers.markers[m.source_marker].name);
+        println!("{t:>28}  {s:<28} {:>6.3} {:>+5.0} {:>6.3}", m.score, m.sign, m.gain);
+        pairs.push(ManualPair { target: t.clone(), source: s.clone(), sign: Some(m.sign), gain: Some(m.gain) });
+    }
+    println!("{} of {} target markers matched ({} mode)", c.matches.len(), ta.markers.len(), settings.correspondence.mode.name());
+    if let Some(out) = out {
+        export::write_atomically(Path::new(&out), serde_json::to_string_pretty(&pairs)?.as_bytes()).with_context(|| format!("writing {out}"))?;
+        println!("wrote {out}");
+    }
+    Ok(0)
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &str) -> Result<T> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path}"))?;
+    serde_json::from_str(&text).with_context(|| format!("{path}: not the expected JSON"))
+}
+
+/// Writes Q_B' by extension (.glb, .gltf + .bin, .bvh).
+pub fn write_clip(path: &Path, clip: &Clip) -> Result<()> {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("glb" | "gltf") => export::gltf::write(path, clip)?,
+        Some("bvh") => export::write_atomically(path, export::bvh::to_bvh_string(clip).as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?,
+        _ => bail!("{}: the output must end in .glb, .gltf or .bvh", path.display()),
+    }
+    Ok(())
+}
+
+/// One transfer job as the command line and the demo run it.
+pub struct Job {
+    pub request: TransferRequest,
+    pub outputs: Vec<PathBuf>,
+    pub report: Option<PathBuf>,
+    pub quiet: bool,
+    pub import_secs: f64,
+}
+
+pub fn run_job(job: &Job) -> Result<report::TransferReport> {
+    let started = Instant::now();
+    let quiet = job.quiet;
+    let mut outcome = pipeline::run(&job.request, |it| {
+        if !quiet {
+            eprint!("\r  iteration {:>3}: E = {:.6}   ", it.iteration, it.terms.total);
+        }
+        ControlFlow::Continue(())
+    })?;
+    if !quiet {
+        eprintln!();
+    }
+    let export_start = Instant::now();
+    for out in &job.outputs {
+        write_clip(out, &outcome.clip)?;
+    }
+    let t = &mut outcome.prepared.timings;
+    t.import = job.import_secs;
+    t.export = export_start.elapsed().as_secs_f64();
+    t.total = job.import_secs + started.elapsed().as_secs_f64();
+    let r = report::build(&outcome.prepared, &outcome.result, &outcome.clip, outcome.prepared.timings);
+    if let Some(path) = &job.report {
+        export::write_atomically(path, serde_json::to_string_pretty(&r)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if !quiet {
+        println!(
+            "{} iterations, E {:.5} -> {:.5} (track {:.5}), {}converged ({:?}); {} matches; foot skate {:.3} h/s; {:.2} s",
+            r.iterations,
+            r.initial_objective,
+            r.objective.total,
+            r.objective.track,
+            if r.converged { "" } else { "NOT " },
+            r.stop_reason,
+            r.correspondence.len(),
+            r.foot_skate_h_per_sec.mean,
+            r.timings_secs.total
+        );
+        for out in &job.outputs {
+            println!("wrote {}", out.display());
+        }
+    }
+    Ok(r)
+}
+
+fn transfer(raw: &[String]) -> Result<i32> {
+    let mut a = Args::parse(raw, &["no-orthogonal", "quiet"])?;
+    let started = Instant::now();
+    let mut settings = PipelineSettings::default();
+    correspondence_settings(&mut a, &mut settings)?;
+    if let Some(l) = a.number("components")? {
+        if l < 1.0 || l.fract() != 0.0 {
+            bail!("--components expects a whole number ≥ 1, found {l}");
+        }
+        settings.components = Some(l as usize);
+    }
+    settings.transfer.orthogonal = !a.flag("no-orthogonal");
+    let quiet = a.flag("quiet");
+    let units = a.number("units-m")?;
+    let source = load(Path::new(&a.required("source")?), a.value("source-animation"), a.value("source-range"), units)?;
+    let source_new = load(Path::new(&a.required("source-new")?), a.value("source-new-animation"), a.value("source-new-range"), units)?;
+    let (target_path, has_example) = match (a.value("target"), a.value("target-skeleton")) {
+        (Some(t), None) => (t, true),
+        (None, Some(t)) => (t, false),
+        _ => bail!("give exactly one of --target (with its example motion) or --target-skeleton"),
+    };
+    let target = load(Path::new(&target_path), a.value("target-animation"), a.value("target-range"), units)?;
+    let pairs: Vec<ManualPair> = a.value("pairs").map(|p| read_json(&p)).transpose()?.unwrap_or_default();
+    let constraints: Vec<PoseConstraint> = a.value("constraints").map(|p| read_json(&p)).transpose()?.unwrap_or_default();
+    let out = PathBuf::from(a.required("out")?);
+    let report = a.value("report").map(PathBuf::from);
+    a.finish()?;
+    if !has_example {
+        println!("target without example motion: using the {} manual pair(s) only", pairs.len());
+    }
+    let job = Job {
+        request: TransferRequest { source, source_new, target, target_has_example: has_example, pairs, constraints, settings },
+        outputs: vec![out],
+        report,
+        quiet,
+        import_secs: started.elapsed().as_secs_f64(),
+    };
+    let r = run_job(&job)?;
+    Ok(if r.converged { 0 } else { 1 })
+}
