@@ -5,7 +5,7 @@
 use crate::core::clip::Clip;
 use crate::core::markers::MarkerSet;
 use crate::core::math::{self, EulerOrder};
-use crate::core::skeleton::{Pose, Skeleton, WorldTransform};
+use crate::core::skeleton::{Channel, Pose, Skeleton, WorldTransform};
 use glam::{DQuat, DVec3};
 use nalgebra::DMatrix;
 
@@ -37,6 +37,9 @@ pub struct Character {
     /// Euler order per joint for DOF angles (its file order, Z X Y otherwise).
     pub orders: Vec<EulerOrder>,
     pub dofs: Vec<DofKind>,
+    /// Rotation DOFs per joint: its rotation channels (a hinge has one), 3 for the
+    /// body root, 0 for joints without DOFs (ALGORITHM.md §1: a DOF is one channel).
+    pub rotation_channels: Vec<usize>,
     /// Local transforms of joints above the body root and of joints without DOFs.
     pub fixed_pose: Pose,
     pub markers: MarkerSet,
@@ -183,10 +186,20 @@ impl Character {
             reference_rotations[body_root] = DQuat::from_rotation_y(-psi) * w[body_root].rotation;
         }
         let mut dofs = vec![DofKind::RootHeight];
+        let mut rotation_channels = vec![0; n];
         for (j, joint) in skeleton.joints.iter().enumerate() {
-            if j == body_root || (skeleton.is_descendant(j, body_root) && joint.rotation_order.is_some()) {
-                dofs.extend((0..3).map(|channel| DofKind::Rotation { joint: j, channel }));
-            }
+            let count = if j == body_root {
+                3
+            } else if skeleton.is_descendant(j, body_root) && joint.rotation_order.is_some() {
+                match joint.channels.iter().filter(|c| matches!(c, Channel::Rotation(_))).count() {
+                    0 => 3,
+                    k => k,
+                }
+            } else {
+                0
+            };
+            rotation_channels[j] = count;
+            dofs.extend((0..count).map(|channel| DofKind::Rotation { joint: j, channel }));
         }
         if let Some(clip) = example {
             for j in 0..n {
@@ -214,6 +227,7 @@ impl Character {
             reference_rotations,
             orders,
             dofs,
+            rotation_channels,
             fixed_pose,
             markers,
             example_scale,
@@ -326,11 +340,22 @@ impl Character {
         })
     }
 
+    /// A joint's three Euler angles from body DOFs (zero for channels it lacks).
+    pub fn euler_angles(&self, q: &[f64], joint: usize) -> [f64; 3] {
+        let mut a = [0.0; 3];
+        if let Some(d) = self.rotation_dof(joint) {
+            for (k, v) in a.iter_mut().enumerate().take(self.rotation_channels[joint]) {
+                *v = q[d + k];
+            }
+        }
+        a
+    }
+
     /// Local joint rotation (or the body root's heading-free world rotation) for the
     /// given body DOF vector.
     pub fn joint_rotation(&self, q: &[f64], joint: usize) -> DQuat {
         match self.rotation_dof(joint) {
-            Some(d) => self.reference_rotations[joint] * self.orders[joint].to_quat([q[d], q[d + 1], q[d + 2]]),
+            Some(_) => self.reference_rotations[joint] * self.orders[joint].to_quat(self.euler_angles(q, joint)),
             None => self.fixed_pose.rotations[joint],
         }
     }

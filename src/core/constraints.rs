@@ -116,9 +116,9 @@ pub fn to_dof_constraints(
                 .zip(angles)
                 .fold(DQuat::IDENTITY, |r, (axis, deg)| r * axis.rotation(deg.to_radians()));
             let relative = character.reference_rotations[joint].inverse() * rotation;
-            let prev = [near[dof], near[dof + 1], near[dof + 2]];
+            let prev = character.euler_angles(near, joint);
             let dof_angles = character.orders[joint].from_quat_near(relative, prev);
-            values.extend((0..3).map(|k| (dof + k, dof_angles[k])));
+            values.extend((0..character.rotation_channels[joint]).map(|k| (dof + k, dof_angles[k])));
         }
         if let Some(hgt) = c.root_height_h {
             if !hgt.is_finite() {

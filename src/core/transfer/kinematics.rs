@@ -10,6 +10,7 @@ use glam::{DQuat, DVec3};
 #[derive(Clone, Debug)]
 struct JointDofs {
     rotation: Option<usize>,
+    rotation_count: usize,
     translation: Option<usize>,
 }
 
@@ -64,6 +65,7 @@ impl BodyKinematics {
             .iter()
             .map(|&j| JointDofs {
                 rotation: character.rotation_dof(j),
+                rotation_count: character.rotation_channels[j],
                 translation: character
                     .dofs
                     .iter()
@@ -140,7 +142,10 @@ impl BodyKinematics {
             };
             let local = match self.dofs[s].rotation {
                 Some(d) => {
-                    let angles = [q[d], q[d + 1], q[d + 2]];
+                    let mut angles = [0.0; 3];
+                    for (k, a) in angles.iter_mut().enumerate().take(self.dofs[s].rotation_count) {
+                        *a = q[d + k];
+                    }
                     let frame = base_rotation * self.reference[s];
                     let axes = self.orders[s].channel_axes(angles);
                     out.axes[s] = axes.map(|a| frame * a);
@@ -171,7 +176,7 @@ impl BodyKinematics {
             }
             if let Some(d) = self.dofs[s].rotation {
                 let r = x - frame.positions[s];
-                for k in 0..3 {
+                for k in 0..self.dofs[s].rotation_count {
                     let w = frame.axes[s][k];
                     f(d + k, w.cross(r), Some(w));
                 }
