@@ -184,3 +184,50 @@ impl BodyKinematics {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::demo_assets;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let clip = demo_assets::dog_walk();
+        let ch = Character::new(clip.skeleton.clone(), Some(&clip));
+        let analysis = ch.analyze(&clip).unwrap();
+        let kin = BodyKinematics::new(&ch, analysis.h, analysis.travel_angle);
+        let mut q: Vec<f64> = analysis.body_dofs.column(7).iter().copied().collect();
+        for (i, v) in q.iter_mut().enumerate() {
+            *v += 0.05 * ((i * 37 % 11) as f64 / 11.0 - 0.5);
+        }
+        let mut fk = FrameKinematics::default();
+        kin.forward(&q, &mut fk);
+        // FK in the travel frame reproduces the analysed markers at the clip's own DOFs.
+        let mut fk0 = FrameKinematics::default();
+        let q0: Vec<f64> = analysis.body_dofs.column(7).iter().copied().collect();
+        kin.forward(&q0, &mut fk0);
+        for (i, x) in fk0.markers.iter().enumerate() {
+            let a = DVec3::new(analysis.markers[(3 * i, 7)], analysis.markers[(3 * i + 1, 7)], analysis.markers[(3 * i + 2, 7)]);
+            assert!((*x - a).length() < 1e-9, "marker {i}: {x:?} vs {a:?}");
+        }
+        let eps = 1e-6;
+        let mut worst: f64 = 0.0;
+        for m in 0..kin.marker_count() {
+            let mut analytic = vec![DVec3::ZERO; q.len()];
+            kin.marker_jacobian(&fk, m, |d, v, _| analytic[d] += v);
+            for d in 0..q.len() {
+                let mut qp = q.clone();
+                qp[d] += eps;
+                let mut fp = FrameKinematics::default();
+                kin.forward(&qp, &mut fp);
+                let mut qm = q.clone();
+                qm[d] -= eps;
+                let mut fm = FrameKinematics::default();
+                kin.forward(&qm, &mut fm);
+                let numeric = (fp.markers[m] - fm.markers[m]) / (2.0 * eps);
+                worst = worst.max((numeric - analytic[d]).length());
+            }
+        }
+        assert!(worst < 1e-6, "largest Jacobian error {worst}");
+    }
+}

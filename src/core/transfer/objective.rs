@@ -156,13 +156,13 @@ fn accumulate_frame_hessian(
     b_t: &mut [f64],
     d: usize,
     cols: &[Column],
-    r: DVec3,
+    (r, r_second): (DVec3, DVec3),
     w: f64,
     newton: bool,
 ) {
     for (a, &(da, ja, axis)) in cols.iter().enumerate() {
         b_t[da] += w * ja.dot(r);
-        let r_cross = axis.filter(|_| newton).map(|om| r.cross(om));
+        let r_cross = axis.filter(|_| newton).map(|om| r_second.cross(om));
         for &(db, jb, _) in &cols[a..] {
             // r · (ω_a × J_b) = J_b · (r × ω_a).
             let second = r_cross.map_or(0.0, |rc| jb.dot(rc));
@@ -202,7 +202,12 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
         for (i, m) in problem.tracked.iter().enumerate() {
             let r = f.positions[i] - mu[i] - target(problem, i, t);
             let cols = &f.jacobians[i];
-            accumulate_frame_hessian(&mut h_t, &mut b_t, d, cols, r, m.weight, newton);
+            // The mean-shift term's residual enters every frame's second derivative.
+            let r_second = match m.mean_target {
+                Some(target) if newton => r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift,
+                _ => r,
+            };
+            accumulate_frame_hessian(&mut h_t, &mut b_t, d, cols, (r, r_second), m.weight, newton);
             let mj = &mut mean_jac[i];
             for (a, &na) in n.iter().enumerate() {
                 for &(dof, j, _) in cols {
@@ -320,6 +325,67 @@ fn add_regularizers(problem: &TransferProblem, x: &Coordinations, h: &mut DMatri
                     h[(a * d + dof, b * d + dof)] += w * na * nb;
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::demo_assets;
+    use crate::core::pipeline::{prepare, PipelineSettings, TransferRequest};
+
+    fn demo_problem() -> TransferProblem {
+        let request = TransferRequest {
+            source: demo_assets::human_walk(),
+            source_new: demo_assets::human_march().trimmed(0, 40),
+            target: demo_assets::dog_walk(),
+            target_has_example: true,
+            pairs: Vec::new(),
+            constraints: Vec::new(),
+            settings: PipelineSettings::default(),
+        };
+        let mut p = prepare(&request).unwrap().problem;
+        p.settings.w_mean_shift = 0.5;
+        p.constraints.push(super::super::DofConstraint { frame: 3, weight: 1.0, values: vec![(4, 0.2), (0, 0.9)] });
+        p
+    }
+
+    fn point(p: &TransferProblem) -> Coordinations {
+        let mut x = super::super::solver::initial_guess(p);
+        for (i, v) in x.coordinations.iter_mut().enumerate() {
+            *v += 0.02 * ((i * 29 % 17) as f64 / 17.0 - 0.5);
+        }
+        x
+    }
+
+    #[test]
+    fn gradient_and_newton_hessian_match_finite_differences() {
+        let p = demo_problem();
+        let x = point(&p);
+        let (d, l) = (p.dofs(), p.components());
+        let ne = model(&p, &x, true);
+        let base = x.to_vector();
+        let e = |v: &DVector<f64>| evaluate(&p, &Coordinations::from_vector(v, d, l)).total;
+        let grad_at = |v: &DVector<f64>| model(&p, &Coordinations::from_vector(v, d, l), true).gradient;
+        let h = 1e-6;
+        for i in (0..base.len()).step_by(base.len() / 23 + 1) {
+            let mut vp = base.clone();
+            vp[i] += h;
+            let mut vm = base.clone();
+            vm[i] -= h;
+            let numeric = (e(&vp) - e(&vm)) / (2.0 * h);
+            let analytic = 2.0 * ne.gradient[i];
+            assert!((numeric - analytic).abs() < 1e-5 * (1.0 + analytic.abs()), "∂E/∂x[{i}]: {numeric} vs {analytic}");
+        }
+        for i in (0..base.len()).step_by(base.len() / 5 + 1) {
+            let mut vp = base.clone();
+            vp[i] += h;
+            let mut vm = base.clone();
+            vm[i] -= h;
+            let column = (grad_at(&vp) - grad_at(&vm)) / (2.0 * h);
+            let err = (&column - ne.hessian.column(i)).abs().max();
+            assert!(err < 1e-4 * (1.0 + column.abs().max()), "Hessian column {i}: error {err}");
         }
     }
 }
