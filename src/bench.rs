@@ -1,4 +1,321 @@
-//! `bench` (placeholder until the benchmark lands).
-pub fn command(_raw: &[String]) -> anyhow::Result<i32> {
-    anyhow::bail!("bench is not built yet")
+//! `bench`: wall time of each stage of the transfer (ALGORITHM.md §7) in this build,
+//! the median of `--repeat` runs: the human-to-dog case on the real clips (Bandai
+//! normal and old walks onto the MANN dog walk) and the six demo cases. Meant for a
+//! release build; a debug build prints a warning. A headless shell over `core`.
+
+use crate::cli::args::Args;
+use crate::cli::commands::write_clip;
+use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
+use crate::core::transfer;
+use crate::{demo, evaluate};
+use anyhow::{bail, Result};
+use serde::Serialize;
+use std::ops::ControlFlow;
+use std::path::Path;
+use std::time::Instant;
+
+/// The goals for the human-to-dog case; printed next to the figures, not asserted.
+pub const GOAL_SOLVE_SECS: f64 = 0.5;
+pub const GOAL_TOTAL_SECS: f64 = 1.0;
+
+/// Seconds per stage of one transfer.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Stages {
+    pub import: f64,
+    /// Characters, analyses, PCA and correspondence (`Prepared::timings` pca +
+    /// correspondence).
+    pub prepare: f64,
+    pub solve: f64,
+    pub synthesize: f64,
+    pub export: f64,
+    pub total: f64,
+}
+
+/// What the solver did (the same in every repeat: the solve is deterministic).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct SolveFacts {
+    pub iterations: usize,
+    pub converged: bool,
+    pub unknowns: usize,
+    pub residuals: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RealCase {
+    pub name: &'static str,
+    pub repeats: usize,
+    pub median_secs: Stages,
+    pub facts: SolveFacts,
+    pub ms_per_iteration: f64,
+    pub goal_solve_secs: f64,
+    pub goal_total_secs: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DemoCase {
+    pub case: &'static str,
+    /// Building the request (loading the assets, a pose constraint; spider-march also
+    /// synthesises spider-walk).
+    pub request_secs: f64,
+    pub solve_secs: f64,
+    /// Request, prepare, solve and synthesis (no export).
+    pub total_secs: f64,
+    pub facts: SolveFacts,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Bench {
+    pub release_build: bool,
+    pub repeats: usize,
+    /// `None` when the data set is absent.
+    pub human_to_dog: Option<RealCase>,
+    pub skipped: Option<String>,
+    pub demo: Vec<DemoCase>,
+    /// VmHWM of this process at the end, kB (Linux).
+    pub peak_memory_kb: Option<u64>,
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    match values.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => values[n / 2],
+        n => 0.5 * (values[n / 2 - 1] + values[n / 2]),
+    }
+}
+
+fn median_stages(runs: &[Stages]) -> Stages {
+    let m = |f: fn(&Stages) -> f64| median(runs.iter().map(f).collect());
+    Stages {
+        import: m(|s| s.import),
+        prepare: m(|s| s.prepare),
+        solve: m(|s| s.solve),
+        synthesize: m(|s| s.synthesize),
+        export: m(|s| s.export),
+        total: m(|s| s.total),
+    }
+}
+
+/// Prepare, solve and synthesise `request`, timing each; exports to `export` if given.
+fn time_transfer(request: &TransferRequest, export: Option<&Path>) -> Result<(Stages, SolveFacts)> {
+    let started = Instant::now();
+    let prepared = pipeline::prepare(request)?;
+    let solve_start = Instant::now();
+    let result = transfer::solve(&prepared.problem, |_| ControlFlow::Continue(()));
+    let solve = solve_start.elapsed().as_secs_f64();
+    let synthesis_start = Instant::now();
+    let clip = pipeline::synthesize(&prepared, &result.solution);
+    let synthesize = synthesis_start.elapsed().as_secs_f64();
+    let export_start = Instant::now();
+    if let Some(path) = export {
+        write_clip(path, &clip)?;
+    }
+    let stages = Stages {
+        import: 0.0,
+        prepare: prepared.timings.pca + prepared.timings.correspondence,
+        solve,
+        synthesize,
+        export: export_start.elapsed().as_secs_f64(),
+        total: started.elapsed().as_secs_f64(),
+    };
+    let facts = SolveFacts {
+        iterations: result.iterations,
+        converged: result.converged,
+        unknowns: prepared.problem.unknowns(),
+        residuals: prepared.problem.residual_count(),
+    };
+    Ok((stages, facts))
+}
+
+/// One human-to-dog transfer from the files on, the glb written to the temp folder.
+fn human_to_dog_once(dir: &Path) -> Result<(Stages, SolveFacts)> {
+    let started = Instant::now();
+    let source = evaluate::bandai(dir, "normal")?;
+    let source_new = evaluate::bandai(dir, "old")?;
+    let target = evaluate::dog_walk(dir)?;
+    let import = started.elapsed().as_secs_f64();
+    let request = TransferRequest {
+        source,
+        source_new,
+        target,
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings: PipelineSettings::default(),
+    };
+    let out =
+        std::env::temp_dir().join(format!("motion-analogies-bench-{}.glb", std::process::id()));
+    let timed = time_transfer(&request, Some(&out));
+    // The file is only there to time the export; a failure to remove it is harmless.
+    let _ = std::fs::remove_file(&out);
+    let (mut stages, facts) = timed?;
+    stages.import = import;
+    stages.total = started.elapsed().as_secs_f64();
+    Ok((stages, facts))
+}
+
+fn human_to_dog(dir: &Path, repeats: usize) -> Result<RealCase> {
+    let mut runs = Vec::with_capacity(repeats);
+    let mut facts = SolveFacts::default();
+    for _ in 0..repeats {
+        let (s, f) = human_to_dog_once(dir)?;
+        runs.push(s);
+        facts = f;
+    }
+    let median_secs = median_stages(&runs);
+    Ok(RealCase {
+        name: "Bandai normal -> old onto the MANN dog walk",
+        repeats,
+        median_secs,
+        facts,
+        ms_per_iteration: 1e3 * median_secs.solve / facts.iterations.max(1) as f64,
+        goal_solve_secs: GOAL_SOLVE_SECS,
+        goal_total_secs: GOAL_TOTAL_SECS,
+    })
+}
+
+fn demo_case(case: &'static str, repeats: usize) -> Result<DemoCase> {
+    let (mut request_secs, mut solve_secs, mut total_secs) = (Vec::new(), Vec::new(), Vec::new());
+    let mut facts = SolveFacts::default();
+    for _ in 0..repeats {
+        let started = Instant::now();
+        let request = demo::case_request(case)?;
+        request_secs.push(started.elapsed().as_secs_f64());
+        let (stages, f) = time_transfer(&request, None)?;
+        solve_secs.push(stages.solve);
+        total_secs.push(started.elapsed().as_secs_f64());
+        facts = f;
+    }
+    Ok(DemoCase {
+        case,
+        request_secs: median(request_secs),
+        solve_secs: median(solve_secs),
+        total_secs: median(total_secs),
+        facts,
+    })
+}
+
+/// VmHWM from /proc/self/status, kB; `None` off Linux.
+fn peak_memory_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn goal_note(value: f64, goal: f64, converged: bool) -> &'static str {
+    if value < goal && converged {
+        "met"
+    } else {
+        "NOT met"
+    }
+}
+
+fn print_real(r: &RealCase) {
+    let s = &r.median_secs;
+    let f = &r.facts;
+    println!("{} (median of {})", r.name, r.repeats);
+    println!("  {:<12} {:>9}", "stage", "secs");
+    for (name, v) in [
+        ("import", s.import),
+        ("prepare", s.prepare),
+        ("solve", s.solve),
+        ("synthesize", s.synthesize),
+        ("export", s.export),
+    ] {
+        println!("  {name:<12} {v:>9.4}");
+    }
+    println!("  {:<12} {:>9.4}", "total", s.total);
+    println!(
+        "  {} iterations, {}, {} unknowns, {} residuals, {:.2} ms per iteration",
+        f.iterations,
+        if f.converged {
+            "converged"
+        } else {
+            "NOT converged"
+        },
+        f.unknowns,
+        f.residuals,
+        r.ms_per_iteration
+    );
+    println!(
+        "  goal: converged solve < {} s: {:.3} s, {}",
+        r.goal_solve_secs,
+        s.solve,
+        goal_note(s.solve, r.goal_solve_secs, f.converged)
+    );
+    println!(
+        "  goal: whole transfer < {} s: {:.3} s, {}",
+        r.goal_total_secs,
+        s.total,
+        goal_note(s.total, r.goal_total_secs, f.converged)
+    );
+}
+
+fn print_tables(b: &Bench) {
+    if !b.release_build {
+        println!("warning: a debug build; the timings mean little (cargo build --release)");
+    }
+    match (&b.human_to_dog, &b.skipped) {
+        (Some(r), _) => print_real(r),
+        (None, Some(why)) => println!("human-to-dog on the real clips: skipped ({why})"),
+        (None, None) => {}
+    }
+    println!();
+    println!("demo cases (median of {})", b.repeats);
+    println!(
+        "  {:<15} {:>9} {:>9} {:>9} {:>6} {:>9} {:>9}",
+        "case", "request s", "solve s", "total s", "iters", "converged", "unknowns"
+    );
+    for d in &b.demo {
+        println!(
+            "  {:<15} {:>9.3} {:>9.3} {:>9.3} {:>6} {:>9} {:>9}",
+            d.case,
+            d.request_secs,
+            d.solve_secs,
+            d.total_secs,
+            d.facts.iterations,
+            if d.facts.converged { "yes" } else { "NO" },
+            d.facts.unknowns
+        );
+    }
+    println!();
+    match b.peak_memory_kb {
+        Some(kb) => println!("peak memory (VmHWM): {:.1} MiB", kb as f64 / 1024.0),
+        None => println!("peak memory (VmHWM): n/a"),
+    }
+}
+
+/// `bench [--data DIR] [--json] [--repeat N]`.
+pub fn command(raw: &[String]) -> Result<i32> {
+    let mut a = Args::parse(raw, &["json"])?;
+    let json = a.flag("json");
+    let data = a.value("data");
+    let repeats = match a.number("repeat")? {
+        None => 3,
+        Some(n) if n >= 1.0 && n.fract() == 0.0 => n as usize,
+        Some(n) => bail!("--repeat expects a whole number ≥ 1, found {n}"),
+    };
+    a.finish()?;
+    let (human_to_dog, skipped) = match evaluate::data_dir(data) {
+        Ok(dir) => (Some(human_to_dog(&dir, repeats)?), None),
+        Err(e) => (None, Some(format!("{e:#}"))),
+    };
+    let demo = demo::CASES
+        .iter()
+        .map(|case| demo_case(case, repeats))
+        .collect::<Result<Vec<_>>>()?;
+    let bench = Bench {
+        release_build: !cfg!(debug_assertions),
+        repeats,
+        human_to_dog,
+        skipped,
+        demo,
+        peak_memory_kb: peak_memory_kb(),
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&bench)?);
+    } else {
+        print_tables(&bench);
+    }
+    Ok(0)
 }

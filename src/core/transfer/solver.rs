@@ -182,13 +182,29 @@ fn add_constraint_curvature(h: &mut DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<
 }
 
 /// Solves (H + λD) δ = −g subject to C δ = 0.
-fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64) -> Option<DVector<f64>> {
+/// Then a second-order correction (as in SQP): the constraints are re-linearised at
+/// x + δ and δ is corrected by the H-weighted least change that restores them,
+/// −H⁻¹Cᵀ(CH⁻¹Cᵀ)⁻¹ c(x + δ), so the retraction that follows moves E very little.
+fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64, x: &Coordinations) -> Option<DVector<f64>> {
     let p = h.nrows();
     let max_diag = (0..p).map(|i| h[(i, i)].abs()).fold(0.0f64, f64::max).max(1e-12);
-    let floor = 1e-6;
+    // Damping floor relative to the largest curvature: directions the data barely
+    // constrains (DOFs far from any tracked marker) must not take huge, highly
+    // nonlinear steps (measured: 200+ iterations at 1e-6, 169 at 0.1).
+    let floor = 0.1;
     let mut a = h.clone();
     for i in 0..p {
         a[(i, i)] += lambda * h[(i, i)].abs().max(floor * max_diag);
+    }
+    if c.nrows() > 0 {
+        // σCᵀC leaves the constrained step unchanged (Cδ = 0) but makes the matrix
+        // positive definite whenever the reduced Hessian is, so the exact (SQP) Newton
+        // step is usable where the full Hessian is indefinite.
+        let ctc = c.transpose() * c;
+        let ctc_max = (0..p).map(|i| ctc[(i, i)]).fold(0.0f64, f64::max);
+        if ctc_max > 0.0 {
+            a += ctc * (10.0 * max_diag / ctc_max);
+        }
     }
     let ch = a.cholesky()?;
     let delta0 = -ch.solve(g);
@@ -201,8 +217,25 @@ fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64
     for i in 0..s.nrows() {
         s[(i, i)] += ridge;
     }
-    let mu = s.cholesky()?.solve(&(c * &delta0));
-    Some(delta0 - y * mu)
+    let s_chol = s.cholesky()?;
+    let mu = s_chol.solve(&(c * &delta0));
+    let delta = delta0 - &y * mu;
+    let (d, l) = x.coordinations.shape();
+    let moved = Coordinations::from_vector(&(x.to_vector() + &delta), d, l);
+    let violation = constraint_values(x, &moved);
+    Some(delta - y * s_chol.solve(&violation))
+}
+
+/// f_aᵀ f_b at `at` for the column pairs that `tangent_constraints(x)` constrains.
+fn constraint_values(x: &Coordinations, at: &Coordinations) -> DVector<f64> {
+    let (f, g) = (&x.coordinations, &at.coordinations);
+    let l = f.ncols();
+    let values: Vec<f64> = (0..l)
+        .flat_map(|a| (a + 1..l).map(move |b| (a, b)))
+        .filter(|&(a, b)| f.column(a).norm() > 1e-10 && f.column(b).norm() > 1e-10)
+        .map(|(a, b)| g.column(a).dot(&g.column(b)))
+        .collect();
+    DVector::from_vec(values)
 }
 
 const MAX_DAMPING: f64 = 1e16;
@@ -278,7 +311,7 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
         let x_vec = x.to_vector();
         let mut accepted = None;
         while lambda <= MAX_DAMPING {
-            let Some(delta) = damped_step(&hessian, &ne.gradient, &c, lambda) else {
+            let Some(delta) = damped_step(&hessian, &ne.gradient, &c, lambda, &x) else {
                 if newton {
                     break; // not positive definite: redo this iteration with Gauss–Newton
                 }
@@ -287,7 +320,8 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
                 continue;
             };
             let predicted = predicted_decrease(&hessian, &ne.gradient, &delta);
-            let candidate = orthogonalized(Coordinations::from_vector(&(&x_vec + &delta), d, l), settings.orthogonal);
+            let raw = Coordinations::from_vector(&(&x_vec + &delta), d, l);
+            let candidate = orthogonalized(raw, settings.orthogonal);
             let t = evaluate(problem, &candidate);
             let actual = terms.total - t.total;
             if t.total.is_finite() && actual > 0.0 {
