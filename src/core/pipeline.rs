@@ -26,7 +26,8 @@ pub struct PipelineSettings {
     /// Components L; the rule of ALGORITHM.md §3 on Q_A' when `None`.
     pub components: Option<usize>,
     pub transfer: TransferSettings,
-    /// Facing of a target without example motion: its rest pose faces +Z.
+    /// Solve B''s root speed from its planted feet (see `trajectory.rs`) instead of
+    /// scaling A''s speed (ALGORITHM.md §6, the reference).
     pub foot_planting: bool,
 }
 
@@ -37,7 +38,7 @@ impl Default for PipelineSettings {
             correspondence: CorrespondenceSettings::default(),
             components: None,
             transfer: TransferSettings::default(),
-            foot_planting: false,
+            foot_planting: true,
         }
     }
 }
@@ -103,6 +104,7 @@ pub struct Prepared {
     pub target_clip: Clip,
     pub source_new_name: String,
     pub correspondence_mode: &'static str,
+    pub foot_planting: bool,
     pub timings: Timings,
 }
 
@@ -188,7 +190,14 @@ fn tracked_markers(
             let target = DMatrix::from_fn(3, k, |r, t| sg * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r]));
             let mean_target = mean_b.as_ref().map(|mb| {
                 let i = m.target_marker;
-                [0, 1, 2].map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]))
+                let mut t = [0, 1, 2].map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]));
+                // A foot keeps its mean height: B stands on the same ground whatever A
+                // does with the marker it follows (a human's hands lifting in a march
+                // must not lift a dog's front paws off the floor).
+                if mb[3 * i + 1] < crate::core::trajectory::FOOT_HEIGHT_H {
+                    t[1] = mb[3 * i + 1];
+                }
+                t
             });
             TrackedMarker {
                 marker: m.target_marker,
@@ -270,40 +279,20 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         target_clip,
         source_new_name: request.source_new.name.clone(),
         correspondence_mode: s.correspondence.mode.name(),
+        foot_planting: s.foot_planting,
         timings,
     })
-}
-
-/// B's ground trajectory and heading for Q_B' (ALGORITHM.md §6): A''s travel-frame
-/// velocity scaled by the ratio of B's to A's mean speed (in body scales per second),
-/// turning as A' turns.
-pub fn root_trajectory(p: &Prepared) -> (Vec<[f64; 2]>, Vec<f64>) {
-    let a2 = &p.source_new_analysis;
-    let speed_a = p.source_analysis.mean_speed_h_per_sec();
-    let ratio = match &p.target_analysis {
-        Some(b) if speed_a > 1e-9 => b.mean_speed_h_per_sec() / speed_a,
-        _ => 1.0,
-    };
-    let h_b = p.target_scale();
-    let c_b = p.target_travel_angle();
-    let mut ground = Vec::with_capacity(a2.frames);
-    let mut heading = Vec::with_capacity(a2.frames);
-    let mut pos = [0.0, 0.0];
-    for t in 0..a2.frames {
-        let turn = a2.heading[t] - a2.heading[0];
-        heading.push(c_b + turn);
-        ground.push(pos);
-        let u = a2.ground_velocity[t];
-        let w = crate::core::character::rotate_ground([u[0] * ratio, u[1] * ratio], -turn);
-        pos = [pos[0] + w[0] * h_b / a2.fps, pos[1] + w[1] * h_b / a2.fps];
-    }
-    (ground, heading)
 }
 
 /// Q_B' on B's skeleton from a solution (any iterate), at the common rate.
 pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
     let q = x.motion(&p.problem.eigenmotion);
-    let (ground, heading) = root_trajectory(p);
+    let (ground, heading) = crate::core::trajectory::root_trajectory(p, &q);
+    let q = if p.foot_planting {
+        crate::core::footplant::plant_feet(p, &q, &ground, &heading)
+    } else {
+        q
+    };
     let h_b = p.target_scale();
     let poses = (0..q.ncols())
         .map(|t| {

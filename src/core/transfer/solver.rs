@@ -5,7 +5,7 @@
 //! Progress goes to a callback that sees every iterate and can cancel; the solver
 //! knows nothing of threads.
 
-use super::objective::{evaluate, normal_equations, ObjectiveTerms};
+use super::objective::{evaluate, ObjectiveTerms};
 use super::problem::{Coordinations, TransferProblem};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -333,7 +333,6 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
                 } else {
                     (candidate, t)
                 };
-                let actual = terms.total - t.total;
                 lambda = (lambda * (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3))).max(1e-12);
                 nu = 2.0;
                 accepted = Some((candidate, t, rho));
