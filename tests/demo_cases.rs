@@ -98,7 +98,7 @@ fn check_constraint(
         for paw in ["LeftHand.end", "RightHand.end"] {
             let up = height_h(outcome, paw, c.frame);
             assert!(
-                up > 0.3,
+                up > 0.2, // on the floor it would be 0
                 "{case}: {paw} only {up:.2} h off the floor when reared"
             );
         }

@@ -6,7 +6,9 @@ use motion_analogies::core::import::{load_clip, ImportOptions};
 
 #[test]
 fn every_bvh_in_the_data_set_loads() {
-    let Some(dir) = common::mocap_dir() else { return };
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
     let mut count = 0;
     for sub in ["human", "quadruped"] {
         for entry in std::fs::read_dir(dir.join(sub)).unwrap() {
@@ -14,7 +16,12 @@ fn every_bvh_in_the_data_set_loads() {
             if path.extension().is_some_and(|e| e == "bvh") {
                 let clip = load_clip(&path, &ImportOptions::default()).unwrap();
                 assert!(clip.frame_count() > 100, "{}", path.display());
-                assert!([30.0, 60.0, 120.0].contains(&clip.fps), "{} at {}", path.display(), clip.fps);
+                assert!(
+                    [30.0, 60.0, 120.0].contains(&clip.fps),
+                    "{} at {}",
+                    path.display(),
+                    clip.fps
+                );
                 count += 1;
             }
         }
@@ -24,17 +31,37 @@ fn every_bvh_in_the_data_set_loads() {
 
 #[test]
 fn bandai_feet_reach_the_floor_and_dog_hips_are_near_41_cm() {
-    let Some(dir) = common::mocap_dir() else { return };
-    let human = load_clip(&dir.join("human/bandai1_walk_normal_001.bvh"), &ImportOptions::default()).unwrap();
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let human = load_clip(
+        &dir.join("human/bandai1_walk_normal_001.bvh"),
+        &ImportOptions::default(),
+    )
+    .unwrap();
     let toe = human.skeleton.find("Toes_L").unwrap();
-    let min_toe = human.world_positions().iter().map(|p| p[toe].y).fold(f64::MAX, f64::min);
-    assert!((-1.0..6.0).contains(&min_toe), "lowest left toe {min_toe} cm");
-    let dog = load_clip(&dir.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"), &ImportOptions::default()).unwrap();
+    let min_toe = human
+        .world_positions()
+        .iter()
+        .map(|p| p[toe].y)
+        .fold(f64::MAX, f64::min);
+    assert!(
+        (-1.0..6.0).contains(&min_toe),
+        "lowest left toe {min_toe} cm"
+    );
+    let dog = load_clip(
+        &dir.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"),
+        &ImportOptions::default(),
+    )
+    .unwrap();
     let dog = dog.trimmed_secs(1.6, 9.4).resampled(30.0);
     let hips = dog.skeleton.find("Hips").unwrap();
     let positions = dog.world_positions();
     let mean_hips = positions.iter().map(|p| p[hips].y).sum::<f64>() / positions.len() as f64;
-    assert!((35.0..50.0).contains(&mean_hips), "dog hips at {mean_hips} cm");
+    assert!(
+        (35.0..50.0).contains(&mean_hips),
+        "dog hips at {mean_hips} cm"
+    );
     let ch = Character::new(dog.skeleton.clone(), Some(&dog));
     let a = ch.analyze(&dog).unwrap();
     eprintln!(
@@ -53,6 +80,11 @@ fn bandai_feet_reach_the_floor_and_dog_hips_are_near_41_cm() {
     let w0 = dog.world_transforms(10);
     let w1 = dog.skeleton.world_transforms(&pose);
     for (x, y) in w0.iter().zip(&w1) {
-        assert!((x.position - y.position).length() < 1e-6 * a.h, "{:?} vs {:?}", x.position, y.position);
+        assert!(
+            (x.position - y.position).length() < 1e-6 * a.h,
+            "{:?} vs {:?}",
+            x.position,
+            y.position
+        );
     }
 }

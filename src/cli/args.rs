@@ -30,7 +30,11 @@ impl Args {
             }
         }
         let used = vec![false; options.len()];
-        Ok(Args { positional, options, used })
+        Ok(Args {
+            positional,
+            options,
+            used,
+        })
     }
 
     pub fn value(&mut self, name: &str) -> Option<String> {
@@ -40,7 +44,8 @@ impl Args {
     }
 
     pub fn required(&mut self, name: &str) -> Result<String> {
-        self.value(name).ok_or_else(|| anyhow::anyhow!("--{name} is required"))
+        self.value(name)
+            .ok_or_else(|| anyhow::anyhow!("--{name} is required"))
     }
 
     pub fn flag(&mut self, name: &str) -> bool {
@@ -69,7 +74,13 @@ impl Args {
 
     /// Fails on options nobody asked for (a typo must not be silently ignored).
     pub fn finish(&self) -> Result<()> {
-        if let Some((n, _)) = self.options.iter().zip(&self.used).find(|(_, u)| !**u).map(|(o, _)| o) {
+        if let Some((n, _)) = self
+            .options
+            .iter()
+            .zip(&self.used)
+            .find(|(_, u)| !**u)
+            .map(|(o, _)| o)
+        {
             bail!("unknown option --{n}; see 'motion-analogies help'");
         }
         Ok(())
@@ -78,7 +89,9 @@ impl Args {
 
 /// Parses `START:END` in seconds.
 pub fn time_range(s: &str) -> Result<(f64, f64)> {
-    let (a, b) = s.split_once(':').ok_or_else(|| anyhow::anyhow!("expected START:END in seconds, found '{s}'"))?;
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| anyhow::anyhow!("expected START:END in seconds, found '{s}'"))?;
     let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
     if !(a.is_finite() && b.is_finite() && b > a && a >= 0.0) {
         bail!("expected 0 ≤ START < END, found '{s}'");

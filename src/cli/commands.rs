@@ -27,12 +27,15 @@ USAGE
                    [--source-range S:E] [--source-new-range S:E] [--target-range S:E]
                    [--pairs pairs.json] [--constraints constraints.json]
                    [--mode structural|paper|aligned] [--threshold S] [--components L]
-                   [--no-orthogonal] [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
+                   [--no-orthogonal] [--no-foot-planting] [--mean-shift W] [--reference]
+                   [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
   motion-analogies evaluate [--data DIR] [--json]
-  motion-analogies bench [--data DIR] [--json]
+  motion-analogies bench [--data DIR] [--json] [--repeat N]
   motion-analogies demo CASE --out DIR      (CASE: child-march, dog-march, dog-march-pose,
                                              dog-sneaky, spider-walk, spider-march, all)
 
+--reference runs the paper's formulation as ALGORITHM.md fixes it (paper-mode
+correspondence, no mean-shift term, the §6 root speed without foot planting).
 Clips are BVH (.bvh, centimetres unless --units-m sets metres per unit) or glTF 2.0
 (.gltf, .glb). Ranges are in seconds. Marker names: JOINT, JOINT.end, PARENT~CHILD.
 ";
@@ -58,15 +61,28 @@ pub fn run(raw: &[String]) -> Result<i32> {
 }
 
 /// Loads a clip with an optional animation name and time range.
-pub fn load(path: &Path, animation: Option<String>, range: Option<String>, metres_per_unit: Option<f64>) -> Result<Clip> {
-    let options = ImportOptions { animation, metres_per_unit };
+pub fn load(
+    path: &Path,
+    animation: Option<String>,
+    range: Option<String>,
+    metres_per_unit: Option<f64>,
+) -> Result<Clip> {
+    let options = ImportOptions {
+        animation,
+        metres_per_unit,
+    };
     let clip = load_clip(path, &options)?;
     Ok(match range {
         Some(r) => {
             let (a, b) = time_range(&r)?;
             let c = clip.trimmed_secs(a, b);
             if c.frame_count() < 2 {
-                bail!("{}: the range {r} keeps {} frame(s) of a {:.2} s clip", path.display(), c.frame_count(), clip.duration_secs());
+                bail!(
+                    "{}: the range {r} keeps {} frame(s) of a {:.2} s clip",
+                    path.display(),
+                    c.frame_count(),
+                    clip.duration_secs()
+                );
             }
             c
         }
@@ -100,7 +116,9 @@ fn inspect(raw: &[String]) -> Result<i32> {
     let animation = a.value("animation");
     let units = a.number("units-m")?;
     a.finish()?;
-    let [path] = a.positional() else { bail!("inspect takes one CLIP\n\n{USAGE}") };
+    let [path] = a.positional() else {
+        bail!("inspect takes one CLIP\n\n{USAGE}")
+    };
     let path = PathBuf::from(path);
     let clip = load(&path, animation, None, units)?;
     let resampled = clip.resampled(pipeline::DEFAULT_FPS);
@@ -120,18 +138,32 @@ fn inspect(raw: &[String]) -> Result<i32> {
         duration_secs: clip.duration_secs(),
         body_root: ch.skeleton.joints[ch.body_root].name.clone(),
         body_scale: analysis.as_ref().map_or(ch.example_scale, |x| x.h),
-        body_scale_m: analysis.as_ref().map_or(ch.example_scale, |x| x.h) * clip.skeleton.metres_per_unit,
+        body_scale_m: analysis.as_ref().map_or(ch.example_scale, |x| x.h)
+            * clip.skeleton.metres_per_unit,
         mean_speed_h_per_sec: analysis.as_ref().map_or(0.0, |x| x.mean_speed_h_per_sec()),
         has_mesh: clip.mesh.is_some(),
-        animations: if is_gltf { crate::core::import::gltf::animation_names(&path)? } else { Vec::new() },
+        animations: if is_gltf {
+            crate::core::import::gltf::animation_names(&path)?
+        } else {
+            Vec::new()
+        },
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&info)?);
     } else {
         println!("{}  ({})", info.name, info.file);
-        println!("  joints {} (+{} end sites), channels {}, body DOFs {}, markers {}", info.joints, info.end_sites, info.dofs, info.body_dofs, info.markers);
-        println!("  {} frames at {} fps ({:.2} s)", info.frames, info.fps, info.duration_secs);
-        println!("  body root {}, body scale h = {:.3} units ({:.3} m), speed {:.2} h/s", info.body_root, info.body_scale, info.body_scale_m, info.mean_speed_h_per_sec);
+        println!(
+            "  joints {} (+{} end sites), channels {}, body DOFs {}, markers {}",
+            info.joints, info.end_sites, info.dofs, info.body_dofs, info.markers
+        );
+        println!(
+            "  {} frames at {} fps ({:.2} s)",
+            info.frames, info.fps, info.duration_secs
+        );
+        println!(
+            "  body root {}, body scale h = {:.3} units ({:.3} m), speed {:.2} h/s",
+            info.body_root, info.body_scale, info.body_scale_m, info.mean_speed_h_per_sec
+        );
         if !info.animations.is_empty() {
             println!("  animations: {}", info.animations.join(", "));
         }
@@ -144,8 +176,9 @@ fn inspect(raw: &[String]) -> Result<i32> {
 
 fn correspondence_settings(a: &mut Args, settings: &mut PipelineSettings) -> Result<()> {
     if let Some(m) = a.value("mode") {
-        settings.correspondence.mode =
-            CorrespondenceMode::parse(&m).ok_or_else(|| anyhow::anyhow!("--mode expects structural, paper or aligned, found '{m}'"))?;
+        settings.correspondence.mode = CorrespondenceMode::parse(&m).ok_or_else(|| {
+            anyhow::anyhow!("--mode expects structural, paper or aligned, found '{m}'")
+        })?;
     }
     settings.correspondence.threshold = a.number("threshold")?;
     Ok(())
@@ -156,24 +189,63 @@ fn correspond(raw: &[String]) -> Result<i32> {
     let mut settings = PipelineSettings::default();
     correspondence_settings(&mut a, &mut settings)?;
     let units = a.number("units-m")?;
-    let source = load(Path::new(&a.required("source")?), a.value("source-animation"), a.value("source-range"), units)?;
-    let target = load(Path::new(&a.required("target")?), a.value("target-animation"), a.value("target-range"), units)?;
+    let source = load(
+        Path::new(&a.required("source")?),
+        a.value("source-animation"),
+        a.value("source-range"),
+        units,
+    )?;
+    let target = load(
+        Path::new(&a.required("target")?),
+        a.value("target-animation"),
+        a.value("target-range"),
+        units,
+    )?;
     let out = a.value("out");
     a.finish()?;
-    let (sc, tc) = (source.resampled(settings.fps), target.resampled(settings.fps));
-    let (sa, ta) = (Character::new(sc.skeleton.clone(), Some(&sc)), Character::new(tc.skeleton.clone(), Some(&tc)));
+    let (sc, tc) = (
+        source.resampled(settings.fps),
+        target.resampled(settings.fps),
+    );
+    let (sa, ta) = (
+        Character::new(sc.skeleton.clone(), Some(&sc)),
+        Character::new(tc.skeleton.clone(), Some(&tc)),
+    );
     let (san, tan) = (sa.analyze(&sc)?, ta.analyze(&tc)?);
     let c = pipeline::correspond(&sa, &san, &ta, Some(&tan), &[], &settings.correspondence)?;
-    println!("{:>28}  {:<28} {:>6} {:>5} {:>6}", "target marker", "source marker", "score", "sign", "gain");
+    println!(
+        "{:>28}  {:<28} {:>6} {:>5} {:>6}",
+        "target marker", "source marker", "score", "sign", "gain"
+    );
     let mut pairs = Vec::new();
     for m in &c.matches {
-        let (t, s) = (&ta.markers.markers[m.target_marker].name, &sa.markers.markers[m.source_marker].name);
-        println!("{t:>28}  {s:<28} {:>6.3} {:>+5.0} {:>6.3}", m.score, m.sign, m.gain);
-        pairs.push(ManualPair { target: t.clone(), source: s.clone(), sign: Some(m.sign), gain: Some(m.gain) });
+        let (t, s) = (
+            &ta.markers.markers[m.target_marker].name,
+            &sa.markers.markers[m.source_marker].name,
+        );
+        println!(
+            "{t:>28}  {s:<28} {:>6.3} {:>+5.0} {:>6.3}",
+            m.score, m.sign, m.gain
+        );
+        pairs.push(ManualPair {
+            target: t.clone(),
+            source: s.clone(),
+            sign: Some(m.sign),
+            gain: Some(m.gain),
+        });
     }
-    println!("{} of {} target markers matched ({} mode)", c.matches.len(), ta.markers.len(), settings.correspondence.mode.name());
+    println!(
+        "{} of {} target markers matched ({} mode)",
+        c.matches.len(),
+        ta.markers.len(),
+        settings.correspondence.mode.name()
+    );
     if let Some(out) = out {
-        export::write_atomically(Path::new(&out), serde_json::to_string_pretty(&pairs)?.as_bytes()).with_context(|| format!("writing {out}"))?;
+        export::write_atomically(
+            Path::new(&out),
+            serde_json::to_string_pretty(&pairs)?.as_bytes(),
+        )
+        .with_context(|| format!("writing {out}"))?;
         println!("wrote {out}");
     }
     Ok(0)
@@ -186,11 +258,19 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &str) -> Result<T> {
 
 /// Writes Q_B' by extension (.glb, .gltf + .bin, .bvh).
 pub fn write_clip(path: &Path, clip: &Clip) -> Result<()> {
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("glb" | "gltf") => export::gltf::write(path, clip)?,
         Some("bvh") => export::write_atomically(path, export::bvh::to_bvh_string(clip).as_bytes())
             .with_context(|| format!("writing {}", path.display()))?,
-        _ => bail!("{}: the output must end in .glb, .gltf or .bvh", path.display()),
+        _ => bail!(
+            "{}: the output must end in .glb, .gltf or .bvh",
+            path.display()
+        ),
     }
     Ok(())
 }
@@ -209,7 +289,10 @@ pub fn run_job(job: &Job) -> Result<report::TransferReport> {
     let quiet = job.quiet;
     let mut outcome = pipeline::run(&job.request, |it| {
         if !quiet {
-            eprint!("\r  iteration {:>3}: E = {:.6}   ", it.iteration, it.terms.total);
+            eprint!(
+                "\r  iteration {:>3}: E = {:.6}   ",
+                it.iteration, it.terms.total
+            );
         }
         ControlFlow::Continue(())
     })?;
@@ -224,9 +307,15 @@ pub fn run_job(job: &Job) -> Result<report::TransferReport> {
     t.import = job.import_secs;
     t.export = export_start.elapsed().as_secs_f64();
     t.total = job.import_secs + started.elapsed().as_secs_f64();
-    let r = report::build(&outcome.prepared, &outcome.result, &outcome.clip, outcome.prepared.timings);
+    let r = report::build(
+        &outcome.prepared,
+        &outcome.result,
+        &outcome.clip,
+        outcome.prepared.timings,
+    );
     if let Some(path) = &job.report {
-        export::write_atomically(path, serde_json::to_string_pretty(&r)?.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+        export::write_atomically(path, serde_json::to_string_pretty(&r)?.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     if !quiet {
         println!(
@@ -249,7 +338,10 @@ pub fn run_job(job: &Job) -> Result<report::TransferReport> {
 }
 
 fn transfer(raw: &[String]) -> Result<i32> {
-    let mut a = Args::parse(raw, &["no-orthogonal", "quiet"])?;
+    let mut a = Args::parse(
+        raw,
+        &["no-orthogonal", "quiet", "reference", "no-foot-planting"],
+    )?;
     let started = Instant::now();
     let mut settings = PipelineSettings::default();
     correspondence_settings(&mut a, &mut settings)?;
@@ -260,26 +352,73 @@ fn transfer(raw: &[String]) -> Result<i32> {
         settings.components = Some(l as usize);
     }
     settings.transfer.orthogonal = !a.flag("no-orthogonal");
+    if a.flag("reference") {
+        // The paper's formulation exactly as ALGORITHM.md fixes it.
+        settings.correspondence.mode = CorrespondenceMode::Paper;
+        settings.transfer.w_mean_shift = 0.0;
+        settings.transfer.w_pose = 100.0;
+        settings.foot_planting = false;
+    }
+    if a.flag("no-foot-planting") {
+        settings.foot_planting = false;
+    }
+    if let Some(w) = a.number("mean-shift")? {
+        settings.transfer.w_mean_shift = w;
+    }
     let quiet = a.flag("quiet");
     let units = a.number("units-m")?;
-    let source = load(Path::new(&a.required("source")?), a.value("source-animation"), a.value("source-range"), units)?;
-    let source_new = load(Path::new(&a.required("source-new")?), a.value("source-new-animation"), a.value("source-new-range"), units)?;
+    let source = load(
+        Path::new(&a.required("source")?),
+        a.value("source-animation"),
+        a.value("source-range"),
+        units,
+    )?;
+    let source_new = load(
+        Path::new(&a.required("source-new")?),
+        a.value("source-new-animation"),
+        a.value("source-new-range"),
+        units,
+    )?;
     let (target_path, has_example) = match (a.value("target"), a.value("target-skeleton")) {
         (Some(t), None) => (t, true),
         (None, Some(t)) => (t, false),
         _ => bail!("give exactly one of --target (with its example motion) or --target-skeleton"),
     };
-    let target = load(Path::new(&target_path), a.value("target-animation"), a.value("target-range"), units)?;
-    let pairs: Vec<ManualPair> = a.value("pairs").map(|p| read_json(&p)).transpose()?.unwrap_or_default();
-    let constraints: Vec<PoseConstraint> = a.value("constraints").map(|p| read_json(&p)).transpose()?.unwrap_or_default();
+    let target = load(
+        Path::new(&target_path),
+        a.value("target-animation"),
+        a.value("target-range"),
+        units,
+    )?;
+    let pairs: Vec<ManualPair> = a
+        .value("pairs")
+        .map(|p| read_json(&p))
+        .transpose()?
+        .unwrap_or_default();
+    let constraints: Vec<PoseConstraint> = a
+        .value("constraints")
+        .map(|p| read_json(&p))
+        .transpose()?
+        .unwrap_or_default();
     let out = PathBuf::from(a.required("out")?);
     let report = a.value("report").map(PathBuf::from);
     a.finish()?;
     if !has_example {
-        println!("target without example motion: using the {} manual pair(s) only", pairs.len());
+        println!(
+            "target without example motion: using the {} manual pair(s) only",
+            pairs.len()
+        );
     }
     let job = Job {
-        request: TransferRequest { source, source_new, target, target_has_example: has_example, pairs, constraints, settings },
+        request: TransferRequest {
+            source,
+            source_new,
+            target,
+            target_has_example: has_example,
+            pairs,
+            constraints,
+            settings,
+        },
         outputs: vec![out],
         report,
         quiet,

@@ -90,7 +90,9 @@ pub enum AnalysisError {
         got: usize,
         expected: usize,
     },
-    #[error("clip '{clip}' has {frames} frame(s); at least {needed} are needed for eigen analysis")]
+    #[error(
+        "clip '{clip}' has {frames} frame(s); at least {needed} are needed for eigen analysis"
+    )]
     TooShort {
         clip: String,
         frames: usize,
@@ -120,13 +122,17 @@ fn headings(worlds: &[Vec<WorldTransform>], root: usize, fps: f64) -> Vec<f64> {
 /// Body scale h: mean body-root height minus the ground height, the 2nd percentile of
 /// all joint heights (ALGORITHM.md §2).
 pub fn body_scale(worlds: &[Vec<WorldTransform>], root: usize) -> (f64, f64) {
-    let mut heights: Vec<f64> = worlds.iter().flat_map(|w| w.iter().map(|t| t.position.y)).collect();
+    let mut heights: Vec<f64> = worlds
+        .iter()
+        .flat_map(|w| w.iter().map(|t| t.position.y))
+        .collect();
     heights.sort_by(f64::total_cmp);
     let ground = heights
         .get(((heights.len() as f64 - 1.0) * 0.02).round() as usize)
         .copied()
         .unwrap_or(0.0);
-    let mean_root = worlds.iter().map(|w| w[root].position.y).sum::<f64>() / worlds.len().max(1) as f64;
+    let mean_root =
+        worlds.iter().map(|w| w[root].position.y).sum::<f64>() / worlds.len().max(1) as f64;
     (mean_root - ground, ground)
 }
 
@@ -172,7 +178,11 @@ impl Character {
                 let rots: Vec<DQuat> = clip.poses.iter().map(|p| p.rotations[j]).collect();
                 *r = math::mean_rotation(&rots);
             }
-            let worlds: Vec<_> = clip.poses.iter().map(|p| skeleton.world_transforms(p)).collect();
+            let worlds: Vec<_> = clip
+                .poses
+                .iter()
+                .map(|p| skeleton.world_transforms(p))
+                .collect();
             let heading = headings(&worlds, body_root, clip.fps);
             let body: Vec<DQuat> = worlds
                 .iter()
@@ -191,7 +201,12 @@ impl Character {
             let count = if j == body_root {
                 3
             } else if skeleton.is_descendant(j, body_root) && joint.rotation_order.is_some() {
-                match joint.channels.iter().filter(|c| matches!(c, Channel::Rotation(_))).count() {
+                match joint
+                    .channels
+                    .iter()
+                    .filter(|c| matches!(c, Channel::Rotation(_)))
+                    .count()
+                {
                     0 => 3,
                     k => k,
                 }
@@ -207,19 +222,31 @@ impl Character {
                     continue;
                 }
                 let first = clip.poses[0].translations[j];
-                if clip.poses.iter().any(|p| (p.translations[j] - first).length() > 1e-6 * (1.0 + first.length())) {
+                if clip
+                    .poses
+                    .iter()
+                    .any(|p| (p.translations[j] - first).length() > 1e-6 * (1.0 + first.length()))
+                {
                     dofs.extend((0..3).map(|axis| DofKind::Translation { joint: j, axis }));
                 }
             }
         }
         let example_scale = match example {
             Some(clip) => {
-                let worlds: Vec<_> = clip.poses.iter().map(|p| skeleton.world_transforms(p)).collect();
+                let worlds: Vec<_> = clip
+                    .poses
+                    .iter()
+                    .map(|p| skeleton.world_transforms(p))
+                    .collect();
                 body_scale(&worlds, body_root).0
             }
             None => body_scale(&[skeleton.world_transforms(&fixed_pose)], body_root).0,
         };
-        let example_scale = if example_scale > 1e-9 { example_scale } else { 1.0 };
+        let example_scale = if example_scale > 1e-9 {
+            example_scale
+        } else {
+            1.0
+        };
         let markers = MarkerSet::new(&skeleton, body_root, example_scale);
         Character {
             skeleton,
@@ -250,10 +277,18 @@ impl Character {
         match self.dofs[dof] {
             DofKind::RootHeight => format!("{}.height", self.skeleton.joints[self.body_root].name),
             DofKind::Rotation { joint, channel } => {
-                format!("{}.{}rot", self.skeleton.joints[joint].name, self.orders[joint].0[channel].letter())
+                format!(
+                    "{}.{}rot",
+                    self.skeleton.joints[joint].name,
+                    self.orders[joint].0[channel].letter()
+                )
             }
             DofKind::Translation { joint, axis } => {
-                format!("{}.{}pos", self.skeleton.joints[joint].name, ["X", "Y", "Z"][axis])
+                format!(
+                    "{}.{}pos",
+                    self.skeleton.joints[joint].name,
+                    ["X", "Y", "Z"][axis]
+                )
             }
         }
     }
@@ -276,32 +311,44 @@ impl Character {
             });
         }
         let root = self.body_root;
-        let worlds: Vec<Vec<WorldTransform>> = clip.poses.iter().map(|p| self.skeleton.world_transforms(p)).collect();
+        let worlds: Vec<Vec<WorldTransform>> = clip
+            .poses
+            .iter()
+            .map(|p| self.skeleton.world_transforms(p))
+            .collect();
         let heading = headings(&worlds, root, clip.fps);
         let (h, ground_height) = body_scale(&worlds, root);
-        if !(h > 1e-9) || !h.is_finite() {
+        if h.is_nan() || h <= 1e-9 || !h.is_finite() {
             return Err(AnalysisError::Degenerate {
                 clip: clip.name.clone(),
                 message: format!("its body root never rises above the ground (body scale {h:.3e}); check the up axis"),
             });
         }
-        let root_ground: Vec<[f64; 2]> = worlds.iter().map(|w| [w[root].position.x, w[root].position.z]).collect();
-        let velocity_heading = ground_velocity_in_heading(&root_ground, &heading, clip.fps, h);
-        let mean = velocity_heading
+        let root_ground: Vec<[f64; 2]> = worlds
             .iter()
-            .fold([0.0, 0.0], |a, v| [a[0] + v[0] / k as f64, a[1] + v[1] / k as f64]);
-        let travel_angle = if (mean[0] * mean[0] + mean[1] * mean[1]).sqrt() < MIN_TRAVEL_SPEED_H_PER_SEC {
-            0.0
-        } else {
-            (-mean[0]).atan2(mean[1])
-        };
-        let ground_velocity = velocity_heading.iter().map(|v| rotate_y_2d(*v, travel_angle)).collect();
+            .map(|w| [w[root].position.x, w[root].position.z])
+            .collect();
+        let velocity_heading = ground_velocity_in_heading(&root_ground, &heading, clip.fps, h);
+        let mean = velocity_heading.iter().fold([0.0, 0.0], |a, v| {
+            [a[0] + v[0] / k as f64, a[1] + v[1] / k as f64]
+        });
+        let travel_angle =
+            if (mean[0] * mean[0] + mean[1] * mean[1]).sqrt() < MIN_TRAVEL_SPEED_H_PER_SEC {
+                0.0
+            } else {
+                (-mean[0]).atan2(mean[1])
+            };
+        let ground_velocity = velocity_heading
+            .iter()
+            .map(|v| rotate_y_2d(*v, travel_angle))
+            .collect();
         let m = self.markers.len();
         let mut markers = DMatrix::zeros(3 * m, k);
         let mut body_dofs = DMatrix::zeros(self.dof_count(), k);
         let mut prev = vec![[0.0; 3]; self.skeleton.len()];
         for t in 0..k {
-            let to_travel = DQuat::from_rotation_y(travel_angle) * DQuat::from_rotation_y(-heading[t]);
+            let to_travel =
+                DQuat::from_rotation_y(travel_angle) * DQuat::from_rotation_y(-heading[t]);
             let origin = DVec3::new(root_ground[t][0], ground_height, root_ground[t][1]);
             for (i, marker) in self.markers.markers.iter().enumerate() {
                 let p = worlds[t][marker.joint].transform_point(marker.point_in_joint);
@@ -316,13 +363,19 @@ impl Character {
                     DofKind::RootHeight => (worlds[t][root].position.y - ground_height) / h,
                     DofKind::Rotation { joint, channel } => {
                         if channel == 0 {
-                            let local = if joint == root { body_rotation } else { clip.poses[t].rotations[joint] };
+                            let local = if joint == root {
+                                body_rotation
+                            } else {
+                                clip.poses[t].rotations[joint]
+                            };
                             let rel = self.reference_rotations[joint].inverse() * local;
                             prev[joint] = self.orders[joint].from_quat_near(rel, prev[joint]);
                         }
                         prev[joint][channel]
                     }
-                    DofKind::Translation { joint, axis } => clip.poses[t].translations[joint][axis] / h,
+                    DofKind::Translation { joint, axis } => {
+                        clip.poses[t].translations[joint][axis] / h
+                    }
                 };
             }
         }
@@ -355,14 +408,24 @@ impl Character {
     /// given body DOF vector.
     pub fn joint_rotation(&self, q: &[f64], joint: usize) -> DQuat {
         match self.rotation_dof(joint) {
-            Some(_) => self.reference_rotations[joint] * self.orders[joint].to_quat(self.euler_angles(q, joint)),
+            Some(_) => {
+                self.reference_rotations[joint]
+                    * self.orders[joint].to_quat(self.euler_angles(q, joint))
+            }
             None => self.fixed_pose.rotations[joint],
         }
     }
 
     /// A full pose from body DOFs plus the root's world heading and ground position
     /// (file units): the inverse of `analyze` (ALGORITHM.md §6).
-    pub fn pose_from_body_dofs(&self, q: &[f64], heading: f64, root_ground: [f64; 2], h: f64, ground: f64) -> Pose {
+    pub fn pose_from_body_dofs(
+        &self,
+        q: &[f64],
+        heading: f64,
+        root_ground: [f64; 2],
+        h: f64,
+        ground: f64,
+    ) -> Pose {
         let root = self.body_root;
         let mut pose = self.fixed_pose.clone();
         for (j, joint) in self.skeleton.joints.iter().enumerate() {
@@ -396,13 +459,21 @@ fn rotate_y_2d(v: [f64; 2], angle: f64) -> [f64; 2] {
 
 /// Root ground velocity per frame, rotated by minus the heading, in h per second
 /// (central differences).
-fn ground_velocity_in_heading(ground: &[[f64; 2]], heading: &[f64], fps: f64, h: f64) -> Vec<[f64; 2]> {
+fn ground_velocity_in_heading(
+    ground: &[[f64; 2]],
+    heading: &[f64],
+    fps: f64,
+    h: f64,
+) -> Vec<[f64; 2]> {
     let k = ground.len();
     (0..k)
         .map(|t| {
             let (a, b) = (t.saturating_sub(1), (t + 1).min(k - 1));
             let dt = (b - a) as f64 / fps;
-            let v = [(ground[b][0] - ground[a][0]) / dt / h, (ground[b][1] - ground[a][1]) / dt / h];
+            let v = [
+                (ground[b][0] - ground[a][0]) / dt / h,
+                (ground[b][1] - ground[a][1]) / dt / h,
+            ];
             rotate_y_2d(v, -heading[t])
         })
         .collect()

@@ -36,7 +36,13 @@ impl Clip {
     pub fn world_positions(&self) -> Vec<Vec<DVec3>> {
         self.poses
             .iter()
-            .map(|p| self.skeleton.world_transforms(p).iter().map(|w| w.position).collect())
+            .map(|p| {
+                self.skeleton
+                    .world_transforms(p)
+                    .iter()
+                    .map(|w| w.position)
+                    .collect()
+            })
             .collect()
     }
 

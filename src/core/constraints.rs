@@ -29,7 +29,11 @@ fn one() -> f64 {
 #[derive(Debug, thiserror::Error)]
 pub enum ConstraintError {
     #[error("constraint {index}: frame {frame} is outside the clip (frames 0 to {last})")]
-    FrameOutOfRange { index: usize, frame: usize, last: usize },
+    FrameOutOfRange {
+        index: usize,
+        frame: usize,
+        last: usize,
+    },
     #[error("constraint {index}: the target has no joint named '{joint}'")]
     UnknownJoint { index: usize, joint: String },
     #[error("constraint {index}: joint '{joint}' has no rotation DOFs to constrain")]
@@ -88,14 +92,20 @@ pub fn to_dof_constraints(
         }
         let mut values = Vec::new();
         for (name, angles) in &c.joints {
-            let joint = character.skeleton.find(name).ok_or_else(|| ConstraintError::UnknownJoint {
-                index,
-                joint: name.clone(),
-            })?;
-            let dof = character.rotation_dof(joint).ok_or_else(|| ConstraintError::NoDofs {
-                index,
-                joint: name.clone(),
-            })?;
+            let joint =
+                character
+                    .skeleton
+                    .find(name)
+                    .ok_or_else(|| ConstraintError::UnknownJoint {
+                        index,
+                        joint: name.clone(),
+                    })?;
+            let dof = character
+                .rotation_dof(joint)
+                .ok_or_else(|| ConstraintError::NoDofs {
+                    index,
+                    joint: name.clone(),
+                })?;
             let axes = rotation_axes(character, joint);
             if angles.len() != axes.len() {
                 return Err(ConstraintError::WrongAngleCount {
@@ -114,11 +124,14 @@ pub fn to_dof_constraints(
             let rotation = axes
                 .iter()
                 .zip(angles)
-                .fold(DQuat::IDENTITY, |r, (axis, deg)| r * axis.rotation(deg.to_radians()));
+                .fold(DQuat::IDENTITY, |r, (axis, deg)| {
+                    r * axis.rotation(deg.to_radians())
+                });
             let relative = character.reference_rotations[joint].inverse() * rotation;
             let prev = character.euler_angles(near, joint);
             let dof_angles = character.orders[joint].from_quat_near(relative, prev);
-            values.extend((0..character.rotation_channels[joint]).map(|k| (dof + k, dof_angles[k])));
+            values
+                .extend((0..character.rotation_channels[joint]).map(|k| (dof + k, dof_angles[k])));
         }
         if let Some(hgt) = c.root_height_h {
             if !hgt.is_finite() {
@@ -140,7 +153,13 @@ pub fn to_dof_constraints(
 
 /// A constraint holding every joint of `character` at the body-DOF pose `q` (e.g. a
 /// crouch made in the app), expressed in file channel angles.
-pub fn from_body_dofs(character: &Character, q: &[f64], frame: usize, weight: f64, include_root_height: bool) -> PoseConstraint {
+pub fn from_body_dofs(
+    character: &Character,
+    q: &[f64],
+    frame: usize,
+    weight: f64,
+    include_root_height: bool,
+) -> PoseConstraint {
     let mut joints = BTreeMap::new();
     for j in 0..character.skeleton.len() {
         if character.rotation_dof(j).is_none() {
@@ -150,9 +169,18 @@ pub fn from_body_dofs(character: &Character, q: &[f64], frame: usize, weight: f6
         let axes = rotation_axes(character, j);
         let angles = if axes.len() == 3 {
             let order = crate::core::math::EulerOrder([axes[0], axes[1], axes[2]]);
-            order.from_quat(rotation).iter().map(|a| a.to_degrees()).collect()
+            order
+                .from_quat(rotation)
+                .iter()
+                .map(|a| a.to_degrees())
+                .collect()
         } else {
-            character.orders[j].from_quat(rotation).iter().take(axes.len()).map(|a| a.to_degrees()).collect()
+            character.orders[j]
+                .from_quat(rotation)
+                .iter()
+                .take(axes.len())
+                .map(|a| a.to_degrees())
+                .collect()
         };
         joints.insert(character.skeleton.joints[j].name.clone(), angles);
     }

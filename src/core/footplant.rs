@@ -23,7 +23,12 @@ const PIN_MARGIN: f64 = 2.0;
 
 /// Pins planted feet; `ground` and `heading` are the root trajectory (file units,
 /// radians). Returns the corrected body DOFs.
-pub fn plant_feet(p: &Prepared, q: &DMatrix<f64>, ground: &[[f64; 2]], heading: &[f64]) -> DMatrix<f64> {
+pub fn plant_feet(
+    p: &Prepared,
+    q: &DMatrix<f64>,
+    ground: &[[f64; 2]],
+    heading: &[f64],
+) -> DMatrix<f64> {
     let feet = foot_markers(p);
     let k = q.ncols();
     if feet.is_empty() || k < 2 {
@@ -48,7 +53,8 @@ pub fn plant_feet(p: &Prepared, q: &DMatrix<f64>, ground: &[[f64; 2]], heading: 
         [r.x + ground[t][0] / h, r.z + ground[t][1] / h]
     };
     let to_travel = |t: usize, w: [f64; 2]| {
-        let x = glam::DQuat::from_rotation_y(c - heading[t]) * DVec3::new(w[0] - ground[t][0] / h, 0.0, w[1] - ground[t][1] / h);
+        let x = glam::DQuat::from_rotation_y(c - heading[t])
+            * DVec3::new(w[0] - ground[t][0] / h, 0.0, w[1] - ground[t][1] / h);
         DVec3::new(x.x, floor, x.z)
     };
     // Per foot, per frame: the anchor it is pinned to, if in contact (with a margin
@@ -77,13 +83,23 @@ pub fn plant_feet(p: &Prepared, q: &DMatrix<f64>, ground: &[[f64; 2]], heading: 
         }
     }
     let mut out = q.clone();
-    for t in 0..k {
-        let targets: Vec<(usize, DVec3)> = (0..feet.len())
-            .filter_map(|fi| anchors[fi][t].map(|w| (fi, to_travel(t, w))))
+    for (t, mut column) in out.column_iter_mut().enumerate() {
+        let targets: Vec<(usize, DVec3)> = anchors
+            .iter()
+            .enumerate()
+            .filter_map(|(fi, row)| row[t].map(|w| (fi, to_travel(t, w))))
             .collect();
         if !targets.is_empty() {
-            let solved = leg_ik(p, out.column(t).into_owned(), &feet, &targets);
-            out.set_column(t, &solved);
+            // A pose constraint at this frame wins over planting for the DOFs it holds.
+            let held: Vec<usize> = p
+                .problem
+                .constraints
+                .iter()
+                .filter(|c| c.frame == t)
+                .flat_map(|c| c.values.iter().map(|v| v.0))
+                .collect();
+            let solved = leg_ik(p, column.clone_owned(), &feet, &targets, &held);
+            column.copy_from(&solved);
         }
     }
     // Stand on the floor: B's ground is where its planted feet are.
@@ -95,7 +111,13 @@ pub fn plant_feet(p: &Prepared, q: &DMatrix<f64>, ground: &[[f64; 2]], heading: 
 
 /// Damped Gauss–Newton on the leg DOFs so that each targeted foot reaches its target
 /// (its anchor on the floor).
-fn leg_ik(p: &Prepared, mut q: DVector<f64>, feet: &[usize], targets: &[(usize, DVec3)]) -> DVector<f64> {
+fn leg_ik(
+    p: &Prepared,
+    mut q: DVector<f64>,
+    feet: &[usize],
+    targets: &[(usize, DVec3)],
+    held: &[usize],
+) -> DVector<f64> {
     let kin = &p.problem.kinematics;
     let root_dofs = 1..4;
     let mut fk = FrameKinematics::default();
@@ -106,7 +128,7 @@ fn leg_ik(p: &Prepared, mut q: DVector<f64>, feet: &[usize], targets: &[(usize, 
         for &(fi, target) in targets {
             let mut cols = Vec::new();
             kin.marker_jacobian(&fk, feet[fi], |d, j, axis| {
-                if axis.is_some() && !root_dofs.contains(&d) {
+                if axis.is_some() && !root_dofs.contains(&d) && !held.contains(&d) {
                     cols.push((d, j));
                 }
             });

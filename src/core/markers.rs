@@ -13,7 +13,9 @@ pub enum MarkerKind {
     Joint,
     EndSite,
     /// Midpoint of the bone from the marker's joint to `child`.
-    Midpoint { child: usize },
+    Midpoint {
+        child: usize,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -73,14 +73,20 @@ impl EulerOrder {
     }
 
     pub fn to_quat(self, angles: [f64; 3]) -> DQuat {
-        self.0[0].rotation(angles[0]) * self.0[1].rotation(angles[1]) * self.0[2].rotation(angles[2])
+        self.0[0].rotation(angles[0])
+            * self.0[1].rotation(angles[1])
+            * self.0[2].rotation(angles[2])
     }
 
     /// Decomposes `q` into angles in this order; of the two solutions, the one nearest
     /// `near` (modulo 2π per angle), then unwrapped to lie within π of `near`.
     pub fn from_quat_near(self, q: DQuat, near: [f64; 3]) -> [f64; 3] {
         let (a, b) = self.decompose(q);
-        let pick = if angle_distance(a, near) <= angle_distance(b, near) { a } else { b };
+        let pick = if angle_distance(a, near) <= angle_distance(b, near) {
+            a
+        } else {
+            b
+        };
         [
             unwrap_near(pick[0], near[0]),
             unwrap_near(pick[1], near[1]),
@@ -110,10 +116,7 @@ impl EulerOrder {
             )
         } else {
             // Gimbal lock: only a ± c is determined; put it all on the first angle.
-            (
-                (eps * r(k, j)).atan2(r(j, j)),
-                0.0,
-            )
+            ((eps * r(k, j)).atan2(r(j, j)), 0.0)
         };
         let first = [a, b, c];
         let second = [wrap_pi(a + PI), wrap_pi(PI - b), wrap_pi(c + PI)];
@@ -125,7 +128,11 @@ impl EulerOrder {
     pub fn channel_axes(self, angles: [f64; 3]) -> [DVec3; 3] {
         let q0 = self.0[0].rotation(angles[0]);
         let q1 = q0 * self.0[1].rotation(angles[1]);
-        [self.0[0].unit(), q0 * self.0[1].unit(), q1 * self.0[2].unit()]
+        [
+            self.0[0].unit(),
+            q0 * self.0[1].unit(),
+            q1 * self.0[2].unit(),
+        ]
     }
 }
 
@@ -240,9 +247,15 @@ mod tests {
                 let q = order.to_quat(angles);
                 let back = order.from_quat(q);
                 let q2 = order.to_quat(back);
-                assert!(q.dot(q2).abs() > 1.0 - 1e-12, "{order:?} {angles:?} -> {back:?}");
+                assert!(
+                    q.dot(q2).abs() > 1.0 - 1e-12,
+                    "{order:?} {angles:?} -> {back:?}"
+                );
                 for k in 0..3 {
-                    assert!((back[k] - angles[k]).abs() < 1e-9, "{order:?} {angles:?} {back:?}");
+                    assert!(
+                        (back[k] - angles[k]).abs() < 1e-9,
+                        "{order:?} {angles:?} {back:?}"
+                    );
                 }
             }
         }
@@ -266,7 +279,10 @@ mod tests {
             let truth = [t, 0.5 * (t * 0.7).sin(), -t * 0.5];
             let got = order.from_quat_near(order.to_quat(truth), prev);
             for c in 0..3 {
-                assert!((got[c] - truth[c]).abs() < 1e-8, "frame {k}: {got:?} vs {truth:?}");
+                assert!(
+                    (got[c] - truth[c]).abs() < 1e-8,
+                    "frame {k}: {got:?} vs {truth:?}"
+                );
             }
             prev = got;
         }
@@ -281,7 +297,10 @@ mod tests {
     #[test]
     fn mean_rotation_of_symmetric_spread_is_the_centre() {
         let c = DQuat::from_rotation_z(0.8);
-        let qs = [c * DQuat::from_rotation_x(0.2), c * DQuat::from_rotation_x(-0.2)];
+        let qs = [
+            c * DQuat::from_rotation_x(0.2),
+            c * DQuat::from_rotation_x(-0.2),
+        ];
         assert!(mean_rotation(&qs).dot(c).abs() > 1.0 - 1e-12);
     }
 }

@@ -21,7 +21,11 @@ pub struct FootSkate {
 /// horizontal speed while below `CONTACT_HEIGHT_H` (ALGORITHM.md §7). `body_root` and
 /// `h` come from the character; the ground is the clip's own (2nd percentile).
 pub fn foot_skate(clip: &Clip, body_root: usize) -> FootSkate {
-    let worlds: Vec<_> = clip.poses.iter().map(|p| clip.skeleton.world_transforms(p)).collect();
+    let worlds: Vec<_> = clip
+        .poses
+        .iter()
+        .map(|p| clip.skeleton.world_transforms(p))
+        .collect();
     if worlds.len() < 2 {
         return FootSkate::default();
     }

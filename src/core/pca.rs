@@ -55,7 +55,11 @@ impl Pca {
     /// smaller of the two Gram matrices.
     pub fn new(x: &DMatrix<f64>) -> Pca {
         let (rows, cols) = x.shape();
-        let mean = if cols == 0 { DVector::zeros(rows) } else { x.column_mean() };
+        let mean = if cols == 0 {
+            DVector::zeros(rows)
+        } else {
+            x.column_mean()
+        };
         let mut centred = x.clone();
         for mut c in centred.column_iter_mut() {
             c -= &mean;
@@ -143,7 +147,11 @@ mod tests {
         });
         for pca in [Pca::new(&x), Pca::new(&x.transpose())] {
             let back = pca.reconstruct();
-            let orig = if back.nrows() == 6 { x.clone() } else { x.transpose() };
+            let orig = if back.nrows() == 6 {
+                x.clone()
+            } else {
+                x.transpose()
+            };
             assert!((back - orig).abs().max() < 1e-8);
             assert!(pca.variances.windows(2).all(|w| w[0] >= w[1]));
         }

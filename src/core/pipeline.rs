@@ -7,7 +7,8 @@ use crate::core::character::{AnalysisError, Character, ClipAnalysis};
 use crate::core::clip::Clip;
 use crate::core::constraints::{to_dof_constraints, ConstraintError, PoseConstraint};
 use crate::core::correspondence::{
-    automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings, ManualPair, MotionSide,
+    automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
+    ManualPair, MotionSide,
 };
 use crate::core::pca::Pca;
 use crate::core::transfer::kinematics::BodyKinematics;
@@ -74,7 +75,9 @@ pub enum PipelineError {
     NoMatches { mode: &'static str, threshold: f64 },
     #[error("the target has no degrees of freedom below its body root")]
     NoTargetDofs,
-    #[error("the source's new motion does not move (all its DOFs are constant); nothing to transfer")]
+    #[error(
+        "the source's new motion does not move (all its DOFs are constant); nothing to transfer"
+    )]
     StaticSource,
 }
 
@@ -111,7 +114,9 @@ pub struct Prepared {
 impl Prepared {
     /// Body scale h_B of the target.
     pub fn target_scale(&self) -> f64 {
-        self.target_analysis.as_ref().map_or(self.target.example_scale, |a| a.h)
+        self.target_analysis
+            .as_ref()
+            .map_or(self.target.example_scale, |a| a.h)
     }
 
     pub fn problem_mode_name(&self) -> &'static str {
@@ -119,7 +124,9 @@ impl Prepared {
     }
 
     pub fn target_travel_angle(&self) -> f64 {
-        self.target_analysis.as_ref().map_or(0.0, |a| a.travel_angle)
+        self.target_analysis
+            .as_ref()
+            .map_or(0.0, |a| a.travel_angle)
     }
 }
 
@@ -133,7 +140,8 @@ fn target_mean_pose(target: &Character, analysis: Option<&ClipAnalysis>) -> DVec
         Some(a) => mean_of_rows(&a.body_dofs),
         None => {
             let world = target.skeleton.world_transforms(&target.fixed_pose);
-            let (h, ground) = crate::core::character::body_scale(&[world.clone()], target.body_root);
+            let (h, ground) =
+                crate::core::character::body_scale(std::slice::from_ref(&world), target.body_root);
             let mut v = DVector::zeros(target.dof_count());
             v[0] = (world[target.body_root].position.y - ground) / h.max(1e-9);
             v
@@ -153,8 +161,16 @@ pub fn correspond(
 ) -> Result<Correspondence, PipelineError> {
     let auto = match target_analysis {
         Some(b) => {
-            let a_side = MotionSide { character: source, markers: &source_analysis.markers, fps: source_analysis.fps };
-            let b_side = MotionSide { character: target, markers: &b.markers, fps: b.fps };
+            let a_side = MotionSide {
+                character: source,
+                markers: &source_analysis.markers,
+                fps: source_analysis.fps,
+            };
+            let b_side = MotionSide {
+                character: target,
+                markers: &b.markers,
+                fps: b.fps,
+            };
             automatic(&a_side, &b_side, settings)
         }
         None if pairs.is_empty() => return Err(PipelineError::NoPairsWithoutExample),
@@ -187,10 +203,13 @@ fn tracked_markers(
             let j = m.source_marker;
             let k = source_new.frames;
             let sg = m.sign * m.gain;
-            let target = DMatrix::from_fn(3, k, |r, t| sg * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r]));
+            let target = DMatrix::from_fn(3, k, |r, t| {
+                sg * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r])
+            });
             let mean_target = mean_b.as_ref().map(|mb| {
                 let i = m.target_marker;
-                let mut t = [0, 1, 2].map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]));
+                let mut t = [0, 1, 2]
+                    .map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]));
                 // A foot keeps its mean height: B stands on the same ground whatever A
                 // does with the marker it follows (a human's hands lifting in a march
                 // must not lift a dog's front paws off the floor).
@@ -251,13 +270,25 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
     )?;
     let correspondence_done = Instant::now();
     let mean_pose_b = target_mean_pose(&target, target_analysis.as_ref());
-    let constraints = to_dof_constraints(&request.constraints, &target, source_new_analysis.frames, mean_pose_b.as_slice())?;
-    let h_b = target_analysis.as_ref().map_or(target.example_scale, |a| a.h);
+    let constraints = to_dof_constraints(
+        &request.constraints,
+        &target,
+        source_new_analysis.frames,
+        mean_pose_b.as_slice(),
+    )?;
+    let h_b = target_analysis
+        .as_ref()
+        .map_or(target.example_scale, |a| a.h);
     let c_b = target_analysis.as_ref().map_or(0.0, |a| a.travel_angle);
     let problem = TransferProblem {
         kinematics: BodyKinematics::new(&target, h_b, c_b),
         eigenmotion: source_new_dof_pca.eigenmotion.clone(),
-        tracked: tracked_markers(&correspondence, &source_analysis, &source_new_analysis, target_analysis.as_ref()),
+        tracked: tracked_markers(
+            &correspondence,
+            &source_analysis,
+            &source_new_analysis,
+            target_analysis.as_ref(),
+        ),
         mean_pose_b,
         constraints,
         settings: s.transfer.clone(),
@@ -297,7 +328,8 @@ pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
     let poses = (0..q.ncols())
         .map(|t| {
             let col: Vec<f64> = q.column(t).iter().copied().collect();
-            p.target.pose_from_body_dofs(&col, heading[t], ground[t], h_b, 0.0)
+            p.target
+                .pose_from_body_dofs(&col, heading[t], ground[t], h_b, 0.0)
         })
         .collect();
     Clip {
@@ -327,5 +359,9 @@ pub fn run(
     let result = crate::core::transfer::solve(&prepared.problem, progress);
     let clip = synthesize(&prepared, &result.solution);
     prepared.timings.solve = started.elapsed().as_secs_f64();
-    Ok(TransferOutcome { prepared, result, clip })
+    Ok(TransferOutcome {
+        prepared,
+        result,
+        clip,
+    })
 }

@@ -33,7 +33,9 @@ pub struct Joint {
 
 impl Joint {
     pub fn has_position_channels(&self) -> bool {
-        self.channels.iter().any(|c| matches!(c, Channel::Position(_)))
+        self.channels
+            .iter()
+            .any(|c| matches!(c, Channel::Position(_)))
     }
 }
 
@@ -99,7 +101,10 @@ impl Skeleton {
 
     /// Number of joints with rotation channels.
     pub fn rotation_joint_count(&self) -> usize {
-        self.joints.iter().filter(|j| j.rotation_order.is_some()).count()
+        self.joints
+            .iter()
+            .filter(|j| j.rotation_order.is_some())
+            .count()
     }
 
     /// World transforms of all joints for one pose of local transforms.
@@ -139,7 +144,10 @@ impl Skeleton {
                 }
             }
             if !j.offset.is_finite() || !j.rest_rotation.is_finite() || !j.scale.is_finite() {
-                return Err(format!("joint '{}' has a non-finite rest transform", j.name));
+                return Err(format!(
+                    "joint '{}' has a non-finite rest transform",
+                    j.name
+                ));
             }
         }
         Ok(())

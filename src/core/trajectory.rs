@@ -46,7 +46,11 @@ fn reference_velocity(p: &Prepared) -> Vec<[f64; 2]> {
         Some(b) if speed_a > 1e-9 => b.mean_speed_h_per_sec() / speed_a,
         _ => 1.0,
     };
-    p.source_new_analysis.ground_velocity.iter().map(|u| [u[0] * ratio, u[1] * ratio]).collect()
+    p.source_new_analysis
+        .ground_velocity
+        .iter()
+        .map(|u| [u[0] * ratio, u[1] * ratio])
+        .collect()
 }
 
 /// B's foot markers: end sites that sit low in its example (or rest) pose.
@@ -56,7 +60,9 @@ pub fn foot_markers(p: &Prepared) -> Vec<usize> {
         Some(a) => a.markers.row(3 * i + 1).mean(),
         None => {
             let mut fk = FrameKinematics::default();
-            p.problem.kinematics.forward(p.problem.mean_pose_b.as_slice(), &mut fk);
+            p.problem
+                .kinematics
+                .forward(p.problem.mean_pose_b.as_slice(), &mut fk);
             fk.markers[i].y
         }
     };
@@ -81,7 +87,10 @@ fn planted_velocity(p: &Prepared, q: &DMatrix<f64>, turn: &[f64]) -> Option<Vec<
             fk.markers.clone()
         })
         .collect();
-    let mut heights: Vec<f64> = positions.iter().flat_map(|m| m.iter().map(|x| x.y)).collect();
+    let mut heights: Vec<f64> = positions
+        .iter()
+        .flat_map(|m| m.iter().map(|x| x.y))
+        .collect();
     heights.sort_by(f64::total_cmp);
     let ground = heights[((heights.len() - 1) as f64 * 0.02).round() as usize];
     let mut known: Vec<Option<[f64; 2]>> = vec![None; k];

@@ -39,9 +39,19 @@ impl SkeletonEdit {
         let chest = sk.find("Chest")?;
         let spine = sk.joints[chest].parent?;
         let dropped = |j: usize| {
-            j == chest || sk.joints[j].name.starts_with("Toes") || sk.joints[j].parent.is_some_and(|p| sk.joints[p].name.starts_with("Toes"))
+            j == chest
+                || sk.joints[j].name.starts_with("Toes")
+                || sk.joints[j]
+                    .parent
+                    .is_some_and(|p| sk.joints[p].name.starts_with("Toes"))
         };
-        let chest_mean = mean_rotation(&reference.poses.iter().map(|p| p.rotations[chest]).collect::<Vec<_>>());
+        let chest_mean = mean_rotation(
+            &reference
+                .poses
+                .iter()
+                .map(|p| p.rotations[chest])
+                .collect::<Vec<_>>(),
+        );
         let mut old_of_new = Vec::new();
         let mut new_of_old = vec![None; sk.len()];
         let mut joints = Vec::new();
@@ -69,7 +79,10 @@ impl SkeletonEdit {
             joints.push(nj);
         }
         Some(SkeletonEdit {
-            skeleton: Skeleton { joints, metres_per_unit: sk.metres_per_unit },
+            skeleton: Skeleton {
+                joints,
+                metres_per_unit: sk.metres_per_unit,
+            },
             old_of_new,
             chest,
             chest_children,
@@ -88,14 +101,22 @@ impl SkeletonEdit {
             .poses
             .iter()
             .map(|p| {
-                let mut pose = Pose { translations: Vec::new(), rotations: Vec::new() };
+                let mut pose = Pose {
+                    translations: Vec::new(),
+                    rotations: Vec::new(),
+                };
                 for (n, &o) in self.old_of_new.iter().enumerate() {
                     let mut r = p.rotations[o];
                     if self.chest_children.contains(&o) {
                         r = p.rotations[self.chest] * r;
                     }
-                    let moving = (p.translations[o] - clip.skeleton.joints[o].offset).length() > 1e-6;
-                    let t = if moving { p.translations[o] * self.root_scale } else { self.skeleton.joints[n].offset };
+                    let moving =
+                        (p.translations[o] - clip.skeleton.joints[o].offset).length() > 1e-6;
+                    let t = if moving {
+                        p.translations[o] * self.root_scale
+                    } else {
+                        self.skeleton.joints[n].offset
+                    };
                     pose.translations.push(t);
                     pose.rotations.push(r);
                 }
@@ -124,11 +145,20 @@ impl SkeletonEdit {
                     .iter()
                     .enumerate()
                     .map(|(n, &o)| {
-                        let moving = (p.translations[o] - clip.skeleton.joints[o].offset).length() > 1e-6;
-                        if moving { p.translations[o] * root_height_ratio } else { self.skeleton.joints[n].offset }
+                        let moving =
+                            (p.translations[o] - clip.skeleton.joints[o].offset).length() > 1e-6;
+                        if moving {
+                            p.translations[o] * root_height_ratio
+                        } else {
+                            self.skeleton.joints[n].offset
+                        }
                     })
                     .collect(),
-                rotations: self.old_of_new.iter().map(|&o| p.rotations[o]).collect::<Vec<DQuat>>(),
+                rotations: self
+                    .old_of_new
+                    .iter()
+                    .map(|&o| p.rotations[o])
+                    .collect::<Vec<DQuat>>(),
             })
             .collect();
         Clip {

@@ -30,9 +30,21 @@ fn side_of(name: &str) -> Side {
     let lower = name.to_ascii_lowercase();
     let bytes: Vec<char> = name.chars().collect();
     let prefixed = |c: char| bytes.len() > 1 && bytes[0] == c && bytes[1].is_ascii_uppercase();
-    if lower.contains("left") || lower.ends_with("_l") || lower.contains("_l_") || lower.ends_with(".l") || prefixed('l') || prefixed('L') {
+    if lower.contains("left")
+        || lower.ends_with("_l")
+        || lower.contains("_l_")
+        || lower.ends_with(".l")
+        || prefixed('l')
+        || prefixed('L')
+    {
         Side::Left
-    } else if lower.contains("right") || lower.ends_with("_r") || lower.contains("_r_") || lower.ends_with(".r") || prefixed('r') || prefixed('R') {
+    } else if lower.contains("right")
+        || lower.ends_with("_r")
+        || lower.contains("_r_")
+        || lower.ends_with(".r")
+        || prefixed('r')
+        || prefixed('R')
+    {
         Side::Right
     } else {
         Side::Centre
@@ -47,14 +59,23 @@ pub fn label_of(name: &str) -> Label {
         Part::Tail
     } else if has(&["head", "neck", "eye", "jaw", "skull"]) {
         Part::Head
-    } else if has(&["shoulder", "arm", "hand", "collar", "shldr", "elbow", "wrist", "finger", "thumb", "index", "mid", "ring", "pinky", "clavicle"]) {
+    } else if has(&[
+        "shoulder", "arm", "hand", "collar", "shldr", "elbow", "wrist", "finger", "thumb", "index",
+        "mid", "ring", "pinky", "clavicle",
+    ]) {
         Part::Arm
-    } else if has(&["upleg", "leg", "thigh", "shin", "foot", "toe", "knee", "ankle", "buttock", "calf"]) {
+    } else if has(&[
+        "upleg", "leg", "thigh", "shin", "foot", "toe", "knee", "ankle", "buttock", "calf",
+    ]) {
         Part::Leg
     } else {
         Part::Spine
     };
-    let side = if matches!(part, Part::Arm | Part::Leg) { side_of(name) } else { Side::Centre };
+    let side = if matches!(part, Part::Arm | Part::Leg) {
+        side_of(name)
+    } else {
+        Side::Centre
+    };
     Label { part, side }
 }
 
@@ -74,13 +95,43 @@ mod tests {
 
     #[test]
     fn labels_the_three_naming_schemes() {
-        assert_eq!(label_of("UpperLeg_L"), Label { part: Part::Leg, side: Side::Left });
-        assert_eq!(label_of("rShldr"), Label { part: Part::Arm, side: Side::Right });
-        assert_eq!(label_of("LeftForeArm"), Label { part: Part::Arm, side: Side::Left });
-        assert_eq!(label_of("RightUpLeg"), Label { part: Part::Leg, side: Side::Right });
+        assert_eq!(
+            label_of("UpperLeg_L"),
+            Label {
+                part: Part::Leg,
+                side: Side::Left
+            }
+        );
+        assert_eq!(
+            label_of("rShldr"),
+            Label {
+                part: Part::Arm,
+                side: Side::Right
+            }
+        );
+        assert_eq!(
+            label_of("LeftForeArm"),
+            Label {
+                part: Part::Arm,
+                side: Side::Left
+            }
+        );
+        assert_eq!(
+            label_of("RightUpLeg"),
+            Label {
+                part: Part::Leg,
+                side: Side::Right
+            }
+        );
         assert_eq!(label_of("Tail1").part, Part::Tail);
         assert_eq!(label_of("Hips").part, Part::Spine);
-        assert_eq!(label_of("lThumb1"), Label { part: Part::Arm, side: Side::Left });
+        assert_eq!(
+            label_of("lThumb1"),
+            Label {
+                part: Part::Arm,
+                side: Side::Left
+            }
+        );
         assert_eq!(label_of("Spine1").part, Part::Spine);
     }
 }

@@ -19,7 +19,14 @@ use nalgebra::DMatrix;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-pub const STYLES: [&str; 6] = ["childish", "giant", "not-confident", "old", "proud", "tired"];
+pub const STYLES: [&str; 6] = [
+    "childish",
+    "giant",
+    "not-confident",
+    "old",
+    "proud",
+    "tired",
+];
 /// The dog walk clip starts lying down; this is its walking part (SOURCES.md).
 pub const DOG_WALK_RANGE: &str = "1.6:9.4";
 
@@ -27,22 +34,38 @@ pub const DOG_WALK_RANGE: &str = "1.6:9.4";
 pub fn data_dir(arg: Option<String>) -> Result<PathBuf> {
     let candidates: Vec<PathBuf> = match arg {
         Some(a) => vec![PathBuf::from(a)],
-        None => vec![PathBuf::from("../shared/data"), PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data")],
+        None => vec![
+            PathBuf::from("../shared/data"),
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"),
+        ],
     };
     for c in &candidates {
         if c.join("mocap").is_dir() {
             return Ok(c.join("mocap"));
         }
     }
-    bail!("the data set is not at {}; give --data DIR (the folder holding mocap/)", candidates[0].display())
+    bail!(
+        "the data set is not at {}; give --data DIR (the folder holding mocap/)",
+        candidates[0].display()
+    )
 }
 
 pub fn bandai(dir: &Path, style: &str) -> Result<Clip> {
-    load(&dir.join(format!("human/bandai1_walk_{style}_001.bvh")), None, None, None)
+    load(
+        &dir.join(format!("human/bandai1_walk_{style}_001.bvh")),
+        None,
+        None,
+        None,
+    )
 }
 
 pub fn dog_walk(dir: &Path) -> Result<Clip> {
-    load(&dir.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"), None, Some(DOG_WALK_RANGE.into()), None)
+    load(
+        &dir.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"),
+        None,
+        Some(DOG_WALK_RANGE.into()),
+        None,
+    )
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -56,11 +79,22 @@ pub struct CorrespondenceRow {
 }
 
 /// Share of matched B markers whose A marker has B's label.
-pub fn correspondence_accuracy(source: &Clip, target: &Clip, mode: CorrespondenceMode, name: &str) -> Result<CorrespondenceRow> {
+pub fn correspondence_accuracy(
+    source: &Clip,
+    target: &Clip,
+    mode: CorrespondenceMode,
+    name: &str,
+) -> Result<CorrespondenceRow> {
     let mut settings = PipelineSettings::default();
     settings.correspondence.mode = mode;
-    let (a, b) = (source.resampled(settings.fps), target.resampled(settings.fps));
-    let (ca, cb) = (Character::new(a.skeleton.clone(), Some(&a)), Character::new(b.skeleton.clone(), Some(&b)));
+    let (a, b) = (
+        source.resampled(settings.fps),
+        target.resampled(settings.fps),
+    );
+    let (ca, cb) = (
+        Character::new(a.skeleton.clone(), Some(&a)),
+        Character::new(b.skeleton.clone(), Some(&b)),
+    );
     let (aa, ab) = (ca.analyze(&a)?, cb.analyze(&b)?);
     let c = pipeline::correspond(&ca, &aa, &cb, Some(&ab), &[], &settings.correspondence);
     let matches = match c {
@@ -69,8 +103,14 @@ pub fn correspondence_accuracy(source: &Clip, target: &Clip, mode: Correspondenc
         Err(e) => return Err(e.into()),
     };
     let (la, lb) = (labels::marker_labels(&ca), labels::marker_labels(&cb));
-    let correct = matches.iter().filter(|m| la[m.source_marker] == lb[m.target_marker]).count();
-    let part_correct = matches.iter().filter(|m| la[m.source_marker].part == lb[m.target_marker].part).count();
+    let correct = matches
+        .iter()
+        .filter(|m| la[m.source_marker] == lb[m.target_marker])
+        .count();
+    let part_correct = matches
+        .iter()
+        .filter(|m| la[m.source_marker].part == lb[m.target_marker].part)
+        .count();
     let n = matches.len().max(1) as f64;
     Ok(CorrespondenceRow {
         target: name.into(),
@@ -98,7 +138,9 @@ pub struct TransferRow {
 
 /// Travel-frame markers (/h) of a clip on the evaluation character.
 fn markers_of(character: &Character, clip: &Clip) -> Result<DMatrix<f64>> {
-    Ok(character.analyze(&clip.resampled(pipeline::DEFAULT_FPS))?.markers)
+    Ok(character
+        .analyze(&clip.resampled(pipeline::DEFAULT_FPS))?
+        .markers)
 }
 
 fn centred(x: &DMatrix<f64>) -> DMatrix<f64> {
@@ -112,26 +154,41 @@ fn centred(x: &DMatrix<f64>) -> DMatrix<f64> {
 
 fn leading_period(x: &DMatrix<f64>) -> Option<usize> {
     let pca = Pca::new(x);
-    dominant_period(&pca.eigenmotion.row(0).iter().copied().collect::<Vec<_>>(), pipeline::DEFAULT_FPS)
+    dominant_period(
+        &pca.eigenmotion.row(0).iter().copied().collect::<Vec<_>>(),
+        pipeline::DEFAULT_FPS,
+    )
 }
 
 /// Mean over markers of rms(B') / rms(truth), for markers that move in the truth.
 fn amplitude_ratio(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
     let (cr, ct) = (centred(result), centred(truth));
     let m = truth.nrows() / 3;
-    let rms = |x: &DMatrix<f64>, p: usize| (x.rows(3 * p, 3).norm_squared() / x.ncols() as f64).sqrt();
+    let rms =
+        |x: &DMatrix<f64>, p: usize| (x.rows(3 * p, 3).norm_squared() / x.ncols() as f64).sqrt();
     let moving: Vec<usize> = (0..m).filter(|&p| rms(&ct, p) > 0.01).collect();
-    moving.iter().map(|&p| rms(&cr, p) / rms(&ct, p)).sum::<f64>() / moving.len().max(1) as f64
+    moving
+        .iter()
+        .map(|&p| rms(&cr, p) / rms(&ct, p))
+        .sum::<f64>()
+        / moving.len().max(1) as f64
 }
 
 fn mean_pose_error(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
     let (a, b) = (result.column_mean(), truth.column_mean());
     let m = a.len() / 3;
-    (0..m).map(|p| (a.rows(3 * p, 3) - b.rows(3 * p, 3)).norm()).sum::<f64>() / m.max(1) as f64
+    (0..m)
+        .map(|p| (a.rows(3 * p, 3) - b.rows(3 * p, 3)).norm())
+        .sum::<f64>()
+        / m.max(1) as f64
 }
 
 /// Transfer from the Bandai normal walk to the edited skeleton, against the edited A'.
-pub fn transfer_against_truth(dir: &Path, style: &str, settings: &PipelineSettings) -> Result<TransferRow> {
+pub fn transfer_against_truth(
+    dir: &Path,
+    style: &str,
+    settings: &PipelineSettings,
+) -> Result<TransferRow> {
     let normal = bandai(dir, "normal")?;
     let styled = bandai(dir, style)?;
     let edit = SkeletonEdit::new(&normal).context("the Bandai clip has no Chest joint")?;
@@ -147,7 +204,10 @@ pub fn transfer_against_truth(dir: &Path, style: &str, settings: &PipelineSettin
         settings: settings.clone(),
     };
     let outcome = pipeline::run(&request, |_| std::ops::ControlFlow::Continue(()))?;
-    let evaluation_character = Character::new(target.skeleton.clone(), Some(&target.resampled(pipeline::DEFAULT_FPS)));
+    let evaluation_character = Character::new(
+        target.skeleton.clone(),
+        Some(&target.resampled(pipeline::DEFAULT_FPS)),
+    );
     let x_truth = markers_of(&evaluation_character, &truth)?;
     let x_result = markers_of(&evaluation_character, &outcome.clip)?;
     let x_nothing = markers_of(&evaluation_character, &target)?;
@@ -155,7 +215,10 @@ pub fn transfer_against_truth(dir: &Path, style: &str, settings: &PipelineSettin
         let ha = Character::new(normal.skeleton.clone(), Some(&normal)).example_scale;
         evaluation_character.example_scale / ha
     };
-    let x_copy = markers_of(&evaluation_character, &edit.copy_by_name(&styled, height_ratio))?;
+    let x_copy = markers_of(
+        &evaluation_character,
+        &edit.copy_by_name(&styled, height_ratio),
+    )?;
     let error = |x: &DMatrix<f64>| mean_marker_error(x, &x_truth, &dtw_path(x, &x_truth));
     let cadence_ratio = match (leading_period(&x_truth), leading_period(&x_result)) {
         (Some(pt), Some(pr)) => pt as f64 / pr as f64,
@@ -183,7 +246,11 @@ pub struct SkateRow {
     pub converged: bool,
 }
 
-pub fn human_to_dog_skate(dir: &Path, style: &str, settings: &PipelineSettings) -> Result<SkateRow> {
+pub fn human_to_dog_skate(
+    dir: &Path,
+    style: &str,
+    settings: &PipelineSettings,
+) -> Result<SkateRow> {
     let dog = dog_walk(dir)?;
     let request = TransferRequest {
         source: bandai(dir, "normal")?,
@@ -195,7 +262,10 @@ pub fn human_to_dog_skate(dir: &Path, style: &str, settings: &PipelineSettings) 
         settings: settings.clone(),
     };
     let outcome = pipeline::run(&request, |_| std::ops::ControlFlow::Continue(()))?;
-    let own = foot_skate(&dog.resampled(settings.fps), outcome.prepared.target.body_root);
+    let own = foot_skate(
+        &dog.resampled(settings.fps),
+        outcome.prepared.target.body_root,
+    );
     Ok(SkateRow {
         style: style.into(),
         foot_skate_h_per_sec: foot_skate(&outcome.clip, outcome.prepared.target.body_root).mean,
@@ -211,24 +281,42 @@ pub struct Evaluation {
     pub foot_skate: Vec<SkateRow>,
 }
 
-pub fn evaluate(dir: &Path, settings: &PipelineSettings, progress: &mut dyn FnMut(&str)) -> Result<Evaluation> {
+pub fn evaluate(
+    dir: &Path,
+    settings: &PipelineSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Evaluation> {
     let normal = bandai(dir, "normal")?;
     let edit = SkeletonEdit::new(&normal).context("the Bandai clip has no Chest joint")?;
     let targets = [
-        ("CMU 08_01", load(&dir.join("human/cmu_08_01_walk_trimmed.bvh"), None, None, None)?),
+        (
+            "CMU 08_01",
+            load(
+                &dir.join("human/cmu_08_01_walk_trimmed.bvh"),
+                None,
+                None,
+                None,
+            )?,
+        ),
         ("Bandai edited", edit.apply(&normal)),
         ("MANN dog", dog_walk(dir)?),
     ];
     let mut correspondence = Vec::new();
     for (name, target) in &targets {
-        for mode in [CorrespondenceMode::Paper, CorrespondenceMode::Aligned, CorrespondenceMode::Structural] {
+        for mode in [
+            CorrespondenceMode::Paper,
+            CorrespondenceMode::Aligned,
+            CorrespondenceMode::Structural,
+        ] {
             progress(&format!("correspondence {name} ({})", mode.name()));
             correspondence.push(correspondence_accuracy(&normal, target, mode, name)?);
         }
     }
     let mut transfer = Vec::new();
     for style in STYLES {
-        progress(&format!("transfer normal → {style} onto the edited skeleton"));
+        progress(&format!(
+            "transfer normal → {style} onto the edited skeleton"
+        ));
         transfer.push(transfer_against_truth(dir, style, settings)?);
     }
     let mut skate = Vec::new();
@@ -236,21 +324,42 @@ pub fn evaluate(dir: &Path, settings: &PipelineSettings, progress: &mut dyn FnMu
         progress(&format!("human → dog, {style}"));
         skate.push(human_to_dog_skate(dir, style, settings)?);
     }
-    Ok(Evaluation { correspondence, transfer, foot_skate: skate })
+    Ok(Evaluation {
+        correspondence,
+        transfer,
+        foot_skate: skate,
+    })
 }
 
 pub fn print_tables(e: &Evaluation) {
     println!("\nCorrespondence accuracy (A = Bandai normal walk)");
     println!("| target | mode | matched | accuracy | ignoring sides |\n|---|---|---|---|---|");
     for r in &e.correspondence {
-        println!("| {} | {} | {}/{} | {:.1} % | {:.1} % |", r.target, r.mode, r.matched, r.target_markers, 100.0 * r.accuracy, 100.0 * r.accuracy_ignoring_sides);
+        println!(
+            "| {} | {} | {}/{} | {:.1} % | {:.1} % |",
+            r.target,
+            r.mode,
+            r.matched,
+            r.target_markers,
+            100.0 * r.accuracy,
+            100.0 * r.accuracy_ignoring_sides
+        );
     }
     println!("\nTransfer against ground truth (B = edited Bandai skeleton; errors in h after DTW)");
     println!("| A' style | transfer | do nothing | copy by name | mean pose | amplitude | cadence | iterations | solve s |\n|---|---|---|---|---|---|---|---|---|");
     for r in &e.transfer {
         println!(
             "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {}{} | {:.2} |",
-            r.style, r.transfer_error_h, r.do_nothing_error_h, r.copy_by_name_error_h, r.mean_pose_error_h, r.amplitude_ratio, r.cadence_ratio, r.iterations, if r.converged { "" } else { " (not converged)" }, r.solve_secs
+            r.style,
+            r.transfer_error_h,
+            r.do_nothing_error_h,
+            r.copy_by_name_error_h,
+            r.mean_pose_error_h,
+            r.amplitude_ratio,
+            r.cadence_ratio,
+            r.iterations,
+            if r.converged { "" } else { " (not converged)" },
+            r.solve_secs
         );
     }
     let n = e.transfer.len().max(1) as f64;
@@ -267,7 +376,10 @@ pub fn print_tables(e: &Evaluation) {
     println!("\nHuman to dog: foot skate of B' (h/s)");
     println!("| A' style | B' skate | dog's own walk |\n|---|---|---|");
     for r in &e.foot_skate {
-        println!("| {} | {:.3} | {:.3} |", r.style, r.foot_skate_h_per_sec, r.dog_own_h_per_sec);
+        println!(
+            "| {} | {:.3} | {:.3} |",
+            r.style, r.foot_skate_h_per_sec, r.dog_own_h_per_sec
+        );
     }
 }
 
@@ -277,7 +389,8 @@ pub fn command(raw: &[String]) -> Result<i32> {
     let dir = data_dir(a.value("data"))?;
     let mut settings = PipelineSettings::default();
     if let Some(m) = a.value("mode") {
-        settings.correspondence.mode = CorrespondenceMode::parse(&m).with_context(|| format!("unknown mode '{m}'"))?;
+        settings.correspondence.mode =
+            CorrespondenceMode::parse(&m).with_context(|| format!("unknown mode '{m}'"))?;
     }
     a.finish()?;
     let e = evaluate(&dir, &settings, &mut |s| eprintln!("evaluating: {s}"))?;

@@ -2,7 +2,9 @@
 //! component l of B as ranked; `aligned` first rotates A's components onto B's over
 //! one phase-aligned gait period.
 
-use super::{gain, marker_energy, moving_markers, Correspondence, CorrespondenceSettings, Match, MotionSide};
+use super::{
+    gain, marker_energy, moving_markers, Correspondence, CorrespondenceSettings, Match, MotionSide,
+};
 use crate::core::pca::Pca;
 use nalgebra::DMatrix;
 
@@ -23,10 +25,18 @@ fn slice_norm(basis: &DMatrix<f64>, marker: usize, l: usize) -> f64 {
 }
 
 /// Scores every (B marker, A marker) pair and keeps each B marker's best A marker.
-fn match_by_directions(a: &MotionSide, b: &MotionSide, settings: &CorrespondenceSettings, d: &Directions) -> Correspondence {
+fn match_by_directions(
+    a: &MotionSide,
+    b: &MotionSide,
+    settings: &CorrespondenceSettings,
+    d: &Directions,
+) -> Correspondence {
     let (ca, cb) = (a.centred(), b.centred());
     let (ea, eb) = (marker_energy(&ca), marker_energy(&cb));
-    let (ma, mb) = (moving_markers(&ea, settings.min_energy_fraction), moving_markers(&eb, settings.min_energy_fraction));
+    let (ma, mb) = (
+        moving_markers(&ea, settings.min_energy_fraction),
+        moving_markers(&eb, settings.min_energy_fraction),
+    );
     let l_count = d.weights.len();
     let mut matches = Vec::new();
     for i in (0..eb.len()).filter(|&i| mb[i]) {
@@ -38,7 +48,10 @@ fn match_by_directions(a: &MotionSide, b: &MotionSide, settings: &Correspondence
                 if na < 1e-12 || nb < 1e-12 {
                     continue;
                 }
-                let dot = d.basis_a.view((3 * j, l), (3, 1)).dot(&d.basis_b.view((3 * i, l), (3, 1)));
+                let dot = d
+                    .basis_a
+                    .view((3 * j, l), (3, 1))
+                    .dot(&d.basis_b.view((3 * i, l), (3, 1)));
                 let cos = dot / (na * nb);
                 let w = d.weights[l] * na.min(nb);
                 num += w * cos.abs();
@@ -68,7 +81,11 @@ fn match_by_directions(a: &MotionSide, b: &MotionSide, settings: &Correspondence
 }
 
 fn component_count(pa: &Pca, pb: &Pca, settings: &CorrespondenceSettings) -> usize {
-    settings.components.count(pa).min(settings.components.count(pb)).max(1)
+    settings
+        .components
+        .count(pa)
+        .min(settings.components.count(pb))
+        .max(1)
 }
 
 fn weights(pa: &Pca, pb: &Pca, l: usize) -> Vec<f64> {
@@ -141,21 +158,32 @@ fn phase_samples(n: &DMatrix<f64>, period: usize) -> DMatrix<f64> {
 
 /// Aligned mode: orthogonal Procrustes over circular phase shifts; falls back to paper
 /// mode when either clip is not periodic.
-pub fn aligned(a: &MotionSide, b: &MotionSide, settings: &CorrespondenceSettings) -> Correspondence {
+pub fn aligned(
+    a: &MotionSide,
+    b: &MotionSide,
+    settings: &CorrespondenceSettings,
+) -> Correspondence {
     let (pa, pb) = (Pca::new(a.markers), Pca::new(b.markers));
     let l = component_count(&pa, &pb, settings);
     let lead = |p: &Pca| p.eigenmotion.row(0).iter().copied().collect::<Vec<_>>();
-    let (Some(per_a), Some(per_b)) = (dominant_period(&lead(&pa), a.fps), dominant_period(&lead(&pb), b.fps)) else {
+    let (Some(per_a), Some(per_b)) = (
+        dominant_period(&lead(&pa), a.fps),
+        dominant_period(&lead(&pb), b.fps),
+    ) else {
         return paper(a, b, settings);
     };
     let na = phase_samples(&pa.eigenmotion.rows(0, l).into_owned(), per_a);
     let nb = phase_samples(&pb.eigenmotion.rows(0, l).into_owned(), per_b);
     let mut best: Option<(f64, DMatrix<f64>)> = None;
     for shift in 0..PHASE_SAMPLES {
-        let shifted = DMatrix::from_fn(l, PHASE_SAMPLES, |r, s| na[(r, (s + shift) % PHASE_SAMPLES)]);
+        let shifted = DMatrix::from_fn(l, PHASE_SAMPLES, |r, s| {
+            na[(r, (s + shift) % PHASE_SAMPLES)]
+        });
         let m = &nb * shifted.transpose();
         let svd = m.svd(true, true);
-        let (Some(u), Some(vt)) = (svd.u, svd.v_t) else { continue };
+        let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+            continue;
+        };
         let rot = u * vt;
         let residual = (&nb - &rot * &shifted).norm_squared();
         if best.as_ref().is_none_or(|(r, _)| residual < *r) {
@@ -179,7 +207,9 @@ mod tests {
 
     #[test]
     fn finds_the_period_of_a_sine() {
-        let s: Vec<f64> = (0..300).map(|t| (t as f64 * 2.0 * std::f64::consts::PI / 33.0).sin()).collect();
+        let s: Vec<f64> = (0..300)
+            .map(|t| (t as f64 * 2.0 * std::f64::consts::PI / 33.0).sin())
+            .collect();
         assert_eq!(dominant_period(&s, 30.0), Some(33));
         assert_eq!(dominant_period(&[1.0; 100], 30.0), None);
     }

@@ -87,7 +87,6 @@ impl CorrespondenceSettings {
     }
 }
 
-
 /// One matched pair: B's marker follows A's marker, signed and scaled.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Match {
@@ -157,7 +156,10 @@ pub fn marker_energy(centred: &DMatrix<f64>) -> Vec<f64> {
 /// Markers moving with more than `fraction` of the mean energy.
 pub fn moving_markers(energy: &[f64], fraction: f64) -> Vec<bool> {
     let mean = energy.iter().sum::<f64>() / energy.len().max(1) as f64;
-    energy.iter().map(|&e| e > fraction * mean && e > 0.0).collect()
+    energy
+        .iter()
+        .map(|&e| e > fraction * mean && e > 0.0)
+        .collect()
 }
 
 /// ρ = rms(B marker) / rms(A marker), capped (ALGORITHM.md §4).
@@ -169,7 +171,11 @@ pub fn gain(energy_b: f64, energy_a: f64) -> f64 {
 }
 
 /// Automatic correspondence in the chosen mode.
-pub fn automatic(a: &MotionSide, b: &MotionSide, settings: &CorrespondenceSettings) -> Correspondence {
+pub fn automatic(
+    a: &MotionSide,
+    b: &MotionSide,
+    settings: &CorrespondenceSettings,
+) -> Correspondence {
     let mut c = match settings.mode {
         CorrespondenceMode::Paper => eigen::paper(a, b, settings),
         CorrespondenceMode::Aligned => eigen::aligned(a, b, settings),
@@ -210,13 +216,17 @@ pub fn with_manual_pairs(
 ) -> Result<Correspondence, CorrespondenceError> {
     let mut manual = Vec::with_capacity(pairs.len());
     for (index, p) in pairs.iter().enumerate() {
-        let target = find_marker(&b.markers, &p.target).ok_or_else(|| CorrespondenceError::UnknownTarget {
-            index,
-            name: p.target.clone(),
+        let target = find_marker(&b.markers, &p.target).ok_or_else(|| {
+            CorrespondenceError::UnknownTarget {
+                index,
+                name: p.target.clone(),
+            }
         })?;
-        let source = find_marker(&a.markers, &p.source).ok_or_else(|| CorrespondenceError::UnknownSource {
-            index,
-            name: p.source.clone(),
+        let source = find_marker(&a.markers, &p.source).ok_or_else(|| {
+            CorrespondenceError::UnknownSource {
+                index,
+                name: p.source.clone(),
+            }
         })?;
         let sign = p.sign.unwrap_or(1.0);
         if !sign.is_finite() || sign == 0.0 {

@@ -17,7 +17,9 @@
 //!    displacement covariances (1 = same directions and proportions). The sign is +1:
 //!    both travel frames face +Z, so displacements correspond directly.
 
-use super::{gain, marker_energy, moving_markers, Correspondence, CorrespondenceSettings, Match, MotionSide};
+use super::{
+    gain, marker_energy, moving_markers, Correspondence, CorrespondenceSettings, Match, MotionSide,
+};
 use crate::core::character::Character;
 use crate::core::markers::MarkerKind;
 use glam::DVec3;
@@ -29,10 +31,19 @@ pub const MIN_LIMB_LENGTH_H: f64 = 0.15;
 /// Which chain a marker belongs to and where along it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Part {
-    Spine { s: f64 },
+    Spine {
+        s: f64,
+    },
     /// `pair` in attachment order; `side` is the sign of the lateral position.
-    Limb { pair: usize, side: i8, s: f64 },
-    Appendage { index: usize, s: f64 },
+    Limb {
+        pair: usize,
+        side: i8,
+        s: f64,
+    },
+    Appendage {
+        index: usize,
+        s: f64,
+    },
 }
 
 impl Part {
@@ -83,8 +94,8 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
     }
     let in_body = |j: usize| sk.is_descendant(j, character.body_root);
     let mut children = vec![Vec::new(); n];
-    for j in 0..n {
-        if let Some(p) = sk.joints[j].parent {
+    for (j, joint) in sk.joints.iter().enumerate() {
+        if let Some(p) = joint.parent {
             if in_body(j) && known[j] {
                 children[p].push(j);
             }
@@ -101,7 +112,13 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         }
     }
     let lateral = (0..n).map(|j| lateral_sum[j] / size[j] as f64).collect();
-    Tree { children, position, size, lateral, reach }
+    Tree {
+        children,
+        position,
+        size,
+        lateral,
+        reach,
+    }
 }
 
 /// Mirrored pairs among `kids`: opposite lateral sides, similar size, near-symmetric.
@@ -118,7 +135,11 @@ fn find_pairs(t: &Tree, kids: &[usize]) -> Vec<[usize; 2]> {
             if similar_size && xa * xb < 0.0 && (xa + xb).abs() < 0.5 * (xa - xb).abs() {
                 used[a] = true;
                 used[b] = true;
-                pairs.push(if xa < 0.0 { [kids[a], kids[b]] } else { [kids[b], kids[a]] });
+                pairs.push(if xa < 0.0 {
+                    [kids[a], kids[b]]
+                } else {
+                    [kids[b], kids[a]]
+                });
             }
         }
     }
@@ -136,11 +157,22 @@ fn subtree(t: &Tree, root: usize) -> Vec<usize> {
 }
 
 /// Arc coordinate of every joint of a branch hanging off `attach`, in [0, 1].
-fn branch_arcs(t: &Tree, attach: usize, first: usize, arcs: &mut [Option<f64>], make: impl Fn(f64) -> Part, parts: &mut [Option<Part>]) {
+fn branch_arcs(
+    t: &Tree,
+    attach: usize,
+    first: usize,
+    arcs: &mut [Option<f64>],
+    make: impl Fn(f64) -> Part,
+    parts: &mut [Option<Part>],
+) {
     let total = (t.position[first] - t.position[attach]).length() + t.reach[first];
     let mut stack = vec![(first, (t.position[first] - t.position[attach]).length())];
     while let Some((j, d)) = stack.pop() {
-        let s = if total > 1e-12 { (d / total).min(1.0) } else { 1.0 };
+        let s = if total > 1e-12 {
+            (d / total).min(1.0)
+        } else {
+            1.0
+        };
         arcs[j] = Some(s);
         parts[j] = Some(make(s));
         for &c in &t.children[j] {
@@ -170,8 +202,15 @@ impl BodyStructure {
                     small.extend(p.iter().map(|&c| (c, idx)));
                 }
             }
-            let central: Vec<usize> = kids.iter().copied().filter(|c| !found.iter().any(|p| p.contains(c))).collect();
-            let next = central.iter().copied().max_by_key(|&c| (t.size[c], (t.reach[c] * 1e6) as i64));
+            let central: Vec<usize> = kids
+                .iter()
+                .copied()
+                .filter(|c| !found.iter().any(|p| p.contains(c)))
+                .collect();
+            let next = central
+                .iter()
+                .copied()
+                .max_by_key(|&c| (t.size[c], (t.reach[c] * 1e6) as i64));
             for &c in central.iter().filter(|&&c| Some(c) != next) {
                 if length(c) >= MIN_LIMB_LENGTH_H {
                     appendages.push((idx, c));
@@ -184,7 +223,10 @@ impl BodyStructure {
                 None => break,
             }
         }
-        pairs.sort_by(|a, b| a.0.cmp(&b.0).then(forward(&t, a.1).total_cmp(&forward(&t, b.1))));
+        pairs.sort_by(|a, b| {
+            a.0.cmp(&b.0)
+                .then(forward(&t, a.1).total_cmp(&forward(&t, b.1)))
+        });
         let mut parts: Vec<Option<Part>> = vec![None; n];
         let mut arcs: Vec<Option<f64>> = vec![None; n];
         let spine_s = spine_arcs(&t, &spine, &pairs);
@@ -195,11 +237,25 @@ impl BodyStructure {
         for (pair, (idx, joints)) in pairs.iter().enumerate() {
             for (side_k, &first) in joints.iter().enumerate() {
                 let side = if side_k == 0 { -1 } else { 1 };
-                branch_arcs(&t, spine[*idx], first, &mut arcs, |s| Part::Limb { pair, side, s }, &mut parts);
+                branch_arcs(
+                    &t,
+                    spine[*idx],
+                    first,
+                    &mut arcs,
+                    |s| Part::Limb { pair, side, s },
+                    &mut parts,
+                );
             }
         }
         for (index, &(idx, first)) in appendages.iter().enumerate() {
-            branch_arcs(&t, spine[idx], first, &mut arcs, |s| Part::Appendage { index, s }, &mut parts);
+            branch_arcs(
+                &t,
+                spine[idx],
+                first,
+                &mut arcs,
+                |s| Part::Appendage { index, s },
+                &mut parts,
+            );
         }
         for &(first, idx) in &small {
             for j in subtree(&t, first) {
@@ -235,13 +291,20 @@ fn spine_arcs(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> Vec<f
     let segments = (anchors.len() - 1).max(1) as f64;
     (0..spine.len())
         .map(|k| {
-            let seg = anchors.windows(2).position(|w| k >= w[0] && k <= w[1]).unwrap_or(0);
+            let seg = anchors
+                .windows(2)
+                .position(|w| k >= w[0] && k <= w[1])
+                .unwrap_or(0);
             if anchors.len() < 2 {
                 return 0.0;
             }
             let (a, b) = (anchors[seg], anchors[seg + 1]);
             let len = cumulative[b] - cumulative[a];
-            let frac = if len > 1e-12 { (cumulative[k] - cumulative[a]) / len } else { 0.0 };
+            let frac = if len > 1e-12 {
+                (cumulative[k] - cumulative[a]) / len
+            } else {
+                0.0
+            };
             (seg as f64 + frac) / segments
         })
         .collect()
@@ -288,16 +351,29 @@ fn counterpart(b: Part, a_pairs: usize, b_pairs: usize, a_appendages: usize) -> 
             } else {
                 ((pair as f64) * (a_pairs - 1) as f64 / (b_pairs - 1) as f64).round() as usize
             };
-            Some(Part::Limb { pair: mapped, side, s: 0.0 })
+            Some(Part::Limb {
+                pair: mapped,
+                side,
+                s: 0.0,
+            })
         }
-        Part::Appendage { index, .. } => (index < a_appendages).then_some(Part::Appendage { index, s: 0.0 }),
+        Part::Appendage { index, .. } => {
+            (index < a_appendages).then_some(Part::Appendage { index, s: 0.0 })
+        }
     }
 }
 
 fn same_chain(a: Part, b: Part) -> bool {
     match (a, b) {
         (Part::Spine { .. }, Part::Spine { .. }) => true,
-        (Part::Limb { pair: p, side: s, .. }, Part::Limb { pair: q, side: t, .. }) => p == q && s == t,
+        (
+            Part::Limb {
+                pair: p, side: s, ..
+            },
+            Part::Limb {
+                pair: q, side: t, ..
+            },
+        ) => p == q && s == t,
         (Part::Appendage { index: i, .. }, Part::Appendage { index: j, .. }) => i == j,
         _ => false,
     }
@@ -305,7 +381,7 @@ fn same_chain(a: Part, b: Part) -> bool {
 
 fn covariance(centred: &DMatrix<f64>, marker: usize) -> Matrix3<f64> {
     let rows = centred.rows(3 * marker, 3);
-    let c = &rows * rows.transpose();
+    let c = rows * rows.transpose();
     Matrix3::from_fn(|r, k| c[(r, k)])
 }
 
@@ -319,16 +395,28 @@ pub fn direction_similarity(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
 }
 
 /// Structural mode (see the module documentation).
-pub fn structural(a: &MotionSide, b: &MotionSide, settings: &CorrespondenceSettings) -> Correspondence {
+pub fn structural(
+    a: &MotionSide,
+    b: &MotionSide,
+    settings: &CorrespondenceSettings,
+) -> Correspondence {
     let sa = BodyStructure::new(a.character, a.markers);
     let sb = BodyStructure::new(b.character, b.markers);
     let (ca, cb) = (a.centred(), b.centred());
     let (ea, eb) = (marker_energy(&ca), marker_energy(&cb));
-    let (ma, mb) = (moving_markers(&ea, settings.min_energy_fraction), moving_markers(&eb, settings.min_energy_fraction));
+    let (ma, mb) = (
+        moving_markers(&ea, settings.min_energy_fraction),
+        moving_markers(&eb, settings.min_energy_fraction),
+    );
     let mut matches = Vec::new();
     for i in (0..eb.len()).filter(|&i| mb[i]) {
         let part_b = sb.marker_parts[i];
-        let Some(target_chain) = counterpart(part_b, sa.limb_pairs.len(), sb.limb_pairs.len(), sa.appendages.len()) else {
+        let Some(target_chain) = counterpart(
+            part_b,
+            sa.limb_pairs.len(),
+            sb.limb_pairs.len(),
+            sa.appendages.len(),
+        ) else {
             continue;
         };
         let cov_b = covariance(&cb, i);

@@ -32,7 +32,11 @@ fn parent_scales(skeleton: &Skeleton) -> Vec<f64> {
 
 fn fmt_f(v: f64) -> String {
     let s = format!("{v:.6}");
-    if s == "-0.000000" { "0.000000".into() } else { s }
+    if s == "-0.000000" {
+        "0.000000".into()
+    } else {
+        s
+    }
 }
 
 /// The BVH text of `clip`.
@@ -43,7 +47,11 @@ pub fn to_bvh_string(clip: &Clip) -> String {
     let mut out = String::from("HIERARCHY\n");
     write_hierarchy(sk, &channels, &scales, &mut out);
     let frames = clip.poses.len();
-    let _ = writeln!(out, "MOTION\nFrames: {frames}\nFrame Time: {:.7}", 1.0 / clip.fps);
+    let _ = writeln!(
+        out,
+        "MOTION\nFrames: {frames}\nFrame Time: {:.7}",
+        1.0 / clip.fps
+    );
     let mut prev: Vec<[f64; 3]> = vec![[0.0; 3]; sk.len()];
     for pose in &clip.poses {
         let mut row: Vec<String> = Vec::new();
@@ -83,7 +91,9 @@ pub fn to_bvh_string(clip: &Clip) -> String {
 
 fn write_hierarchy(sk: &Skeleton, channels: &[Vec<Channel>], scales: &[f64], out: &mut String) {
     // Iterative depth-first walk: (joint, depth, closing?)
-    let roots: Vec<usize> = (0..sk.len()).filter(|&j| sk.joints[j].parent.is_none()).collect();
+    let roots: Vec<usize> = (0..sk.len())
+        .filter(|&j| sk.joints[j].parent.is_none())
+        .collect();
     let mut stack: Vec<(usize, usize, bool)> = roots.iter().rev().map(|&r| (r, 0, false)).collect();
     while let Some((j, depth, closing)) = stack.pop() {
         let pad = "  ".repeat(depth);
@@ -94,11 +104,28 @@ fn write_hierarchy(sk: &Skeleton, channels: &[Vec<Channel>], scales: &[f64], out
         let joint = &sk.joints[j];
         let o = joint.offset * scales[j];
         if joint.end_site {
-            let _ = writeln!(out, "{pad}End Site\n{pad}{{\n{pad}  OFFSET {} {} {}\n{pad}}}", fmt_f(o.x), fmt_f(o.y), fmt_f(o.z));
+            let _ = writeln!(
+                out,
+                "{pad}End Site\n{pad}{{\n{pad}  OFFSET {} {} {}\n{pad}}}",
+                fmt_f(o.x),
+                fmt_f(o.y),
+                fmt_f(o.z)
+            );
             continue;
         }
-        let kw = if joint.parent.is_none() { "ROOT" } else { "JOINT" };
-        let _ = writeln!(out, "{pad}{kw} {}\n{pad}{{\n{pad}  OFFSET {} {} {}", joint.name, fmt_f(o.x), fmt_f(o.y), fmt_f(o.z));
+        let kw = if joint.parent.is_none() {
+            "ROOT"
+        } else {
+            "JOINT"
+        };
+        let _ = writeln!(
+            out,
+            "{pad}{kw} {}\n{pad}{{\n{pad}  OFFSET {} {} {}",
+            joint.name,
+            fmt_f(o.x),
+            fmt_f(o.y),
+            fmt_f(o.z)
+        );
         let names: Vec<String> = channels[j]
             .iter()
             .map(|c| match c {
@@ -110,7 +137,10 @@ fn write_hierarchy(sk: &Skeleton, channels: &[Vec<Channel>], scales: &[f64], out
         stack.push((j, depth, true));
         let children: Vec<usize> = sk.children(j).collect();
         if children.is_empty() {
-            let _ = writeln!(out, "{pad}  End Site\n{pad}  {{\n{pad}    OFFSET 0 0 0\n{pad}  }}");
+            let _ = writeln!(
+                out,
+                "{pad}  End Site\n{pad}  {{\n{pad}    OFFSET 0 0 0\n{pad}  }}"
+            );
         }
         for &c in children.iter().rev() {
             stack.push((c, depth + 1, false));

@@ -37,7 +37,10 @@ impl<'a> Tokens<'a> {
                 self.pos += 1;
                 Ok(t)
             }
-            None => Err(self.err(self.line(), format!("the file ends where {expected} was expected"))),
+            None => Err(self.err(
+                self.line(),
+                format!("the file ends where {expected} was expected"),
+            )),
         }
     }
 
@@ -56,7 +59,12 @@ impl<'a> Tokens<'a> {
 
     fn number(&mut self, what: &str) -> Result<f64, ImportError> {
         let (t, line) = self.next(what)?;
-        parse_number(t).ok_or_else(|| self.err(line, format!("expected {what} (a finite number), found '{t}'")))
+        parse_number(t).ok_or_else(|| {
+            self.err(
+                line,
+                format!("expected {what} (a finite number), found '{t}'"),
+            )
+        })
     }
 }
 
@@ -109,7 +117,11 @@ pub fn snap_fps(fps: f64) -> f64 {
 /// Parses a BVH file's bytes. `file` names it in errors.
 pub fn parse(bytes: &[u8], file: &str) -> Result<Clip, ImportError> {
     let text = std::str::from_utf8(bytes).map_err(|e| {
-        let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+        let line = bytes[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
         ImportError::Bvh {
             file: file.to_string(),
             line,
@@ -121,7 +133,11 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Clip, ImportError> {
         .enumerate()
         .flat_map(|(i, l)| l.split_whitespace().map(move |t| (t, i + 1)))
         .collect();
-    let mut tok = Tokens { items, pos: 0, file };
+    let mut tok = Tokens {
+        items,
+        pos: 0,
+        file,
+    };
     tok.expect("HIERARCHY")?;
     let joints = parse_hierarchy(&mut tok)?;
     let (frames, frame_time, motion_line) = parse_motion_header(&mut tok)?;
@@ -132,8 +148,9 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Clip, ImportError> {
     let available = tok.items.len() - tok.pos;
     if available < expected {
         let whole = available.checked_div(channel_count).unwrap_or(0);
+        let last_line = tok.items.last().map_or(motion_line, |t| t.1);
         return Err(tok.err(
-            tok.line(),
+            last_line,
             format!(
                 "the file ends after {whole} of {frames} declared frames: expected {expected} motion values \
                  ({channel_count} channels per frame), found {available}"
@@ -195,7 +212,10 @@ pub fn pose_from_channels(skeleton: &Skeleton, values: &[f64]) -> Pose {
         translations.push(t);
         rotations.push(r.normalize());
     }
-    Pose { translations, rotations }
+    Pose {
+        translations,
+        rotations,
+    }
 }
 
 fn parse_hierarchy(tok: &mut Tokens) -> Result<Vec<Joint>, ImportError> {
@@ -204,7 +224,10 @@ fn parse_hierarchy(tok: &mut Tokens) -> Result<Vec<Joint>, ImportError> {
     let mut stack: Vec<Option<usize>> = Vec::new();
     loop {
         let Some(word) = tok.peek() else {
-            return Err(tok.err(tok.line(), "the file ends inside the HIERARCHY; expected MOTION"));
+            return Err(tok.err(
+                tok.line(),
+                "the file ends inside the HIERARCHY; expected MOTION",
+            ));
         };
         let upper = word.to_ascii_uppercase();
         match upper.as_str() {
@@ -217,7 +240,10 @@ fn parse_hierarchy(tok: &mut Tokens) -> Result<Vec<Joint>, ImportError> {
             "ROOT" | "JOINT" | "END" => {
                 let (_, line) = tok.next("a joint")?;
                 if upper == "ROOT" && !stack.is_empty() {
-                    return Err(tok.err(line, "ROOT inside another joint; expected JOINT or End Site"));
+                    return Err(tok.err(
+                        line,
+                        "ROOT inside another joint; expected JOINT or End Site",
+                    ));
                 }
                 if upper != "ROOT" && stack.is_empty() {
                     return Err(tok.err(line, format!("{word} outside any ROOT")));
@@ -233,20 +259,30 @@ fn parse_hierarchy(tok: &mut Tokens) -> Result<Vec<Joint>, ImportError> {
                     let p = parent.expect("End Site has a parent joint");
                     let base = format!("{}.end", joints[p].name);
                     let taken = joints.iter().filter(|j| j.name.starts_with(&base)).count();
-                    if taken == 0 { base } else { format!("{base}{taken}") }
+                    if taken == 0 {
+                        base
+                    } else {
+                        format!("{base}{taken}")
+                    }
                 } else {
                     let (n, _) = tok.next("a joint name")?;
                     n.to_string()
                 };
                 tok.expect("{")?;
                 if stack.len() >= MAX_DEPTH {
-                    return Err(tok.err(line, format!("joints nested deeper than {MAX_DEPTH} levels")));
+                    return Err(tok.err(
+                        line,
+                        format!("joints nested deeper than {MAX_DEPTH} levels"),
+                    ));
                 }
                 if joints.len() >= MAX_JOINTS {
                     return Err(tok.err(line, format!("more than {MAX_JOINTS} joints")));
                 }
                 if !end_site && joints.iter().any(|j| j.name == name) {
-                    return Err(tok.err(line, format!("a second joint named '{name}'; joint names must be unique")));
+                    return Err(tok.err(
+                        line,
+                        format!("a second joint named '{name}'; joint names must be unique"),
+                    ));
                 }
                 joints.push(Joint {
                     name,
@@ -269,7 +305,10 @@ fn parse_hierarchy(tok: &mut Tokens) -> Result<Vec<Joint>, ImportError> {
             }
             _ => {
                 let (w, line) = tok.next("a keyword")?;
-                return Err(tok.err(line, format!("expected ROOT, JOINT, End Site, '}}' or MOTION, found '{w}'")));
+                return Err(tok.err(
+                    line,
+                    format!("expected ROOT, JOINT, End Site, '}}' or MOTION, found '{w}'"),
+                ));
             }
         }
     }
@@ -288,19 +327,31 @@ fn parse_joint_body(tok: &mut Tokens, joints: &mut [Joint]) -> Result<(), Import
     if joint.end_site {
         return Ok(());
     }
-    if tok.peek().is_some_and(|w| w.eq_ignore_ascii_case("CHANNELS")) {
+    if tok
+        .peek()
+        .is_some_and(|w| w.eq_ignore_ascii_case("CHANNELS"))
+    {
         tok.next("CHANNELS")?;
         let count = tok.number("the channel count")?;
-        if count < 0.0 || count > 6.0 || count.fract() != 0.0 {
-            return Err(tok.err(tok.line(), format!("a channel count of 0 to 6 was expected, found {count}")));
+        if !(0.0..=6.0).contains(&count) || count.fract() != 0.0 {
+            return Err(tok.err(
+                tok.line(),
+                format!("a channel count of 0 to 6 was expected, found {count}"),
+            ));
         }
         for _ in 0..count as usize {
             let (t, l) = tok.next("a channel name")?;
             let c = parse_channel(t).ok_or_else(|| {
-                tok.err(l, format!("expected a channel such as Xposition or Zrotation, found '{t}'"))
+                tok.err(
+                    l,
+                    format!("expected a channel such as Xposition or Zrotation, found '{t}'"),
+                )
             })?;
             if joint.channels.contains(&c) {
-                return Err(tok.err(l, format!("channel '{t}' appears twice on joint '{}'", joint.name)));
+                return Err(tok.err(
+                    l,
+                    format!("channel '{t}' appears twice on joint '{}'", joint.name),
+                ));
             }
             joint.channels.push(c);
         }
@@ -319,10 +370,16 @@ fn parse_motion_header(tok: &mut Tokens) -> Result<(usize, f64, usize), ImportEr
     }
     let frames = tok.number("the frame count")?;
     if frames < 1.0 || frames.fract() != 0.0 {
-        return Err(tok.err(l, format!("expected a frame count of at least 1, found {frames}")));
+        return Err(tok.err(
+            l,
+            format!("expected a frame count of at least 1, found {frames}"),
+        ));
     }
     if frames > MAX_FRAMES as f64 {
-        return Err(tok.err(l, format!("{frames} frames is more than the {MAX_FRAMES}-frame limit")));
+        return Err(tok.err(
+            l,
+            format!("{frames} frames is more than the {MAX_FRAMES}-frame limit"),
+        ));
     }
     let (w1, l1) = tok.next("'Frame Time:'")?;
     let (w2, _) = tok.next("'Frame Time:'")?;
@@ -331,7 +388,10 @@ fn parse_motion_header(tok: &mut Tokens) -> Result<(usize, f64, usize), ImportEr
     }
     let frame_time = tok.number("the frame time in seconds")?;
     if !(1e-4..=10.0).contains(&frame_time) {
-        return Err(tok.err(l1, format!("expected a frame time between 0.0001 and 10 seconds, found {frame_time}")));
+        return Err(tok.err(
+            l1,
+            format!("expected a frame time between 0.0001 and 10 seconds, found {frame_time}"),
+        ));
     }
     let _ = line;
     Ok((frames as usize, frame_time, l))
@@ -365,7 +425,10 @@ mod tests {
     fn truncated_motion_names_the_line_and_counts() {
         let cut = &SMALL[..SMALL.len() - 10];
         let err = parse(cut.as_bytes(), "cut.bvh").unwrap_err().to_string();
-        assert!(err.contains("cut.bvh") && err.contains("declared frames"), "{err}");
+        assert!(
+            err.contains("cut.bvh") && err.contains("declared frames"),
+            "{err}"
+        );
     }
 
     #[test]

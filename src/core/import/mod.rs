@@ -61,7 +61,10 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
     if meta.len() > MAX_FILE_BYTES {
         return Err(ImportError::Io {
             file,
-            message: format!("{} bytes is larger than the {MAX_FILE_BYTES}-byte limit", meta.len()),
+            message: format!(
+                "{} bytes is larger than the {MAX_FILE_BYTES}-byte limit",
+                meta.len()
+            ),
         });
     }
     std::fs::read(path).map_err(|e| ImportError::Io {
@@ -83,7 +86,11 @@ pub fn load_clip(path: &Path, options: &ImportOptions) -> Result<Clip, ImportErr
             bvh::parse(&bytes, &file_label(path))?
         }
         "gltf" | "glb" => gltf::load(path, options.animation.as_deref())?,
-        _ => return Err(ImportError::UnknownFormat { file: file_label(path) }),
+        _ => {
+            return Err(ImportError::UnknownFormat {
+                file: file_label(path),
+            })
+        }
     };
     if let Some(m) = options.metres_per_unit {
         clip.skeleton.metres_per_unit = m;

@@ -51,7 +51,9 @@ impl BodyKinematics {
     pub fn new(character: &Character, h: f64, travel_angle: f64) -> BodyKinematics {
         let sk = &character.skeleton;
         let root = character.body_root;
-        let joints: Vec<usize> = (0..sk.len()).filter(|&j| sk.is_descendant(j, root)).collect();
+        let joints: Vec<usize> = (0..sk.len())
+            .filter(|&j| sk.is_descendant(j, root))
+            .collect();
         let slot_of = |j: usize| joints.iter().position(|&x| x == j);
         let mut world_scale_all = vec![1.0; sk.len()];
         for (j, joint) in sk.joints.iter().enumerate() {
@@ -59,25 +61,38 @@ impl BodyKinematics {
         }
         let parent_slot: Vec<Option<usize>> = joints
             .iter()
-            .map(|&j| if j == root { None } else { sk.joints[j].parent.and_then(slot_of) })
+            .map(|&j| {
+                if j == root {
+                    None
+                } else {
+                    sk.joints[j].parent.and_then(slot_of)
+                }
+            })
             .collect();
         let dofs = joints
             .iter()
             .map(|&j| JointDofs {
                 rotation: character.rotation_dof(j),
                 rotation_count: character.rotation_channels[j],
-                translation: character
-                    .dofs
-                    .iter()
-                    .position(|d| matches!(d, DofKind::Translation { joint, axis: 0 } if *joint == j)),
+                translation: character.dofs.iter().position(
+                    |d| matches!(d, DofKind::Translation { joint, axis: 0 } if *joint == j),
+                ),
             })
             .collect();
-        let translations_h = joints.iter().map(|&j| character.fixed_pose.translations[j] / h).collect();
+        let translations_h = joints
+            .iter()
+            .map(|&j| character.fixed_pose.translations[j] / h)
+            .collect();
         let markers: Vec<(usize, DVec3)> = character
             .markers
             .markers
             .iter()
-            .map(|m| (slot_of(m.joint).unwrap_or(0), m.point_in_joint * world_scale_all[m.joint] / h))
+            .map(|m| {
+                (
+                    slot_of(m.joint).unwrap_or(0),
+                    m.point_in_joint * world_scale_all[m.joint] / h,
+                )
+            })
             .collect();
         let chains = markers
             .iter()
@@ -91,8 +106,14 @@ impl BodyKinematics {
             })
             .collect();
         BodyKinematics {
-            fixed_rotations: joints.iter().map(|&j| character.fixed_pose.rotations[j]).collect(),
-            reference: joints.iter().map(|&j| character.reference_rotations[j]).collect(),
+            fixed_rotations: joints
+                .iter()
+                .map(|&j| character.fixed_pose.rotations[j])
+                .collect(),
+            reference: joints
+                .iter()
+                .map(|&j| character.reference_rotations[j])
+                .collect(),
             orders: joints.iter().map(|&j| character.orders[j]).collect(),
             world_scale: joints
                 .iter()
@@ -133,7 +154,11 @@ impl BodyKinematics {
             if let Some(d) = self.dofs[s].translation {
                 t = DVec3::new(q[d], q[d + 1], q[d + 2]);
                 let sc = self.world_scale[s];
-                out.translation_axes[s] = [base_rotation * DVec3::X * sc, base_rotation * DVec3::Y * sc, base_rotation * DVec3::Z * sc];
+                out.translation_axes[s] = [
+                    base_rotation * DVec3::X * sc,
+                    base_rotation * DVec3::Y * sc,
+                    base_rotation * DVec3::Z * sc,
+                ];
             }
             out.positions[s] = if self.parent_slot[s].is_some() {
                 base_position + base_rotation * (t * self.world_scale[s])
@@ -143,7 +168,11 @@ impl BodyKinematics {
             let local = match self.dofs[s].rotation {
                 Some(d) => {
                     let mut angles = [0.0; 3];
-                    for (k, a) in angles.iter_mut().enumerate().take(self.dofs[s].rotation_count) {
+                    for (k, a) in angles
+                        .iter_mut()
+                        .enumerate()
+                        .take(self.dofs[s].rotation_count)
+                    {
                         *a = q[d + k];
                     }
                     let frame = base_rotation * self.reference[s];
@@ -156,8 +185,11 @@ impl BodyKinematics {
             rotations[s] = base_rotation * local;
         }
         out.markers.clear();
-        out.markers
-            .extend(self.markers.iter().map(|&(s, p)| out.positions[s] + rotations[s] * p));
+        out.markers.extend(
+            self.markers
+                .iter()
+                .map(|&(s, p)| out.positions[s] + rotations[s] * p),
+        );
     }
 
     /// The non-zero columns of ∂x_marker/∂q after `forward`, outermost DOF first:
@@ -165,7 +197,12 @@ impl BodyKinematics {
     /// rotational DOF. For DOFs a before b on the chain the second derivative is
     /// ∂²x/∂q_a∂q_b = ω_a × ∂x/∂q_b (zero when a is not rotational), which the objective
     /// uses for its exact Hessian.
-    pub fn marker_jacobian(&self, frame: &FrameKinematics, marker: usize, mut f: impl FnMut(usize, DVec3, Option<DVec3>)) {
+    pub fn marker_jacobian(
+        &self,
+        frame: &FrameKinematics,
+        marker: usize,
+        mut f: impl FnMut(usize, DVec3, Option<DVec3>),
+    ) {
         let x = frame.markers[marker];
         f(0, DVec3::Y, None);
         for &s in &self.chains[marker] {
@@ -207,7 +244,11 @@ mod tests {
         let q0: Vec<f64> = analysis.body_dofs.column(7).iter().copied().collect();
         kin.forward(&q0, &mut fk0);
         for (i, x) in fk0.markers.iter().enumerate() {
-            let a = DVec3::new(analysis.markers[(3 * i, 7)], analysis.markers[(3 * i + 1, 7)], analysis.markers[(3 * i + 2, 7)]);
+            let a = DVec3::new(
+                analysis.markers[(3 * i, 7)],
+                analysis.markers[(3 * i + 1, 7)],
+                analysis.markers[(3 * i + 2, 7)],
+            );
             assert!((*x - a).length() < 1e-9, "marker {i}: {x:?} vs {a:?}");
         }
         let eps = 1e-6;

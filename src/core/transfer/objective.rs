@@ -34,42 +34,65 @@ struct FrameData {
     jacobians: Vec<Vec<Column>>,
 }
 
-fn frame_data(problem: &TransferProblem, x: &Coordinations, t: usize, with_jacobian: bool, fk: &mut FrameKinematics) -> FrameData {
+fn frame_data(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    t: usize,
+    with_jacobian: bool,
+    fk: &mut FrameKinematics,
+) -> FrameData {
     let q = x.pose(&problem.eigenmotion, t);
     problem.kinematics.forward(q.as_slice(), fk);
-    let positions = problem.tracked.iter().map(|m| fk.markers[m.marker]).collect();
+    let positions = problem
+        .tracked
+        .iter()
+        .map(|m| fk.markers[m.marker])
+        .collect();
     let jacobians = if with_jacobian {
         problem
             .tracked
             .iter()
             .map(|m| {
                 let mut cols = Vec::with_capacity(32);
-                problem.kinematics.marker_jacobian(fk, m.marker, |d, v, w| cols.push((d, v, w)));
+                problem
+                    .kinematics
+                    .marker_jacobian(fk, m.marker, |d, v, w| cols.push((d, v, w)));
                 cols
             })
             .collect()
     } else {
         Vec::new()
     };
-    FrameData { positions, jacobians }
+    FrameData {
+        positions,
+        jacobians,
+    }
 }
 
 /// Frame data for all frames, computed on up to two threads.
 fn all_frames(problem: &TransferProblem, x: &Coordinations, with_jacobian: bool) -> Vec<FrameData> {
     let k = problem.frames();
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 2);
     if workers == 1 || k < 64 {
         let mut fk = FrameKinematics::default();
-        return (0..k).map(|t| frame_data(problem, x, t, with_jacobian, &mut fk)).collect();
+        return (0..k)
+            .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
+            .collect();
     }
     let mid = k / 2;
     std::thread::scope(|s| {
         let second = s.spawn(|| {
             let mut fk = FrameKinematics::default();
-            (mid..k).map(|t| frame_data(problem, x, t, with_jacobian, &mut fk)).collect::<Vec<_>>()
+            (mid..k)
+                .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
+                .collect::<Vec<_>>()
         });
         let mut fk = FrameKinematics::default();
-        let mut out: Vec<FrameData> = (0..mid).map(|t| frame_data(problem, x, t, with_jacobian, &mut fk)).collect();
+        let mut out: Vec<FrameData> = (0..mid)
+            .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
+            .collect();
         out.extend(second.join().expect("frame worker panicked"));
         out
     })
@@ -94,7 +117,12 @@ fn regularization_terms(problem: &TransferProblem, x: &Coordinations) -> (f64, f
     let mut pose = 0.0;
     for c in &problem.constraints {
         let q = x.pose(&problem.eigenmotion, c.frame);
-        pose += s.w_pose * c.weight * c.values.iter().map(|&(d, v)| (q[d] - v).powi(2)).sum::<f64>();
+        pose += s.w_pose
+            * c.weight
+            * c.values
+                .iter()
+                .map(|&(d, v)| (q[d] - v).powi(2))
+                .sum::<f64>();
     }
     (pose, mean, reg)
 }
@@ -105,12 +133,19 @@ fn mean_shift_term(problem: &TransferProblem, mu: &[DVec3]) -> f64 {
         .tracked
         .iter()
         .zip(mu)
-        .filter_map(|(m, x)| m.mean_target.map(|t| m.weight * k * (*x - DVec3::from(t)).length_squared()))
+        .filter_map(|(m, x)| {
+            m.mean_target
+                .map(|t| m.weight * k * (*x - DVec3::from(t)).length_squared())
+        })
         .sum::<f64>()
         * problem.settings.w_mean_shift
 }
 
-fn terms_from(problem: &TransferProblem, x: &Coordinations, frames: &[FrameData]) -> ObjectiveTerms {
+fn terms_from(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    frames: &[FrameData],
+) -> ObjectiveTerms {
     let mu = means(problem, frames);
     let mut track = 0.0;
     for (t, f) in frames.iter().enumerate() {
@@ -145,7 +180,9 @@ pub struct NormalEquations {
 
 /// ñ(t) = [1, n_0(t), …, n_{L-1}(t)].
 fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
-    std::iter::once(1.0).chain(problem.eigenmotion.column(t).iter().copied()).collect()
+    std::iter::once(1.0)
+        .chain(problem.eigenmotion.column(t).iter().copied())
+        .collect()
 }
 
 /// Adds one marker's contribution to H_t and b_t: w JᵀJ, plus with `newton` the
@@ -204,7 +241,9 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
             let cols = &f.jacobians[i];
             // The mean-shift term's residual enters every frame's second derivative.
             let r_second = match m.mean_target {
-                Some(target) if newton => r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift,
+                Some(target) if newton => {
+                    r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift
+                }
                 _ => r,
             };
             accumulate_frame_hessian(&mut h_t, &mut b_t, d, cols, (r, r_second), m.weight, newton);
@@ -227,17 +266,34 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
     let mut hessian = kronecker_sum(problem, &h_frames, d, l1);
     mean_corrections(problem, &mean_jac, &mu, &mut hessian, &mut gradient);
     add_regularizers(problem, x, &mut hessian, &mut gradient);
-    NormalEquations { terms, hessian, gradient }
+    NormalEquations {
+        terms,
+        hessian,
+        gradient,
+    }
 }
 
 /// Σ_t (ñ ñᵀ) ⊗ H_t via one product of (d² × K) by (K × blocks), upper blocks only.
-fn kronecker_sum(problem: &TransferProblem, h_frames: &DMatrix<f64>, d: usize, l1: usize) -> DMatrix<f64> {
+fn kronecker_sum(
+    problem: &TransferProblem,
+    h_frames: &DMatrix<f64>,
+    d: usize,
+    l1: usize,
+) -> DMatrix<f64> {
     let k = problem.frames();
     let pairs: Vec<(usize, usize)> = (0..l1).flat_map(|a| (a..l1).map(move |b| (a, b))).collect();
     let coeff = DMatrix::from_fn(k, pairs.len(), |t, c| {
         let (a, b) = pairs[c];
-        let na = if a == 0 { 1.0 } else { problem.eigenmotion[(a - 1, t)] };
-        let nb = if b == 0 { 1.0 } else { problem.eigenmotion[(b - 1, t)] };
+        let na = if a == 0 {
+            1.0
+        } else {
+            problem.eigenmotion[(a - 1, t)]
+        };
+        let nb = if b == 0 {
+            1.0
+        } else {
+            problem.eigenmotion[(b - 1, t)]
+        };
         na * nb
     });
     let blocks = parallel_product(h_frames, &coeff);
@@ -262,7 +318,10 @@ fn parallel_product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
         return a * b;
     }
     let mid = cols / 2;
-    let (left, right) = (b.columns(0, mid).into_owned(), b.columns(mid, cols - mid).into_owned());
+    let (left, right) = (
+        b.columns(0, mid).into_owned(),
+        b.columns(mid, cols - mid).into_owned(),
+    );
     let (pl, pr) = std::thread::scope(|s| {
         let h = s.spawn(|| a * &right);
         (a * &left, h.join().expect("product worker panicked"))
@@ -274,7 +333,13 @@ fn parallel_product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// The centring correction −K Σ w ḡᵀḡ and the mean-shift term's w_ms K Σ w ḡᵀḡ.
-fn mean_corrections(problem: &TransferProblem, mean_jac: &[DMatrix<f64>], mu: &[DVec3], h: &mut DMatrix<f64>, g: &mut DVector<f64>) {
+fn mean_corrections(
+    problem: &TransferProblem,
+    mean_jac: &[DMatrix<f64>],
+    mu: &[DVec3],
+    h: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+) {
     let k = problem.frames() as f64;
     let w_ms = problem.settings.w_mean_shift;
     let rows = 3 * problem.tracked.len();
@@ -283,7 +348,9 @@ fn mean_corrections(problem: &TransferProblem, mean_jac: &[DMatrix<f64>], mu: &[
     let mut shift_rows = DMatrix::<f64>::zeros(rows, p);
     for (i, m) in problem.tracked.iter().enumerate() {
         let gbar = &mean_jac[i] / k;
-        stacked.rows_mut(3 * i, 3).copy_from(&(&gbar * (m.weight * k).sqrt()));
+        stacked
+            .rows_mut(3 * i, 3)
+            .copy_from(&(&gbar * (m.weight * k).sqrt()));
         if let (Some(t), true) = (m.mean_target, w_ms > 0.0) {
             let scale = (w_ms * m.weight * k).sqrt();
             shift_rows.rows_mut(3 * i, 3).copy_from(&(&gbar * scale));
@@ -298,7 +365,12 @@ fn mean_corrections(problem: &TransferProblem, mean_jac: &[DMatrix<f64>], mu: &[
     }
 }
 
-fn add_regularizers(problem: &TransferProblem, x: &Coordinations, h: &mut DMatrix<f64>, g: &mut DVector<f64>) {
+fn add_regularizers(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    h: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+) {
     let s = &problem.settings;
     let d = problem.dofs();
     let l1 = problem.components() + 1;
@@ -347,7 +419,11 @@ mod tests {
         };
         let mut p = prepare(&request).unwrap().problem;
         p.settings.w_mean_shift = 0.5;
-        p.constraints.push(super::super::DofConstraint { frame: 3, weight: 1.0, values: vec![(4, 0.2), (0, 0.9)] });
+        p.constraints.push(super::super::DofConstraint {
+            frame: 3,
+            weight: 1.0,
+            values: vec![(4, 0.2), (0, 0.9)],
+        });
         p
     }
 
@@ -367,7 +443,8 @@ mod tests {
         let ne = model(&p, &x, true);
         let base = x.to_vector();
         let e = |v: &DVector<f64>| evaluate(&p, &Coordinations::from_vector(v, d, l)).total;
-        let grad_at = |v: &DVector<f64>| model(&p, &Coordinations::from_vector(v, d, l), true).gradient;
+        let grad_at =
+            |v: &DVector<f64>| model(&p, &Coordinations::from_vector(v, d, l), true).gradient;
         let h = 1e-6;
         for i in (0..base.len()).step_by(base.len() / 23 + 1) {
             let mut vp = base.clone();
@@ -376,7 +453,10 @@ mod tests {
             vm[i] -= h;
             let numeric = (e(&vp) - e(&vm)) / (2.0 * h);
             let analytic = 2.0 * ne.gradient[i];
-            assert!((numeric - analytic).abs() < 1e-5 * (1.0 + analytic.abs()), "∂E/∂x[{i}]: {numeric} vs {analytic}");
+            assert!(
+                (numeric - analytic).abs() < 1e-5 * (1.0 + analytic.abs()),
+                "∂E/∂x[{i}]: {numeric} vs {analytic}"
+            );
         }
         for i in (0..base.len()).step_by(base.len() / 5 + 1) {
             let mut vp = base.clone();
@@ -385,7 +465,10 @@ mod tests {
             vm[i] -= h;
             let column = (grad_at(&vp) - grad_at(&vm)) / (2.0 * h);
             let err = (&column - ne.hessian.column(i)).abs().max();
-            assert!(err < 1e-4 * (1.0 + column.abs().max()), "Hessian column {i}: error {err}");
+            assert!(
+                err < 1e-4 * (1.0 + column.abs().max()),
+                "Hessian column {i}: error {err}"
+            );
         }
     }
 }

@@ -32,7 +32,10 @@ pub struct TransferSettings {
 impl Default for TransferSettings {
     fn default() -> Self {
         TransferSettings {
-            w_pose: 100.0,
+            // ALGORITHM.md's reference is 100; with the mean-shift term a crouch at
+            // frame 0 then held only to 0.17 rad (dog-sneaky) and a reared pose to
+            // 0.13 rad (dog-march-pose); at 3000 they hold to 0.021 and 0.006 rad.
+            w_pose: 3000.0,
             w_mean: 10.0,
             w_reg: 1e-3,
             w_mean_shift: 0.1,
@@ -105,7 +108,8 @@ impl Coordinations {
         let mut x = DVector::zeros(d * (l + 1));
         x.rows_mut(0, d).copy_from(&self.mean_pose);
         for c in 0..l {
-            x.rows_mut(d * (c + 1), d).copy_from(&self.coordinations.column(c));
+            x.rows_mut(d * (c + 1), d)
+                .copy_from(&self.coordinations.column(c));
         }
         x
     }
@@ -152,7 +156,11 @@ impl TransferProblem {
 
     pub fn residual_count(&self) -> usize {
         3 * self.tracked.len() * self.frames()
-            + self.constraints.iter().map(|c| c.values.len()).sum::<usize>()
+            + self
+                .constraints
+                .iter()
+                .map(|c| c.values.len())
+                .sum::<usize>()
             + self.unknowns()
     }
 }

@@ -61,7 +61,13 @@ pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
                 f[(r, c)] = 1e-3 * (((r * 7 + c * 13) % 11) as f64 / 11.0 - 0.5);
             }
         }
-        return orthogonalized(Coordinations { mean_pose: v, coordinations: f }, problem.settings.orthogonal);
+        return orthogonalized(
+            Coordinations {
+                mean_pose: v,
+                coordinations: f,
+            },
+            problem.settings.orthogonal,
+        );
     }
     let mut fk = super::kinematics::FrameKinematics::default();
     problem.kinematics.forward(v.as_slice(), &mut fk);
@@ -69,7 +75,9 @@ pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
     let mut rhs = DMatrix::<f64>::zeros(d, l);
     for m in &problem.tracked {
         let mut cols = Vec::new();
-        problem.kinematics.marker_jacobian(&fk, m.marker, |dof, j, _| cols.push((dof, j)));
+        problem
+            .kinematics
+            .marker_jacobian(&fk, m.marker, |dof, j, _| cols.push((dof, j)));
         // Σ_t T(t) n_l(t): 3 × L.
         let tn = &m.target * problem.eigenmotion.transpose();
         for &(da, ja) in &cols {
@@ -77,7 +85,8 @@ pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
                 a[(da, db)] += m.weight * ja.dot(jb);
             }
             for c in 0..l {
-                rhs[(da, c)] += m.weight * (ja.x * tn[(0, c)] + ja.y * tn[(1, c)] + ja.z * tn[(2, c)]);
+                rhs[(da, c)] +=
+                    m.weight * (ja.x * tn[(0, c)] + ja.y * tn[(1, c)] + ja.z * tn[(2, c)]);
             }
         }
     }
@@ -91,7 +100,13 @@ pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
             f.set_column(c, &ch.solve(&rhs.column(c).into_owned()));
         }
     }
-    orthogonalized(Coordinations { mean_pose: v, coordinations: f }, problem.settings.orthogonal)
+    orthogonalized(
+        Coordinations {
+            mean_pose: v,
+            coordinations: f,
+        },
+        problem.settings.orthogonal,
+    )
 }
 
 /// Symmetric orthogonalisation of F's columns, keeping their lengths (the retraction).
@@ -106,7 +121,9 @@ pub fn orthogonalized(mut x: Coordinations, orthogonal: bool) -> Coordinations {
     if live.len() < 2 {
         return x;
     }
-    let unit = DMatrix::from_fn(f.nrows(), live.len(), |r, k| f[(r, live[k])] / norms[live[k]]);
+    let unit = DMatrix::from_fn(f.nrows(), live.len(), |r, k| {
+        f[(r, live[k])] / norms[live[k]]
+    });
     let gram = unit.transpose() * &unit;
     let eig = nalgebra::SymmetricEigen::new(gram);
     if eig.eigenvalues.iter().any(|&e| e <= 1e-12) {
@@ -161,11 +178,18 @@ fn project(g: &DVector<f64>, c: &DMatrix<f64>) -> DVector<f64> {
 /// Adds Σ_k μ_k ∇²c_k to H, the curvature of the orthogonality constraints weighted
 /// by their least-squares Lagrange multipliers μ = −(CCᵀ)⁻¹Cg, so that the step is a
 /// Newton step on the Lagrangian (quadratic convergence on the manifold).
-fn add_constraint_curvature(h: &mut DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, x: &Coordinations) {
+fn add_constraint_curvature(
+    h: &mut DMatrix<f64>,
+    g: &DVector<f64>,
+    c: &DMatrix<f64>,
+    x: &Coordinations,
+) {
     if c.nrows() == 0 {
         return;
     }
-    let Some(ch) = (c * c.transpose()).cholesky() else { return };
+    let Some(ch) = (c * c.transpose()).cholesky() else {
+        return;
+    };
     let mu = -ch.solve(&(c * g));
     let f = &x.coordinations;
     let (d, l) = f.shape();
@@ -185,9 +209,18 @@ fn add_constraint_curvature(h: &mut DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<
 /// Then a second-order correction (as in SQP): the constraints are re-linearised at
 /// x + δ and δ is corrected by the H-weighted least change that restores them,
 /// −H⁻¹Cᵀ(CH⁻¹Cᵀ)⁻¹ c(x + δ), so the retraction that follows moves E very little.
-fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64, x: &Coordinations) -> Option<DVector<f64>> {
+fn damped_step(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    c: &DMatrix<f64>,
+    lambda: f64,
+    x: &Coordinations,
+) -> Option<DVector<f64>> {
     let p = h.nrows();
-    let max_diag = (0..p).map(|i| h[(i, i)].abs()).fold(0.0f64, f64::max).max(1e-12);
+    let max_diag = (0..p)
+        .map(|i| h[(i, i)].abs())
+        .fold(0.0f64, f64::max)
+        .max(1e-12);
     // Damping floor relative to the largest curvature: directions the data barely
     // constrains (DOFs far from any tracked marker) must not take huge, highly
     // nonlinear steps (measured: 200+ iterations at 1e-6, 169 at 0.1).
@@ -213,7 +246,11 @@ fn damped_step(h: &DMatrix<f64>, g: &DVector<f64>, c: &DMatrix<f64>, lambda: f64
     }
     let y = ch.solve(&c.transpose());
     let mut s = c * &y;
-    let ridge = 1e-12 * (0..s.nrows()).map(|i| s[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
+    let ridge = 1e-12
+        * (0..s.nrows())
+            .map(|i| s[(i, i)])
+            .fold(0.0f64, f64::max)
+            .max(1e-300);
     for i in 0..s.nrows() {
         s[(i, i)] += ridge;
     }
@@ -259,7 +296,10 @@ fn extrapolate(
     let mut alpha = 1.0;
     for _ in 0..5 {
         alpha *= 2.0;
-        let c = orthogonalized(Coordinations::from_vector(&(x_vec + delta * alpha), d, l), problem.settings.orthogonal);
+        let c = orthogonalized(
+            Coordinations::from_vector(&(x_vec + delta * alpha), d, l),
+            problem.settings.orthogonal,
+        );
         let t = evaluate(problem, &c);
         if !(t.total.is_finite() && t.total < best_terms.total) {
             break;
@@ -271,7 +311,10 @@ fn extrapolate(
 }
 
 /// Minimises E from the default initial guess.
-pub fn solve(problem: &TransferProblem, progress: impl FnMut(&Iterate) -> ControlFlow<()>) -> SolveResult {
+pub fn solve(
+    problem: &TransferProblem,
+    progress: impl FnMut(&Iterate) -> ControlFlow<()>,
+) -> SolveResult {
     solve_from(problem, initial_guess(problem), progress)
 }
 
@@ -282,7 +325,11 @@ pub fn solve(problem: &TransferProblem, progress: impl FnMut(&Iterate) -> Contro
 /// (gain ratio > 0.5 at small damping) it switches to the exact Newton Hessian with
 /// the constraint curvature, which converges quadratically, and falls back to
 /// Gauss–Newton whenever that Hessian is not positive definite or a step fails.
-pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress: impl FnMut(&Iterate) -> ControlFlow<()>) -> SolveResult {
+pub fn solve_from(
+    problem: &TransferProblem,
+    start: Coordinations,
+    mut progress: impl FnMut(&Iterate) -> ControlFlow<()>,
+) -> SolveResult {
     let settings = &problem.settings;
     let (d, l) = (problem.dofs(), problem.components());
     let mut x = orthogonalized(start, settings.orthogonal);
@@ -296,7 +343,11 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
     let stop_reason = loop {
         let ne = super::objective::model(problem, &x, newton);
         terms = ne.terms;
-        let c = if settings.orthogonal { tangent_constraints(&x) } else { DMatrix::zeros(0, d * (l + 1)) };
+        let c = if settings.orthogonal {
+            tangent_constraints(&x)
+        } else {
+            DMatrix::zeros(0, d * (l + 1))
+        };
         projected_gradient_norm = 2.0 * project(&ne.gradient, &c).norm();
         if projected_gradient_norm < settings.gradient_tolerance * (1.0 + terms.total) {
             break StopReason::ProjectedGradient;
@@ -325,7 +376,11 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
             let t = evaluate(problem, &candidate);
             let actual = terms.total - t.total;
             if t.total.is_finite() && actual > 0.0 {
-                let rho = if predicted > 0.0 { actual / predicted } else { 0.0 };
+                let rho = if predicted > 0.0 {
+                    actual / predicted
+                } else {
+                    0.0
+                };
                 // The model underestimates the decrease along negative curvature:
                 // evaluating E is ~40× cheaper than a model, so extrapolate.
                 let (candidate, t) = if rho > 1.2 {
@@ -349,7 +404,6 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
                 newton = false;
                 continue;
             }
-            iterations += 1;
             break StopReason::NoFurtherDecrease;
         };
         iterations += 1;
@@ -376,7 +430,9 @@ pub fn solve_from(problem: &TransferProblem, start: Coordinations, mut progress:
     };
     let converged = matches!(
         stop_reason,
-        StopReason::RelativeDecrease | StopReason::ProjectedGradient | StopReason::NoFurtherDecrease
+        StopReason::RelativeDecrease
+            | StopReason::ProjectedGradient
+            | StopReason::NoFurtherDecrease
     );
     SolveResult {
         solution: x,
