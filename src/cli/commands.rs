@@ -29,7 +29,7 @@ USAGE
                    [--mode structural|paper|aligned] [--threshold S] [--components L]
                    [--no-orthogonal] [--no-foot-planting] [--mean-shift W] [--reference]
                    [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
-  motion-analogies evaluate [--data DIR] [--json]
+  motion-analogies evaluate [--data DIR] [--json] [--reference] [--mode M]
   motion-analogies bench [--data DIR] [--json] [--repeat N]
   motion-analogies demo CASE --out DIR      (CASE: child-march, dog-march, dog-march-pose,
                                              dog-sneaky, spider-walk, spider-march, all)
@@ -353,11 +353,7 @@ fn transfer(raw: &[String]) -> Result<i32> {
     }
     settings.transfer.orthogonal = !a.flag("no-orthogonal");
     if a.flag("reference") {
-        // The paper's formulation exactly as ALGORITHM.md fixes it.
-        settings.correspondence.mode = CorrespondenceMode::Paper;
-        settings.transfer.w_mean_shift = 0.0;
-        settings.transfer.w_pose = 100.0;
-        settings.foot_planting = false;
+        settings = crate::evaluate::reference_settings();
     }
     if a.flag("no-foot-planting") {
         settings.foot_planting = false;

@@ -383,14 +383,28 @@ pub fn print_tables(e: &Evaluation) {
     }
 }
 
+/// The paper's formulation as ALGORITHM.md fixes it: paper-mode correspondence, no
+/// mean-shift term, w_pose 100, the §6 root speed without foot planting.
+pub fn reference_settings() -> PipelineSettings {
+    let mut s = PipelineSettings::default();
+    s.correspondence.mode = CorrespondenceMode::Paper;
+    s.transfer.w_mean_shift = 0.0;
+    s.transfer.w_pose = 100.0;
+    s.foot_planting = false;
+    s
+}
+
 pub fn command(raw: &[String]) -> Result<i32> {
-    let mut a = crate::cli::args::Args::parse(raw, &["json", "paper-defaults"])?;
+    let mut a = crate::cli::args::Args::parse(raw, &["json", "reference"])?;
     let json = a.flag("json");
     let dir = data_dir(a.value("data"))?;
     let mut settings = PipelineSettings::default();
     if let Some(m) = a.value("mode") {
         settings.correspondence.mode =
             CorrespondenceMode::parse(&m).with_context(|| format!("unknown mode '{m}'"))?;
+    }
+    if a.flag("reference") {
+        settings = reference_settings();
     }
     a.finish()?;
     let e = evaluate(&dir, &settings, &mut |s| eprintln!("evaluating: {s}"))?;
