@@ -90,6 +90,17 @@ pub fn load(
     })
 }
 
+/// Loads `--ROLE` with its `--ROLE-animation` and `--ROLE-range` options.
+fn load_role(a: &mut Args, role: &str, units: Option<f64>) -> Result<Clip> {
+    let path = a.required(role)?;
+    load(
+        Path::new(&path),
+        a.value(&format!("{role}-animation")),
+        a.value(&format!("{role}-range")),
+        units,
+    )
+}
+
 #[derive(Serialize)]
 struct Inspection {
     file: String,
@@ -189,18 +200,8 @@ fn correspond(raw: &[String]) -> Result<i32> {
     let mut settings = PipelineSettings::default();
     correspondence_settings(&mut a, &mut settings)?;
     let units = a.number("units-m")?;
-    let source = load(
-        Path::new(&a.required("source")?),
-        a.value("source-animation"),
-        a.value("source-range"),
-        units,
-    )?;
-    let target = load(
-        Path::new(&a.required("target")?),
-        a.value("target-animation"),
-        a.value("target-range"),
-        units,
-    )?;
+    let source = load_role(&mut a, "source", units)?;
+    let target = load_role(&mut a, "target", units)?;
     let out = a.value("out");
     a.finish()?;
     let (sc, tc) = (
@@ -363,18 +364,8 @@ fn transfer(raw: &[String]) -> Result<i32> {
     }
     let quiet = a.flag("quiet");
     let units = a.number("units-m")?;
-    let source = load(
-        Path::new(&a.required("source")?),
-        a.value("source-animation"),
-        a.value("source-range"),
-        units,
-    )?;
-    let source_new = load(
-        Path::new(&a.required("source-new")?),
-        a.value("source-new-animation"),
-        a.value("source-new-range"),
-        units,
-    )?;
+    let source = load_role(&mut a, "source", units)?;
+    let source_new = load_role(&mut a, "source-new", units)?;
     let (target_path, has_example) = match (a.value("target"), a.value("target-skeleton")) {
         (Some(t), None) => (t, true),
         (None, Some(t)) => (t, false),

@@ -5,7 +5,7 @@
 use crate::core::clip::Clip;
 use crate::core::markers::MarkerSet;
 use crate::core::math::{self, EulerOrder};
-use crate::core::skeleton::{Channel, Pose, Skeleton, WorldTransform};
+use crate::core::skeleton::{Pose, Skeleton, WorldTransform};
 use glam::{DQuat, DVec3};
 use nalgebra::DMatrix;
 
@@ -201,12 +201,7 @@ impl Character {
             let count = if j == body_root {
                 3
             } else if skeleton.is_descendant(j, body_root) && joint.rotation_order.is_some() {
-                match joint
-                    .channels
-                    .iter()
-                    .filter(|c| matches!(c, Channel::Rotation(_)))
-                    .count()
-                {
+                match joint.rotation_channel_axes().len() {
                     0 => 3,
                     k => k,
                 }

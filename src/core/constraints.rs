@@ -5,7 +5,6 @@
 //! rotation (the character facing its own rest direction).
 
 use crate::core::character::Character;
-use crate::core::skeleton::Channel;
 use crate::core::transfer::DofConstraint;
 use glam::DQuat;
 use serde::{Deserialize, Serialize};
@@ -52,14 +51,7 @@ pub enum ConstraintError {
 /// The rotation axes of a joint's channels in file order (three for joints whose
 /// file gave none, in its Euler order).
 fn rotation_axes(character: &Character, joint: usize) -> Vec<crate::core::math::Axis> {
-    let axes: Vec<_> = character.skeleton.joints[joint]
-        .channels
-        .iter()
-        .filter_map(|c| match c {
-            Channel::Rotation(a) => Some(*a),
-            Channel::Position(_) => None,
-        })
-        .collect();
+    let axes = character.skeleton.joints[joint].rotation_channel_axes();
     if axes.is_empty() {
         character.orders[joint].0.to_vec()
     } else {

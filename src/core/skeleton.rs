@@ -32,6 +32,38 @@ pub struct Joint {
 }
 
 impl Joint {
+    /// The axes of its rotation channels, in file order.
+    pub fn rotation_channel_axes(&self) -> Vec<Axis> {
+        self.channels
+            .iter()
+            .filter_map(|c| match c {
+                Channel::Rotation(a) => Some(*a),
+                Channel::Position(_) => None,
+            })
+            .collect()
+    }
+
+    /// The Euler order of a joint with these channels: its rotation axes in file
+    /// order, completed with the missing ones in X, Y, Z order (their angle is zero).
+    pub fn completed_rotation_order(channels: &[Channel]) -> Option<EulerOrder> {
+        let mut axes: Vec<Axis> = channels
+            .iter()
+            .filter_map(|c| match c {
+                Channel::Rotation(a) => Some(*a),
+                Channel::Position(_) => None,
+            })
+            .collect();
+        if axes.is_empty() {
+            return None;
+        }
+        for a in [Axis::X, Axis::Y, Axis::Z] {
+            if !axes.contains(&a) {
+                axes.push(a);
+            }
+        }
+        Some(EulerOrder([axes[0], axes[1], axes[2]]))
+    }
+
     pub fn has_position_channels(&self) -> bool {
         self.channels
             .iter()

@@ -2,7 +2,7 @@
 //! frames the generators fill in.
 
 use crate::core::clip::Clip;
-use crate::core::math::{Axis, EulerOrder};
+use crate::core::math::Axis;
 use crate::core::skeleton::{Channel, Joint, Pose, Skeleton};
 use glam::{DQuat, DVec3};
 
@@ -26,27 +26,6 @@ pub const HINGE_X: &[Axis] = &[Axis::X];
 /// A single rotation about Z (the clavicle's shrug).
 pub const HINGE_Z: &[Axis] = &[Axis::Z];
 
-/// The Euler order the importer gives a joint with these channels: its rotation axes in
-/// file order, completed with the missing ones in X, Y, Z order.
-fn completed_order(channels: &[Channel]) -> Option<EulerOrder> {
-    let mut axes: Vec<Axis> = channels
-        .iter()
-        .filter_map(|c| match c {
-            Channel::Rotation(a) => Some(*a),
-            Channel::Position(_) => None,
-        })
-        .collect();
-    if axes.is_empty() {
-        return None;
-    }
-    for a in [Axis::X, Axis::Y, Axis::Z] {
-        if !axes.contains(&a) {
-            axes.push(a);
-        }
-    }
-    Some(EulerOrder([axes[0], axes[1], axes[2]]))
-}
-
 /// Builds a skeleton joint by joint. Joints must be added depth first, parents before
 /// children and each subtree whole (BVH file order), so that export and re-import keep
 /// every index.
@@ -67,7 +46,7 @@ impl SkeletonBuilder {
         channels: Vec<Channel>,
         end_site: bool,
     ) -> usize {
-        let rotation_order = completed_order(&channels);
+        let rotation_order = Joint::completed_rotation_order(&channels);
         self.joints.push(Joint {
             name,
             parent,

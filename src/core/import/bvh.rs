@@ -5,7 +5,7 @@
 
 use super::{ImportError, MAX_DEPTH, MAX_FRAMES, MAX_JOINTS};
 use crate::core::clip::Clip;
-use crate::core::math::{Axis, EulerOrder};
+use crate::core::math::Axis;
 use crate::core::skeleton::{Channel, Joint, Pose, Skeleton};
 use glam::{DQuat, DVec3};
 
@@ -81,27 +81,6 @@ fn parse_channel(t: &str) -> Option<Channel> {
         "rotation" => Some(Channel::Rotation(axis)),
         _ => None,
     }
-}
-
-/// Completes a joint's rotation channel axes to a full Euler order (missing axes are
-/// appended; their angle is zero in every frame).
-fn rotation_order(channels: &[Channel]) -> Option<EulerOrder> {
-    let mut axes: Vec<Axis> = channels
-        .iter()
-        .filter_map(|c| match c {
-            Channel::Rotation(a) => Some(*a),
-            Channel::Position(_) => None,
-        })
-        .collect();
-    if axes.is_empty() {
-        return None;
-    }
-    for a in [Axis::X, Axis::Y, Axis::Z] {
-        if !axes.contains(&a) {
-            axes.push(a);
-        }
-    }
-    Some(EulerOrder([axes[0], axes[1], axes[2]]))
 }
 
 /// Snaps a rate within 0.01 of a whole number to it (ALGORITHM.md §1).
@@ -358,7 +337,7 @@ fn parse_joint_body(tok: &mut Tokens, joints: &mut [Joint]) -> Result<(), Import
     } else {
         let _ = line;
     }
-    joint.rotation_order = rotation_order(&joint.channels);
+    joint.rotation_order = Joint::completed_rotation_order(&joint.channels);
     Ok(())
 }
 
@@ -400,6 +379,7 @@ fn parse_motion_header(tok: &mut Tokens) -> Result<(usize, f64, usize), ImportEr
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::math::EulerOrder;
 
     const SMALL: &str = "HIERARCHY\nROOT Hips\n{\n OFFSET 1 2 3\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Leg\n {\n  OFFSET 0 -10 0\n  CHANNELS 3 Zrotation Yrotation Xrotation\n  End Site\n  {\n   OFFSET 0 -5 0\n  }\n }\n}\nMOTION\nFrames:\t2\nFrame Time: .0083333\n0 90 0 0 0 0 0 0 0\n0 90 0 90 0 0 0 0 0\n";
 
