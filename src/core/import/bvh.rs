@@ -124,6 +124,20 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Clip, ImportError> {
     let expected = frames
         .checked_mul(channel_count)
         .ok_or_else(|| tok.err(motion_line, "frame count times channel count overflows"))?;
+    // Poses cost ~56 bytes per joint and frame; a file may not ask for more than a
+    // small multiple of its own size (a skeleton without channels needs no values).
+    let pose_bytes = (frames as u128) * (joints.len() as u128) * 56;
+    if pose_bytes > 16 * bytes.len() as u128 + (64 << 20) {
+        return Err(tok.err(
+            motion_line,
+            format!(
+                "{frames} frames of {} joints would need {} MiB of memory, over the limit for a {}-byte file",
+                joints.len(),
+                pose_bytes >> 20,
+                bytes.len()
+            ),
+        ));
+    }
     let available = tok.items.len() - tok.pos;
     if available < expected {
         let whole = available.checked_div(channel_count).unwrap_or(0);

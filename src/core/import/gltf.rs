@@ -177,9 +177,11 @@ fn json_pointer(path: &str) -> String {
 /// The skin the animation drives most joints of (the first on a tie, or without an
 /// animation).
 fn choose_skin(root: &json::Root, anim: Option<usize>) -> Option<usize> {
-    let targeted = anim
+    let targeted: std::collections::HashSet<usize> = anim
         .map(|a| animation::targeted_nodes(&root.animations[a]))
-        .unwrap_or_default();
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
     let mut best: Option<(usize, usize)> = None;
     for (i, skin) in root.skins.iter().enumerate() {
         let hits = skin

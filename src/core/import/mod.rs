@@ -58,6 +58,12 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
         file: file.clone(),
         message: e.to_string(),
     })?;
+    if !meta.is_file() {
+        return Err(ImportError::Io {
+            file,
+            message: "not a regular file (a device, pipe or folder cannot be imported)".into(),
+        });
+    }
     if meta.len() > MAX_FILE_BYTES {
         return Err(ImportError::Io {
             file,
@@ -67,10 +73,22 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
             ),
         });
     }
-    std::fs::read(path).map_err(|e| ImportError::Io {
-        file,
-        message: e.to_string(),
-    })
+    // Read at most the limit, whatever the size the file system reported.
+    use std::io::Read as _;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| ImportError::Io {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(ImportError::Io {
+            file,
+            message: format!("larger than the {MAX_FILE_BYTES}-byte limit"),
+        });
+    }
+    Ok(bytes)
 }
 
 /// Loads a clip from a BVH, glTF or GLB file, chosen by extension.

@@ -94,8 +94,21 @@ pub fn read_tracks(
 ) -> Result<Vec<Track>, ImportError> {
     let anim = &reader.root.animations[index];
     let mut tracks = Vec::new();
+    let mut seen = std::collections::HashSet::new();
     for (k, channel) in anim.channels.iter().enumerate() {
         let path = format!("/animations/{index}/channels/{k}");
+        // The spec allows one channel per node and property; duplicates would only
+        // multiply the sampling work.
+        let target_key = (
+            channel.target.node.value(),
+            format!("{:?}", channel.target.path),
+        );
+        if !seen.insert(target_key) {
+            return Err(reader.ctx.err(
+                format!("{path}/target"),
+                "a second channel for the same node and path; each node property may be animated once",
+            ));
+        }
         let rotation = match channel.target.path {
             Checked::Valid(Property::Rotation) => true,
             Checked::Valid(Property::Translation) => false,
