@@ -185,11 +185,61 @@ fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
         .collect()
 }
 
+/// H_t (into `h_out`, one d² column per frame of `range`), the gradient and the mean
+/// Jacobians Σ_t ñ_a(t) J_i(t) (3 × P per tracked marker) over a range of frames.
+fn accumulate_frames(
+    problem: &TransferProblem,
+    frames: &[FrameData],
+    range: std::ops::Range<usize>,
+    mu: &[DVec3],
+    newton: bool,
+    h_out: &mut [f64],
+) -> (DVector<f64>, Vec<DMatrix<f64>>) {
+    let d = problem.dofs();
+    let p = d * (problem.components() + 1);
+    let mut gradient = DVector::<f64>::zeros(p);
+    let mut mean_jac: Vec<DMatrix<f64>> = vec![DMatrix::zeros(3, p); problem.tracked.len()];
+    let start = range.start;
+    for t in range {
+        let f = &frames[t];
+        let n = extended(problem, t);
+        let h_t = &mut h_out[(t - start) * d * d..(t - start + 1) * d * d];
+        let mut b_t = vec![0.0; d];
+        for (i, m) in problem.tracked.iter().enumerate() {
+            let r = f.positions[i] - mu[i] - target(problem, i, t);
+            let cols = &f.jacobians[i];
+            // The mean-shift term's residual enters every frame's second derivative.
+            let r_second = match m.mean_target {
+                Some(target) if newton => {
+                    r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift
+                }
+                _ => r,
+            };
+            accumulate_frame_hessian(h_t, &mut b_t, d, cols, (r, r_second), m.weight, newton);
+            let mj = &mut mean_jac[i];
+            for (a, &na) in n.iter().enumerate() {
+                for &(dof, j, _) in cols {
+                    let c = a * d + dof;
+                    mj[(0, c)] += na * j.x;
+                    mj[(1, c)] += na * j.y;
+                    mj[(2, c)] += na * j.z;
+                }
+            }
+        }
+        for (a, &na) in n.iter().enumerate() {
+            for dof in 0..d {
+                gradient[a * d + dof] += na * b_t[dof];
+            }
+        }
+    }
+    (gradient, mean_jac)
+}
+
 /// Adds one marker's contribution to H_t and b_t: w JᵀJ, plus with `newton` the
 /// second-order term w Σ_c r_c ∇²x_c (so that the Hessian is exact; the centring
 /// correction has no second-order part because centred residuals sum to zero).
 fn accumulate_frame_hessian(
-    h_t: &mut nalgebra::DVectorViewMut<f64>,
+    h_t: &mut [f64],
     b_t: &mut [f64],
     d: usize,
     cols: &[Column],
@@ -223,45 +273,21 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
     let d = problem.dofs();
     let l1 = problem.components() + 1;
     let k = problem.frames();
-    let p = d * l1;
     let frames = all_frames(problem, x, true);
     let terms = terms_from(problem, x, &frames);
     let mu = means(problem, &frames);
-    // Per-frame H_t (as columns of a d² × K matrix) and b_t.
+    // Per-frame H_t (as columns of a d² × K matrix), split over two threads.
     let mut h_frames = DMatrix::<f64>::zeros(d * d, k);
-    let mut gradient = DVector::<f64>::zeros(p);
-    // Σ_t ñ_a(t) J_i(t): per tracked marker, 3 × P.
-    let mut mean_jac: Vec<DMatrix<f64>> = vec![DMatrix::zeros(3, p); problem.tracked.len()];
-    for (t, f) in frames.iter().enumerate() {
-        let n = extended(problem, t);
-        let mut h_t = h_frames.column_mut(t);
-        let mut b_t = vec![0.0; d];
-        for (i, m) in problem.tracked.iter().enumerate() {
-            let r = f.positions[i] - mu[i] - target(problem, i, t);
-            let cols = &f.jacobians[i];
-            // The mean-shift term's residual enters every frame's second derivative.
-            let r_second = match m.mean_target {
-                Some(target) if newton => {
-                    r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift
-                }
-                _ => r,
-            };
-            accumulate_frame_hessian(&mut h_t, &mut b_t, d, cols, (r, r_second), m.weight, newton);
-            let mj = &mut mean_jac[i];
-            for (a, &na) in n.iter().enumerate() {
-                for &(dof, j, _) in cols {
-                    let c = a * d + dof;
-                    mj[(0, c)] += na * j.x;
-                    mj[(1, c)] += na * j.y;
-                    mj[(2, c)] += na * j.z;
-                }
-            }
-        }
-        for (a, &na) in n.iter().enumerate() {
-            for dof in 0..d {
-                gradient[a * d + dof] += na * b_t[dof];
-            }
-        }
+    let mid = if k >= 64 { k / 2 } else { k };
+    let (first, second) = h_frames.as_mut_slice().split_at_mut(mid * d * d);
+    let ((mut gradient, mut mean_jac), (g2, mj2)) = std::thread::scope(|s| {
+        let later = s.spawn(|| accumulate_frames(problem, &frames, mid..k, &mu, newton, second));
+        let early = accumulate_frames(problem, &frames, 0..mid, &mu, newton, first);
+        (early, later.join().expect("accumulation worker panicked"))
+    });
+    gradient += g2;
+    for (a, b) in mean_jac.iter_mut().zip(mj2) {
+        *a += b;
     }
     let mut hessian = kronecker_sum(problem, &h_frames, d, l1);
     mean_corrections(problem, &mean_jac, &mu, &mut hessian, &mut gradient);
