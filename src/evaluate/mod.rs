@@ -390,6 +390,7 @@ pub fn reference_settings() -> PipelineSettings {
     s.correspondence.mode = CorrespondenceMode::Paper;
     s.transfer.w_mean_shift = 0.0;
     s.transfer.w_pose = 100.0;
+    s.transfer.w_reg = 1e-3;
     s.foot_planting = false;
     s
 }

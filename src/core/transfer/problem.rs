@@ -37,7 +37,13 @@ impl Default for TransferSettings {
             // 0.13 rad (dog-march-pose); at 3000 they hold to 0.021 and 0.006 rad.
             w_pose: 3000.0,
             w_mean: 10.0,
-            w_reg: 1e-3,
+            // ALGORITHM.md's reference is 1e-3. So weak a pull lets the orthogonality
+            // of F be bought with large entries in DOFs no tracked marker sees, a flat
+            // valley the solver crawls along: at 1e-3 two of nine evaluation solves hit
+            // the 200-iteration cap (one needs 779) and human→dog takes 95–200
+            // iterations; at 0.1 all converge in 10–55 (ground-truth error 0.0315 →
+            // 0.0332 h).
+            w_reg: 0.1,
             w_mean_shift: 0.1,
             orthogonal: true,
             max_iterations: 200,
