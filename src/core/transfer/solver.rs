@@ -239,13 +239,19 @@ fn damped_step(
             a += ctc * (10.0 * max_diag / ctc_max);
         }
     }
-    let ch = a.cholesky()?;
+    let ch = blocked_cholesky(a)?;
     let delta0 = -ch.solve(g);
     if c.nrows() == 0 {
         return Some(delta0);
     }
-    let y = ch.solve(&c.transpose());
-    let mut s = c * &y;
+    // With H = L Lᵀ and W = L⁻¹Cᵀ: S = C H⁻¹ Cᵀ = WᵀW and H⁻¹Cᵀ v = L⁻ᵀ (W v), so one
+    // triangular solve with m right-hand sides does.
+    let lower = ch.l_dirty();
+    let mut w = c.transpose();
+    if !lower.solve_lower_triangular_mut(&mut w) {
+        return None;
+    }
+    let mut s = w.transpose() * &w;
     let ridge = 1e-12
         * (0..s.nrows())
             .map(|i| s[(i, i)])
@@ -255,12 +261,49 @@ fn damped_step(
         s[(i, i)] += ridge;
     }
     let s_chol = s.cholesky()?;
+    let h_inv_ct = |v: DVector<f64>| -> Option<DVector<f64>> {
+        let mut u = &w * v;
+        lower.tr_solve_lower_triangular_mut(&mut u).then_some(u)
+    };
     let mu = s_chol.solve(&(c * &delta0));
-    let delta = delta0 - &y * mu;
+    let delta = delta0 - h_inv_ct(mu)?;
     let (d, l) = x.coordinations.shape();
     let moved = Coordinations::from_vector(&(x.to_vector() + &delta), d, l);
     let violation = constraint_values(x, &moved);
-    Some(delta - y * s_chol.solve(&violation))
+    Some(delta - h_inv_ct(s_chol.solve(&violation))?)
+}
+
+/// Right-looking blocked Cholesky: small diagonal factorisations, triangular panel
+/// solves, and the trailing update as one matrix product (nalgebra's unblocked
+/// factorisation was a quarter of the solve time at 704 unknowns).
+fn blocked_cholesky(mut a: DMatrix<f64>) -> Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
+    const BLOCK: usize = 96;
+    let n = a.nrows();
+    let mut k = 0;
+    while k < n {
+        let kb = BLOCK.min(n - k);
+        let l11 = a.view((k, k), (kb, kb)).clone_owned().cholesky()?.unpack();
+        a.view_mut((k, k), (kb, kb)).copy_from(&l11);
+        let rest = n - k - kb;
+        if rest > 0 {
+            let mut panel_t = a.view((k + kb, k), (rest, kb)).transpose();
+            if !l11.solve_lower_triangular_mut(&mut panel_t) {
+                return None;
+            }
+            let panel = panel_t.transpose();
+            a.view_mut((k + kb, k), (rest, kb)).copy_from(&panel);
+            a.view_mut((k + kb, k + kb), (rest, rest))
+                .gemm(-1.0, &panel, &panel_t, 1.0);
+        }
+        k += kb;
+    }
+    // Only the lower triangle is the factor.
+    for j in 1..n {
+        for i in 0..j {
+            a[(i, j)] = 0.0;
+        }
+    }
+    Some(nalgebra::Cholesky::pack_dirty(a))
 }
 
 /// f_aᵀ f_b at `at` for the column pairs that `tangent_constraints(x)` constrains.
@@ -443,5 +486,27 @@ pub fn solve_from(
         stop_reason,
         history,
         projected_gradient_norm,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocked_cholesky_matches_the_unblocked_factor_and_refuses_indefinite() {
+        let n = 301;
+        let b = DMatrix::from_fn(n, n, |i, j| (((i * 31 + j * 17) % 23) as f64 - 11.0) / 7.0);
+        let mut spd = &b * b.transpose();
+        for i in 0..n {
+            spd[(i, i)] += 1.0;
+        }
+        let blocked = blocked_cholesky(spd.clone()).unwrap();
+        let reference = spd.clone().cholesky().unwrap();
+        assert!((blocked.l() - reference.l()).abs().max() < 1e-8);
+        let rhs = DVector::from_fn(n, |i, _| i as f64);
+        assert!((blocked.solve(&rhs) - reference.solve(&rhs)).abs().max() < 1e-8);
+        spd[(200, 200)] = -1e6;
+        assert!(blocked_cholesky(spd).is_none());
     }
 }
