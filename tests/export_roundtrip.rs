@@ -13,8 +13,7 @@ use motion_analogies::core::import::{load_clip, ImportOptions};
 use motion_analogies::core::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
 use motion_analogies::evaluate;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+
 use std::time::Instant;
 
 /// glTF stores f32: joints within this many body heights.
@@ -38,44 +37,6 @@ fn transfer(request: &TransferRequest) -> TransferOutcome {
     );
     assert!(outcome.result.terms.total < outcome.result.initial_terms.total);
     outcome
-}
-
-fn validator_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator")
-}
-
-/// Runs Khronos's validator on `files`: no errors and no warnings. Skips (with a message)
-/// when the validator's node modules are not installed.
-fn validate(files: &[PathBuf]) {
-    let dir = validator_dir();
-    if !dir.join("node_modules").is_dir() {
-        println!("skipping validation: run `npm ci` in tests/validator to enable it");
-        return;
-    }
-    let output = Command::new("node")
-        .current_dir(&dir)
-        .arg("validate.mjs")
-        .args(files)
-        .output()
-        .expect(
-            "tests/validator/node_modules exists, so node must be installed to run the validator",
-        );
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    println!("{stdout}");
-    assert!(
-        output.status.success(),
-        "the glTF validator reported errors or warnings:\n{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let reports: Vec<serde_json::Value> = stdout
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    assert_eq!(reports.len(), files.len(), "one report line per file");
-    for r in &reports {
-        assert_eq!(r["errors"], 0, "{r}");
-        assert_eq!(r["warnings"], 0, "{r}");
-    }
 }
 
 /// Worst distance over every joint of `solved` (matched by name) and every frame between
@@ -174,7 +135,7 @@ fn round_trip(solved: &Clip, h_m: f64) {
         dir.path().join("q_b2.bin").is_file(),
         "the .gltf gets a sibling .bin"
     );
-    validate(&[glb.clone(), gltf.clone()]);
+    common::validate_gltf(&[glb.clone(), gltf.clone()]);
     let text = std::fs::read_to_string(&bvh).unwrap();
     assert_bvh_text_is_finite(&text, solved.frame_count());
 

@@ -2,12 +2,12 @@
 //! on the real clips in ../shared/data (skipped with a message when absent). The
 //! validator runs when tests/validator/node_modules exists (`npm ci` there).
 
+mod common;
 use glam::{DMat4, DVec3, DVec4};
 use motion_analogies::core::clip::Clip;
 use motion_analogies::core::export::gltf as export;
 use motion_analogies::core::import::{bvh, gltf as import};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const SMALL_BVH: &str = "HIERARCHY
 ROOT Hips
@@ -66,40 +66,6 @@ fn data_dir() -> Option<PathBuf> {
         println!("skipping: ../shared/data is absent");
     }
     found
-}
-
-fn validator_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator")
-}
-
-/// Runs Khronos's validator on `files`; fails on any error or warning. Skips (with a
-/// message) when the validator's node modules are not installed.
-fn validate(files: &[PathBuf]) {
-    let dir = validator_dir();
-    if !dir.join("node_modules").is_dir() {
-        println!("skipping validation: run `npm ci` in tests/validator to enable it");
-        return;
-    }
-    let output = Command::new("node")
-        .current_dir(&dir)
-        .arg("validate.mjs")
-        .args(files)
-        .output()
-        .expect(
-            "tests/validator/node_modules exists, so node must be installed to run the validator",
-        );
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    println!("{stdout}");
-    assert!(
-        output.status.success(),
-        "the glTF validator reported errors or warnings:\n{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    assert_eq!(
-        stdout.lines().count(),
-        files.len(),
-        "one report line per file"
-    );
 }
 
 /// Largest extent of the joints' bounding box at frame 0, in metres.
@@ -192,7 +158,7 @@ fn round_trip(clip: &Clip) -> Clip {
         dir.path().join(format!("{stem} copy.bin")).is_file(),
         "the .gltf gets a sibling .bin"
     );
-    validate(&[glb.clone(), gltf.clone()]);
+    common::validate_gltf(&[glb.clone(), gltf.clone()]);
     let from_glb = import::load(&glb, None).unwrap();
     let from_gltf = import::load(&gltf, None).unwrap();
     assert_same_motion(clip, &from_glb);
