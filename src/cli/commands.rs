@@ -204,15 +204,8 @@ fn correspond(raw: &[String]) -> Result<i32> {
     let target = load_role(&mut a, "target", units)?;
     let out = a.value("out");
     a.finish()?;
-    let (sc, tc) = (
-        source.resampled(settings.fps),
-        target.resampled(settings.fps),
-    );
-    let (sa, ta) = (
-        Character::new(sc.skeleton.clone(), Some(&sc)),
-        Character::new(tc.skeleton.clone(), Some(&tc)),
-    );
-    let (san, tan) = (sa.analyze(&sc)?, ta.analyze(&tc)?);
+    let (sa, san) = Character::from_example(&source, settings.fps)?;
+    let (ta, tan) = Character::from_example(&target, settings.fps)?;
     let c = pipeline::correspond(&sa, &san, &ta, Some(&tan), &[], &settings.correspondence)?;
     println!(
         "{:>28}  {:<28} {:>6} {:>5} {:>6}",

@@ -256,6 +256,14 @@ impl Character {
         }
     }
 
+    /// The character of an example clip, resampled to `fps`, with that clip analysed.
+    pub fn from_example(clip: &Clip, fps: f64) -> Result<(Character, ClipAnalysis), AnalysisError> {
+        let clip = clip.resampled(fps);
+        let character = Character::new(clip.skeleton.clone(), Some(&clip));
+        let analysis = character.analyze(&clip)?;
+        Ok((character, analysis))
+    }
+
     pub fn dof_count(&self) -> usize {
         self.dofs.len()
     }

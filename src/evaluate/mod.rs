@@ -87,15 +87,8 @@ pub fn correspondence_accuracy(
 ) -> Result<CorrespondenceRow> {
     let mut settings = PipelineSettings::default();
     settings.correspondence.mode = mode;
-    let (a, b) = (
-        source.resampled(settings.fps),
-        target.resampled(settings.fps),
-    );
-    let (ca, cb) = (
-        Character::new(a.skeleton.clone(), Some(&a)),
-        Character::new(b.skeleton.clone(), Some(&b)),
-    );
-    let (aa, ab) = (ca.analyze(&a)?, cb.analyze(&b)?);
+    let (ca, aa) = Character::from_example(source, settings.fps)?;
+    let (cb, ab) = Character::from_example(target, settings.fps)?;
     let c = pipeline::correspond(&ca, &aa, &cb, Some(&ab), &[], &settings.correspondence);
     let matches = match c {
         Ok(c) => c.matches,
