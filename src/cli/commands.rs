@@ -19,6 +19,7 @@ motion-analogies — transfer a motion between characters of different builds
 
 USAGE
   motion-analogies                         open the app on the built-in demo
+  motion-analogies app [--demo CASE | --session FILE] [--solve] [--frame-stats] [--no-autosave]
   motion-analogies inspect CLIP [--animation NAME] [--json]
   motion-analogies correspond --source A --target B [--mode structural|paper|aligned]
                    [--threshold S] [--source-range S:E] [--target-range S:E] [--out pairs.json]
@@ -46,6 +47,7 @@ pub fn run(raw: &[String]) -> Result<i32> {
         return crate::app_entry();
     };
     match cmd.as_str() {
+        "app" => app(rest),
         "inspect" => inspect(rest),
         "correspond" => correspond(rest),
         "transfer" => transfer(rest),
@@ -406,4 +408,31 @@ fn transfer(raw: &[String]) -> Result<i32> {
     };
     let r = run_job(&job)?;
     Ok(if r.converged { 0 } else { 1 })
+}
+
+/// `app`: the window, on a demo case or a session file.
+fn app(rest: &[String]) -> Result<i32> {
+    let mut a = Args::parse(rest, &["solve", "frame-stats", "no-autosave"])?;
+    let mut options = crate::app::AppOptions::demo_default();
+    options.session = a.value("session").map(PathBuf::from);
+    if let Some(case) = a.value("demo") {
+        if !crate::demo::CASES.contains(&case.as_str()) {
+            bail!(
+                "unknown demo case '{case}' (one of {})",
+                crate::demo::CASES.join(", ")
+            );
+        }
+        options.demo = Some(case);
+    }
+    if options.session.is_some() {
+        options.demo = None;
+    }
+    options.solve_on_start = a.flag("solve");
+    options.frame_stats = a.flag("frame-stats");
+    if a.flag("no-autosave") {
+        options.autosave = None;
+    }
+    a.finish()?;
+    crate::app::run_native(options)?;
+    Ok(0)
 }

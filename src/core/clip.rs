@@ -103,4 +103,61 @@ impl Clip {
         let e = (end_secs * self.fps).round().max(0.0) as usize + 1;
         self.trimmed(s, e)
     }
+
+    /// The clip of a Z-up file turned to the core's Y-up world (a −90° turn about X
+    /// applied to every root joint; the mesh follows its joints).
+    pub fn z_up_to_y_up(&self) -> Clip {
+        let turn = glam::DQuat::from_rotation_x(-std::f64::consts::FRAC_PI_2);
+        let mut clip = self.clone();
+        let roots: Vec<usize> = (0..clip.skeleton.len())
+            .filter(|&j| clip.skeleton.joints[j].parent.is_none())
+            .collect();
+        for &j in &roots {
+            let joint = &mut clip.skeleton.joints[j];
+            joint.offset = turn * joint.offset;
+            joint.rest_rotation = turn * joint.rest_rotation;
+            for pose in &mut clip.poses {
+                pose.translations[j] = turn * pose.translations[j];
+                pose.rotations[j] = turn * pose.rotations[j];
+            }
+        }
+        clip
+    }
+}
+
+#[cfg(test)]
+mod up_axis_tests {
+    use super::*;
+    use crate::core::skeleton::Joint;
+    use glam::DQuat;
+
+    #[test]
+    fn a_z_up_leg_stands_up() {
+        let joint = |name: &str, parent, offset| Joint {
+            name: name.into(),
+            parent,
+            offset,
+            rest_rotation: DQuat::IDENTITY,
+            scale: 1.0,
+            channels: Vec::new(),
+            rotation_order: None,
+            end_site: false,
+        };
+        let skeleton = Skeleton {
+            joints: vec![
+                joint("Hips", None, DVec3::new(0.0, 0.0, 1.0)),
+                joint("Head", Some(0), DVec3::new(0.0, 0.0, 0.5)),
+            ],
+            metres_per_unit: 1.0,
+        };
+        let clip = Clip {
+            name: "z".into(),
+            poses: vec![skeleton.rest_pose()],
+            skeleton,
+            fps: 30.0,
+            mesh: None,
+        };
+        let world = clip.z_up_to_y_up().world_transforms(0);
+        assert!((world[1].position - DVec3::new(0.0, 1.5, 0.0)).length() < 1e-12);
+    }
 }

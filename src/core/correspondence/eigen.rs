@@ -163,15 +163,46 @@ pub fn aligned(
     b: &MotionSide,
     settings: &CorrespondenceSettings,
 ) -> Correspondence {
+    let Some(al) = alignment(a, b, settings) else {
+        return paper(a, b, settings);
+    };
+    let l = al.components;
+    let d = Directions {
+        basis_a: al.pca_a.basis.columns(0, l) * al.rotation.transpose(),
+        basis_b: al.pca_b.basis.columns(0, l).into_owned(),
+        weights: al.pca_b.explained()[..l].to_vec(),
+    };
+    match_by_directions(a, b, settings, &d)
+}
+
+/// The aligned mode's fit of A's leading eigenmotions to B's over one gait cycle.
+pub struct Alignment {
+    pub pca_a: Pca,
+    pub pca_b: Pca,
+    pub components: usize,
+    /// R with N_B ≈ R N_A (phase-shifted): B's components in terms of A's.
+    pub rotation: DMatrix<f64>,
+}
+
+impl Alignment {
+    /// B's leading eigenmotions turned into A's components (Rᵀ N_B), for display.
+    pub fn b_in_a_components(&self) -> DMatrix<f64> {
+        self.rotation.transpose() * self.pca_b.eigenmotion.rows(0, self.components)
+    }
+}
+
+/// Fits A's leading eigenmotions to B's: a phase shift and a rotation (orthogonal
+/// Procrustes) over one dominant period each. `None` when either has no period.
+pub fn alignment(
+    a: &MotionSide,
+    b: &MotionSide,
+    settings: &CorrespondenceSettings,
+) -> Option<Alignment> {
     let (pa, pb) = (Pca::new(a.markers), Pca::new(b.markers));
     let l = component_count(&pa, &pb, settings);
     let lead = |p: &Pca| p.eigenmotion.row(0).iter().copied().collect::<Vec<_>>();
-    let (Some(per_a), Some(per_b)) = (
-        dominant_period(&lead(&pa), a.fps),
-        dominant_period(&lead(&pb), b.fps),
-    ) else {
-        return paper(a, b, settings);
-    };
+    let per_a = dominant_period(&lead(&pa), a.fps)?;
+    let per_b = dominant_period(&lead(&pb), b.fps)?;
     let na = phase_samples(&pa.eigenmotion.rows(0, l).into_owned(), per_a);
     let nb = phase_samples(&pb.eigenmotion.rows(0, l).into_owned(), per_b);
     let mut best: Option<(f64, DMatrix<f64>)> = None;
@@ -190,15 +221,13 @@ pub fn aligned(
             best = Some((residual, rot));
         }
     }
-    let Some((_, rot)) = best else {
-        return paper(a, b, settings);
-    };
-    let d = Directions {
-        basis_a: pa.basis.columns(0, l) * rot.transpose(),
-        basis_b: pb.basis.columns(0, l).into_owned(),
-        weights: pb.explained()[..l].to_vec(),
-    };
-    match_by_directions(a, b, settings, &d)
+    let (_, rotation) = best?;
+    Some(Alignment {
+        pca_a: pa,
+        pca_b: pb,
+        components: l,
+        rotation,
+    })
 }
 
 #[cfg(test)]

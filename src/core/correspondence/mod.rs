@@ -68,6 +68,10 @@ pub struct CorrespondenceSettings {
     /// Markers moving less than this share of their character's mean energy are not
     /// matched (ALGORITHM.md §4).
     pub min_energy_fraction: f64,
+    /// Target markers whose automatic match the animator deleted; a manual pair for
+    /// the same marker still applies.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub excluded_targets: Vec<String>,
 }
 
 impl Default for CorrespondenceSettings {
@@ -77,6 +81,7 @@ impl Default for CorrespondenceSettings {
             threshold: None,
             components: ComponentRule::default(),
             min_energy_fraction: 0.01,
+            excluded_targets: Vec::new(),
         }
     }
 }
@@ -182,7 +187,11 @@ pub fn automatic(
         CorrespondenceMode::Structural => structure::structural(a, b, settings),
     };
     let tau = settings.threshold();
-    c.matches.retain(|m| m.score >= tau);
+    let excluded = |m: &Match| {
+        let name = &b.character.markers.markers[m.target_marker].name;
+        settings.excluded_targets.iter().any(|e| e == name)
+    };
+    c.matches.retain(|m| m.score >= tau && !excluded(m));
     c.matches.sort_by_key(|m| m.target_marker);
     c
 }

@@ -4,5 +4,6 @@ pub mod objective;
 pub mod problem;
 pub mod solver;
 
+pub use objective::ObjectiveTerms;
 pub use problem::{Coordinations, DofConstraint, TrackedMarker, TransferProblem, TransferSettings};
-pub use solver::{solve, solve_from, Iterate, SolveResult, StopReason};
+pub use solver::{initial_guess, solve, solve_from, Iterate, SolveResult, StopReason};

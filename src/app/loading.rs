@@ -1,0 +1,132 @@
+//! Bringing clips into the slots: files (the same code path for a drop and for
+//! File → Open) and the built-in demo cases. Runs on a task thread; the session is
+//! only touched when a load succeeds.
+
+use super::session::{ClipOrigin, ClipSource, Document, Slot};
+use crate::core::clip::Clip;
+use crate::core::import::{self, ImportOptions};
+use anyhow::{Context, Result};
+use std::path::Path;
+use std::sync::Arc;
+
+/// A clip in a slot, with where it came from.
+#[derive(Clone)]
+pub struct LoadedClip {
+    pub clip: Arc<Clip>,
+    pub source: ClipSource,
+    /// The file's animation names (glTF), for the chooser.
+    pub animations: Vec<String>,
+    /// Body scale in metres (for the slot card and viewport spacing).
+    pub body_scale_m: f64,
+    pub dofs: usize,
+}
+
+impl LoadedClip {
+    pub fn new(clip: Clip, source: ClipSource, animations: Vec<String>) -> LoadedClip {
+        let character = crate::core::character::Character::new(clip.skeleton.clone(), Some(&clip));
+        LoadedClip {
+            body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
+            dofs: character.dof_count(),
+            clip: Arc::new(clip),
+            source,
+            animations,
+        }
+    }
+}
+
+fn is_gltf(path: &Path) -> bool {
+    matches!(
+        path.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref(),
+        Some("glb" | "gltf")
+    )
+}
+
+/// Loads a file slot's clip with its overrides.
+pub fn load_file(source: &ClipSource) -> Result<LoadedClip> {
+    let ClipOrigin::File { path } = &source.origin else {
+        anyhow::bail!("{} is not a file", source.label());
+    };
+    let animations = if is_gltf(path) {
+        import::gltf::animation_names(path)?
+    } else {
+        Vec::new()
+    };
+    let options = ImportOptions {
+        animation: source.animation.clone(),
+        metres_per_unit: source.metres_per_unit,
+    };
+    let clip = import::load_clip(path, &options)?;
+    if clip.frame_count() == 0 {
+        anyhow::bail!("{}: the clip has no frames", path.display());
+    }
+    let clip = if source.z_up {
+        clip.z_up_to_y_up()
+    } else {
+        clip
+    };
+    Ok(LoadedClip::new(clip, source.clone(), animations))
+}
+
+/// A demo case: its three clips and its document (pairs, constraints, settings).
+pub struct DemoCase {
+    pub case: String,
+    pub clips: [LoadedClip; 3],
+    pub document: Document,
+}
+
+pub fn load_demo(case: &str) -> Result<DemoCase> {
+    let request =
+        crate::demo::case_request(case).with_context(|| format!("loading the demo case {case}"))?;
+    let source = ClipSource::demo(case);
+    let clip = |c: Clip| LoadedClip::new(c, source.clone(), Vec::new());
+    Ok(DemoCase {
+        case: case.to_owned(),
+        document: Document {
+            target_has_example: request.target_has_example,
+            pairs: request.pairs,
+            constraints: request.constraints,
+            settings: request.settings,
+        },
+        clips: [
+            clip(request.source),
+            clip(request.source_new),
+            clip(request.target),
+        ],
+    })
+}
+
+/// Which slots `paths` go to: the first into `hovered` (or the first empty slot), the
+/// rest into the slots after it.
+pub fn assign_slots(hovered: Option<Slot>, empty: [bool; 3], count: usize) -> Vec<Slot> {
+    let start = hovered
+        .map(Slot::index)
+        .or_else(|| empty.iter().position(|&e| e))
+        .unwrap_or(0);
+    (0..count.min(3))
+        .map(|k| Slot::ALL[(start + k) % 3])
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dropped_files_fill_slots_from_the_one_under_the_pointer() {
+        assert_eq!(
+            assign_slots(Some(Slot::Target), [true; 3], 1),
+            [Slot::Target]
+        );
+        assert_eq!(
+            assign_slots(None, [false, true, true], 2),
+            [Slot::SourceNew, Slot::Target]
+        );
+        assert_eq!(
+            assign_slots(Some(Slot::SourceNew), [true; 3], 5),
+            [Slot::SourceNew, Slot::Target, Slot::Source]
+        );
+    }
+}

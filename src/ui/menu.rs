@@ -1,0 +1,139 @@
+//! The menu bar: files, session, export, undo, view options and the demo cases.
+
+use crate::app::{App, Command};
+use eframe::egui::{self, Ui};
+
+const CLIP_FILTER: &[&str] = &["bvh", "glb", "gltf"];
+
+fn pick_files() -> Option<Vec<std::path::PathBuf>> {
+    rfd::FileDialog::new()
+        .add_filter("Motion clips", CLIP_FILTER)
+        .pick_files()
+}
+
+fn json_dialog(title: &str) -> rfd::FileDialog {
+    rfd::FileDialog::new()
+        .set_title(title)
+        .add_filter("JSON", &["json"])
+}
+
+pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    egui::MenuBar::new().ui(ui, |ui| {
+        ui.menu_button("File", |ui| {
+            if ui.button("Open clips…").clicked() {
+                if let Some(paths) = pick_files() {
+                    out.push(Command::LoadFiles { slot: None, paths });
+                }
+            }
+            ui.separator();
+            if ui.button("Open session…").clicked() {
+                if let Some(p) = json_dialog("Open session").pick_file() {
+                    out.push(Command::OpenSession(p));
+                }
+            }
+            if ui.button("Save session…").clicked() {
+                if let Some(p) = json_dialog("Save session")
+                    .set_file_name("motion.session.json")
+                    .save_file()
+                {
+                    out.push(Command::SaveSession(p));
+                }
+            }
+            ui.separator();
+            let can_export = app.result_clip.is_some();
+            if ui
+                .add_enabled(can_export, egui::Button::new("Export B'…"))
+                .clicked()
+            {
+                if let Some(p) = rfd::FileDialog::new()
+                    .set_title("Export B'")
+                    .add_filter("glTF binary", &["glb"])
+                    .add_filter("glTF", &["gltf"])
+                    .add_filter("BVH", &["bvh"])
+                    .set_file_name("result.glb")
+                    .save_file()
+                {
+                    out.push(Command::Export(p));
+                }
+            }
+            ui.separator();
+            if ui.button("Load pairs…").clicked() {
+                if let Some(p) = json_dialog("Load pairs").pick_file() {
+                    out.push(Command::LoadPairs(p));
+                }
+            }
+            if ui.button("Save pairs…").clicked() {
+                if let Some(p) = json_dialog("Save pairs")
+                    .set_file_name("pairs.json")
+                    .save_file()
+                {
+                    out.push(Command::SavePairs(p));
+                }
+            }
+            if ui.button("Load constraints…").clicked() {
+                if let Some(p) = json_dialog("Load constraints").pick_file() {
+                    out.push(Command::LoadConstraints(p));
+                }
+            }
+            if ui.button("Save constraints…").clicked() {
+                if let Some(p) = json_dialog("Save constraints")
+                    .set_file_name("constraints.json")
+                    .save_file()
+                {
+                    out.push(Command::SaveConstraints(p));
+                }
+            }
+        });
+        ui.menu_button("Edit", |ui| {
+            if ui
+                .add_enabled(
+                    app.history.can_undo(),
+                    egui::Button::new("Undo").shortcut_text("Ctrl+Z"),
+                )
+                .clicked()
+            {
+                out.push(Command::Undo);
+            }
+            if ui
+                .add_enabled(
+                    app.history.can_redo(),
+                    egui::Button::new("Redo").shortcut_text("Ctrl+Shift+Z"),
+                )
+                .clicked()
+            {
+                out.push(Command::Redo);
+            }
+        });
+        ui.menu_button("View", |ui| {
+            let v = &mut app.session.view;
+            ui.checkbox(&mut v.show_examples, "Show examples A and B");
+            ui.checkbox(&mut v.show_markers, "Show markers");
+            ui.checkbox(&mut v.show_pair_lines, "Show pair lines");
+            ui.checkbox(&mut v.follow, "Walk in place");
+            if ui.button("Frame all (F)").clicked() {
+                app.ui_state.frame_all_requested = true;
+            }
+        });
+        ui.menu_button("Help", |ui| {
+            ui.menu_button("Examples", |ui| {
+                for case in crate::demo::CASES {
+                    if ui.button(case).clicked() {
+                        out.push(Command::LoadDemo(case.to_owned()));
+                    }
+                }
+            });
+            ui.label("Drop BVH / glTF files on a slot to load them.");
+        });
+        ui.separator();
+        // The demo cases, one click away.
+        for case in crate::demo::CASES {
+            if ui
+                .small_button(case)
+                .on_hover_text("Open this demo case")
+                .clicked()
+            {
+                out.push(Command::LoadDemo(case.to_owned()));
+            }
+        }
+    });
+}

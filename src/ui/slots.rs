@@ -1,0 +1,145 @@
+//! The three clip slots (A, A', B): what each holds, a drop highlight while files
+//! hover, the glTF animation chooser and the units / up-axis overrides.
+
+use crate::app::session::{ClipSource, Slot};
+use crate::app::{App, Command};
+use eframe::egui::{self, Color32, Ui};
+
+/// The slot whose card is under `pos`.
+pub fn slot_at(app: &App, pos: egui::Pos2) -> Option<Slot> {
+    Slot::ALL
+        .into_iter()
+        .find(|s| app.ui_state.slot_rects[s.index()].is_some_and(|r| r.contains(pos)))
+}
+
+pub fn slots_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    ui.heading("Clips");
+    let (hovering, pointer) =
+        ui.input(|i| (!i.raw.hovered_files.is_empty(), i.pointer.latest_pos()));
+    for slot in Slot::ALL {
+        let rect = app.ui_state.slot_rects[slot.index()];
+        let under = hovering && pointer.zip(rect).is_some_and(|(p, r)| r.contains(p));
+        let stroke = if under {
+            egui::Stroke::new(2.0, Color32::from_rgb(90, 170, 255))
+        } else if hovering {
+            egui::Stroke::new(1.0, Color32::from_rgb(70, 110, 160))
+        } else {
+            ui.visuals().widgets.noninteractive.bg_stroke
+        };
+        let response = egui::Frame::group(ui.style())
+            .stroke(stroke)
+            .show(ui, |ui| {
+                ui.set_width(ui.available_width());
+                slot_ui(ui, app, slot, out);
+            })
+            .response;
+        app.ui_state.slot_rects[slot.index()] = Some(response.rect);
+    }
+    let d = &app.session.document;
+    let mut has_example = d.target_has_example;
+    if ui
+        .checkbox(&mut has_example, "B has an example motion")
+        .on_hover_text("Off for a target with only a rest pose (the spider): pair markers by hand")
+        .changed()
+    {
+        out.push(Command::edit("target example", move |d| {
+            d.target_has_example = has_example
+        }));
+    }
+}
+
+fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
+    ui.strong(slot.title());
+    let i = slot.index();
+    if app.imports.iter().any(|(s, _)| *s == slot) {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("Importing…");
+        });
+    }
+    match &app.slots[i] {
+        None => {
+            ui.weak("Empty: drop a BVH or glTF file here");
+        }
+        Some(l) => {
+            let c = &l.clip;
+            ui.label(format!("{}", c.name))
+                .on_hover_text(l.source.label());
+            ui.small(format!(
+                "{} joints · {} DOFs · {} frames · {:.0} fps · {:.2} s · body {:.2} m",
+                c.skeleton.len(),
+                l.dofs,
+                c.frame_count(),
+                c.fps,
+                c.duration_secs(),
+                l.body_scale_m
+            ));
+            let file_source = matches!(
+                l.source.origin,
+                crate::app::session::ClipOrigin::File { .. }
+            );
+            if file_source {
+                overrides_ui(ui, slot, &l.source, &l.animations, out);
+            }
+        }
+    }
+    if let Some(e) = &app.slot_errors[i] {
+        ui.colored_label(ui.visuals().error_fg_color, e);
+        ui.small("The slot keeps its previous clip. Check the file and drop it again.");
+    }
+}
+
+fn overrides_ui(
+    ui: &mut Ui,
+    slot: Slot,
+    source: &ClipSource,
+    animations: &[String],
+    out: &mut Vec<Command>,
+) {
+    if animations.len() > 1 {
+        let current = source
+            .animation
+            .clone()
+            .unwrap_or_else(|| animations[0].clone());
+        egui::ComboBox::new(("animation", slot.index()), "Animation")
+            .selected_text(&current)
+            .show_ui(ui, |ui| {
+                for name in animations {
+                    if ui.selectable_label(*name == current, name).clicked() && *name != current {
+                        let s = ClipSource {
+                            animation: Some(name.clone()),
+                            ..source.clone()
+                        };
+                        out.push(Command::SetSlotSource(slot, s));
+                    }
+                }
+            });
+    }
+    ui.horizontal(|ui| {
+        let mut units = source.metres_per_unit.is_some();
+        let mut mpu = source.metres_per_unit.unwrap_or(0.01);
+        let units_box = ui.checkbox(&mut units, "Units");
+        let mut changed = units_box.changed();
+        if units {
+            changed |= ui
+                .add(
+                    egui::DragValue::new(&mut mpu)
+                        .range(1e-4..=100.0)
+                        .speed(0.001)
+                        .suffix(" m/unit"),
+                )
+                .labelled_by(units_box.id)
+                .lost_focus();
+        }
+        let mut z_up = source.z_up;
+        changed |= ui.checkbox(&mut z_up, "Z up").changed();
+        if changed {
+            let s = ClipSource {
+                metres_per_unit: units.then_some(mpu),
+                z_up,
+                ..source.clone()
+            };
+            out.push(Command::SetSlotSource(slot, s));
+        }
+    });
+}

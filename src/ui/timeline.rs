@@ -1,0 +1,91 @@
+//! The timeline: play/pause (Space), step (←/→), loop, speed, frame and time readout,
+//! and a scrubber with the pose-constraint keyframes drawn on it.
+
+use crate::app::{App, Command};
+use eframe::egui::{self, Color32, Sense, Ui};
+
+pub fn timeline_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    let fps = app.fps();
+    let duration = app.duration_secs();
+    let last_frame = (duration * fps).round() as usize;
+    let frame = app.current_frame();
+    ui.horizontal(|ui| {
+        let label = if app.playing { "Pause" } else { "Play" };
+        if ui.button(label).on_hover_text("Space").clicked() {
+            out.push(Command::TogglePlay);
+        }
+        if ui
+            .button("<")
+            .on_hover_text("Previous frame (Left arrow)")
+            .clicked()
+        {
+            out.push(Command::Seek((frame as f64 - 1.0).max(0.0) / fps));
+        }
+        if ui
+            .button(">")
+            .on_hover_text("Next frame (Right arrow)")
+            .clicked()
+        {
+            out.push(Command::Seek((frame + 1) as f64 / fps));
+        }
+        ui.checkbox(&mut app.session.view.looping, "Loop");
+        let speed = ui.label("Speed");
+        ui.add(
+            egui::DragValue::new(&mut app.session.view.speed)
+                .range(0.05..=4.0)
+                .speed(0.01)
+                .suffix("×"),
+        )
+        .labelled_by(speed.id);
+        ui.separator();
+        ui.monospace(format!(
+            "frame {frame:>4} / {last_frame}   {:>6.2} s / {:.2} s",
+            app.time_secs, duration
+        ));
+    });
+    let width = ui.available_width();
+    let (rect, response) = ui.allocate_exact_size(egui::vec2(width, 22.0), Sense::click_and_drag());
+    let response = response.on_hover_text("Drag to scrub; diamonds are pose constraints");
+    let painter = ui.painter_at(rect);
+    let track = rect.shrink2(egui::vec2(6.0, 8.0));
+    painter.rect_filled(track, 2.0, ui.visuals().widgets.inactive.bg_fill);
+    let x_of = |f: f64| {
+        if last_frame == 0 {
+            track.left()
+        } else {
+            track.left() + (f / last_frame as f64) as f32 * track.width()
+        }
+    };
+    for (i, c) in app.session.document.constraints.iter().enumerate() {
+        let x = x_of(c.frame as f64);
+        let selected = app.ui_state.selected_constraint == Some(i);
+        let color = if selected {
+            Color32::from_rgb(255, 230, 60)
+        } else {
+            Color32::from_rgb(230, 140, 50)
+        };
+        let cy = rect.center().y;
+        let pts = vec![
+            egui::pos2(x, cy - 7.0),
+            egui::pos2(x + 5.0, cy),
+            egui::pos2(x, cy + 7.0),
+            egui::pos2(x - 5.0, cy),
+        ];
+        painter.add(egui::Shape::convex_polygon(pts, color, egui::Stroke::NONE));
+    }
+    let head = x_of(app.time_secs * fps);
+    painter.line_segment(
+        [
+            egui::pos2(head, rect.top()),
+            egui::pos2(head, rect.bottom()),
+        ],
+        egui::Stroke::new(2.0, Color32::from_rgb(90, 170, 255)),
+    );
+    if let Some(p) = response.interact_pointer_pos() {
+        if response.clicked() || response.dragged() {
+            let u = ((p.x - track.left()) / track.width()).clamp(0.0, 1.0) as f64;
+            let f = (u * last_frame as f64).round();
+            out.push(Command::Seek(f / fps));
+        }
+    }
+}

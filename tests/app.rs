@@ -1,0 +1,357 @@
+//! The app driven as a user would, with egui_kittest and the wgpu renderer (Mesa's
+//! software Vulkan on CI): files arrive through the dropped-file event, buttons are
+//! found by their accessibility labels, and what the viewport draws is compared with
+//! committed PNG snapshots.
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+use motion_analogies::app::scene::{Figure, PickKind};
+use motion_analogies::app::session::Slot;
+use motion_analogies::app::{App, AppOptions, Command};
+use motion_analogies::core::constraints::from_body_dofs;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Debug)]
+struct DroppedPath(PathBuf);
+
+impl eframe::egui::DroppedFile for DroppedPath {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+fn asset(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(name)
+}
+
+fn harness(options: AppOptions) -> Harness<'static, App> {
+    Harness::builder()
+        .with_size([1400.0, 900.0])
+        .wgpu()
+        .build_eframe(move |cc| App::new(cc, options))
+}
+
+/// Steps the app (real time passes: workers run on threads) until `done` holds.
+fn step_until(h: &mut Harness<'static, App>, what: &str, done: impl Fn(&App) -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !done(h.state()) {
+        assert!(Instant::now() < deadline, "timed out waiting for: {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    h.step();
+}
+
+fn idle(app: &App) -> bool {
+    !app.is_busy()
+}
+
+fn drop_files(h: &mut Harness<'static, App>, at: Option<eframe::egui::Pos2>, paths: &[PathBuf]) {
+    if let Some(p) = at {
+        h.hover_at(p);
+        h.step();
+    }
+    h.input_mut().dropped_files = paths
+        .iter()
+        .map(|p| {
+            Arc::new(DroppedPath(p.clone())) as Arc<dyn eframe::egui::DroppedFile + Send + Sync>
+        })
+        .collect();
+    h.step();
+}
+
+fn demo(case: &str) -> Harness<'static, App> {
+    let mut h = harness(AppOptions {
+        demo: Some(case.into()),
+        ..AppOptions::default()
+    });
+    step_until(&mut h, "the demo to load and be analysed", |a| {
+        a.prepared.is_some() && idle(a)
+    });
+    h.state_mut().playing = false;
+    h
+}
+
+fn solve(h: &mut Harness<'static, App>, button: &str) {
+    h.get_by_label(button).click();
+    h.step();
+    step_until(h, "the solve to finish", |a| {
+        a.last_solve.is_some() && idle(a)
+    });
+}
+
+#[test]
+fn dropped_clips_load_and_a_solve_streams_and_lowers_the_objective() {
+    let mut h = harness(AppOptions::default());
+    h.step();
+    // Two files dropped anywhere fill A and A' in order; the dog dropped on B's card.
+    drop_files(
+        &mut h,
+        None,
+        &[asset("human_walk.bvh"), asset("human_march.bvh")],
+    );
+    step_until(&mut h, "A and A' to load", |a| {
+        a.slots[0].is_some() && a.slots[1].is_some()
+    });
+    let b_card = h.state().ui_state.slot_rects[Slot::Target.index()].expect("B's card is laid out");
+    drop_files(&mut h, Some(b_card.center()), &[asset("dog_walk.bvh")]);
+    step_until(&mut h, "B to load and the analysis", |a| {
+        a.slots[2].is_some() && a.prepared.is_some() && idle(a)
+    });
+    assert!(h.state().slots[2]
+        .as_ref()
+        .unwrap()
+        .clip
+        .name
+        .contains("dog"));
+    assert!(
+        h.query_all_by_label_contains("dog_walk").count() >= 1,
+        "the slot card names the clip"
+    );
+    h.get_by_label("Run").click();
+    h.step();
+    // The solver streams: B' appears before the solve ends.
+    step_until(&mut h, "a streamed iterate", |a| a.result_clip.is_some());
+    step_until(&mut h, "the solve to finish", |a| {
+        a.last_solve.is_some() && idle(a)
+    });
+    let app = h.state();
+    let e = &app.objective_history;
+    assert!(e.len() > 3, "{e:?}");
+    assert!(
+        e.last().unwrap() < &(0.5 * e[0]),
+        "the objective falls: {e:?}"
+    );
+    let s = app.last_solve.as_ref().unwrap();
+    assert!(s.final_objective < s.initial_objective);
+    assert_eq!(
+        app.result_clip.as_ref().unwrap().skeleton.len(),
+        app.slots[2].as_ref().unwrap().clip.skeleton.len()
+    );
+    let (lit, lines) = app.ui_state.viewport.vertex_counts;
+    assert!(
+        lit > 1000 && lines > 50,
+        "the viewport draws both characters: {lit} {lines}"
+    );
+}
+
+#[test]
+fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
+    let mut h = demo("dog-march");
+    solve(&mut h, "Run");
+    // Pair by clicking: a marker of A' (its right hand tip), then one of B' (tail tip).
+    h.get_by_label("Pair markers").click();
+    h.step();
+    let (source, target) = {
+        let app = h.state();
+        let p = app.prepared.as_ref().unwrap();
+        let s = p.source.markers.find("RightHand.end").unwrap();
+        let names: Vec<&str> = p
+            .target
+            .markers
+            .markers
+            .iter()
+            .map(|m| m.name.as_str())
+            .collect();
+        let t = names
+            .iter()
+            .position(|n| n.starts_with("Tail") && n.ends_with(".end"))
+            .expect("the dog has a tail tip");
+        (s, t)
+    };
+    click_pickable(&mut h, Figure::SourceNew, PickKind::Marker(source));
+    assert_eq!(h.state().pending_pair_source, Some(source));
+    click_pickable(&mut h, Figure::Result, PickKind::Marker(target));
+    step_until(&mut h, "the re-analysis", |a| {
+        !a.session.document.pairs.is_empty() && idle(a)
+    });
+    let tail = h.state().prepared.as_ref().unwrap().target.markers.markers[target]
+        .name
+        .clone();
+    assert_eq!(h.state().session.document.pairs[0].target, tail);
+    assert!(h
+        .state()
+        .prepared
+        .as_ref()
+        .unwrap()
+        .correspondence
+        .matches
+        .iter()
+        .any(|m| m.target_marker == target && m.source_marker == source && m.manual));
+
+    // A pose constraint on the dog's head at frame 20: select the joint in the viewport,
+    // add it, turn it 25° and re-solve from the last solution.
+    h.get_by_label("Pair markers").click();
+    h.get_by_label("Constraints").click();
+    h.state_mut().apply(Command::Seek(20.0 / 30.0));
+    h.step();
+    let head = h
+        .state()
+        .prepared
+        .as_ref()
+        .unwrap()
+        .target
+        .skeleton
+        .find("Head")
+        .unwrap();
+    click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
+    h.get_by_label("Add for Head").click();
+    h.step();
+    assert_eq!(h.state().session.document.constraints.len(), 1);
+    assert_eq!(h.state().session.document.constraints[0].frame, 20);
+    h.state_mut().apply(Command::edit("rotate Head", |d| {
+        let a = d.constraints[0].joints.get_mut("Head").unwrap();
+        a[0] += 25.0;
+    }));
+    let wanted = h.state().session.document.constraints[0].joints["Head"].clone();
+    step_until(&mut h, "the re-analysis", idle);
+    solve(&mut h, "Re-solve from the last solution");
+    let app = h.state();
+    assert!(app.last_solve.as_ref().unwrap().warm_started);
+    let p = app.prepared.as_ref().unwrap();
+    let x = app.solution.as_ref().unwrap();
+    let q: Vec<f64> = x.pose(&p.problem.eigenmotion, 20).iter().copied().collect();
+    let got = &from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"];
+    for (g, w) in got.iter().zip(&wanted) {
+        assert!(
+            (g - w).abs() < 3.0,
+            "Head held at {wanted:?}, solved {got:?}"
+        );
+    }
+}
+
+fn click_pickable(h: &mut Harness<'static, App>, figure: Figure, kind: PickKind) {
+    h.step();
+    let app = h.state();
+    let rect = app.ui_state.viewport.rect.unwrap();
+    let pick = app
+        .ui_state
+        .viewport
+        .pickables
+        .iter()
+        .find(|p| p.pick.figure == figure && p.pick.kind == kind)
+        .expect("the pickable is drawn");
+    let size = glam::Vec2::new(rect.width(), rect.height());
+    let (screen, _) = app
+        .session
+        .camera
+        .project(pick.position, size)
+        .expect("in front of the camera");
+    let pos = rect.left_top() + eframe::egui::vec2(screen.x, screen.y);
+    h.hover_at(pos);
+    h.step();
+    h.event(eframe::egui::Event::PointerButton {
+        pos,
+        button: eframe::egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.event(eframe::egui::Event::PointerButton {
+        pos,
+        button: eframe::egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    h.step();
+    h.step();
+}
+
+#[test]
+fn undo_and_redo_step_through_edits_with_the_keyboard() {
+    let mut h = demo("dog-march");
+    assert!(h.state().session.document.settings.foot_planting);
+    h.get_by_label("Foot planting").click();
+    h.step();
+    assert!(!h.state().session.document.settings.foot_planting);
+    h.get_by_label("Orthogonal coordinations").click();
+    h.step();
+    assert!(!h.state().session.document.settings.transfer.orthogonal);
+    let cmd = eframe::egui::Modifiers::COMMAND;
+    h.key_press_modifiers(cmd, eframe::egui::Key::Z);
+    h.step();
+    assert!(h.state().session.document.settings.transfer.orthogonal);
+    assert!(!h.state().session.document.settings.foot_planting);
+    h.key_press_modifiers(cmd, eframe::egui::Key::Z);
+    h.step();
+    assert!(h.state().session.document.settings.foot_planting);
+    h.key_press_modifiers(cmd | eframe::egui::Modifiers::SHIFT, eframe::egui::Key::Z);
+    h.step();
+    assert!(!h.state().session.document.settings.foot_planting);
+    assert!(h.state().session.document.settings.transfer.orthogonal);
+}
+
+#[test]
+fn an_export_re_imports_and_a_broken_drop_keeps_the_session() {
+    let mut h = demo("child-march");
+    solve(&mut h, "Run");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("child.glb");
+    // File → Export B'… ends here once the save dialog returns a path.
+    h.state_mut().apply(Command::Export(out.clone()));
+    step_until(&mut h, "the export", idle);
+    let result = h.state().result_clip.clone().unwrap();
+    let back = motion_analogies::core::import::load_clip(&out, &Default::default()).unwrap();
+    assert_eq!(back.frame_count(), result.frame_count());
+    assert_eq!(back.skeleton.len(), result.skeleton.len());
+
+    let before = h.state().session.clone();
+    let b_card = h.state().ui_state.slot_rects[Slot::Target.index()].unwrap();
+    let broken = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corpus/bvh_channels_7.bvh");
+    drop_files(&mut h, Some(b_card.center()), &[broken]);
+    step_until(&mut h, "the failed import", idle);
+    let app = h.state();
+    let message = app.slot_errors[Slot::Target.index()]
+        .clone()
+        .expect("the error is shown on the slot");
+    assert!(message.contains("bvh_channels_7.bvh"), "{message}");
+    assert_eq!(app.session, before, "the session is as it was");
+    assert!(app.result_clip.is_some(), "B' is kept");
+    h.get_by_label_contains("Could not load");
+    // The re-imported export drops into B like any clip.
+    drop_files(&mut h, Some(b_card.center()), &[out]);
+    step_until(&mut h, "the export to load into B", |a| {
+        a.slot_errors[2].is_none() && idle(a)
+    });
+    assert_eq!(
+        h.state().slots[2].as_ref().unwrap().clip.frame_count(),
+        result.frame_count()
+    );
+}
+
+/// Snapshots of the demo scene and of each panel: no solve timings in them (the solver
+/// line and status bar are masked), playback paused at frame 30.
+#[test]
+fn snapshots_of_the_demo_scene_and_panels() {
+    let mut h = demo("dog-march");
+    solve(&mut h, "Run");
+    h.state_mut().apply(Command::Seek(1.0));
+    h.state_mut().status.clear();
+    h.step();
+    let options = SnapshotOptions::new()
+        .threshold(2.0)
+        .max_failed_pixels(2500);
+    let mask = |h: &mut Harness<'static, App>| {
+        let r = h.get_by_label_contains("Last solve").rect();
+        h.mask(r);
+    };
+    for tab in ["Correspondence", "Constraints", "Eigenmotion"] {
+        h.get_by_label(tab).click();
+        h.step();
+        h.step();
+        mask(&mut h);
+        h.snapshot_options(format!("demo_{}", tab.to_lowercase()), &options);
+    }
+    h.state_mut().session.view.show_examples = true;
+    h.state_mut().ui_state.frame_all_requested = true;
+    h.step();
+    h.step();
+    mask(&mut h);
+    h.snapshot_options("demo_with_examples", &options);
+}

@@ -1,0 +1,149 @@
+//! Killing the real app (SIGKILL) during a solve and starting it again offers the
+//! autosaved session with nothing lost. Runs the binary in a real window under Xvfb;
+//! skips (with a message) where Xvfb is not installed.
+
+use motion_analogies::app::session::{Autosave, ClipSource, Session};
+use motion_analogies::core::constraints::PoseConstraint;
+use motion_analogies::core::correspondence::ManualPair;
+use std::io::Read;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn xvfb() -> Option<(Killed, String)> {
+    let display = format!(":{}", 40 + std::process::id() % 40);
+    let child = Command::new("Xvfb")
+        .args([display.as_str(), "-screen", "0", "1400x900x24"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .ok()?;
+    std::thread::sleep(Duration::from_millis(800));
+    Some((Killed(child), display))
+}
+
+fn start_app(
+    display: &str,
+    state: &std::path::Path,
+    args: &[&str],
+    log: &std::path::Path,
+) -> Killed {
+    let log_file = std::fs::File::create(log).unwrap();
+    Killed(
+        Command::new(env!("CARGO_BIN_EXE_motion-analogies"))
+            .arg("app")
+            .args(args)
+            .env("DISPLAY", display)
+            .env("MOTION_ANALOGIES_STATE_DIR", state)
+            .stdout(Stdio::null())
+            .stderr(log_file)
+            .spawn()
+            .expect("the binary starts"),
+    )
+}
+
+fn wait_for_log(log: &std::path::Path, text: &str, secs: u64) -> bool {
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    while Instant::now() < deadline {
+        let mut s = String::new();
+        if let Ok(mut f) = std::fs::File::open(log) {
+            let _ = f.read_to_string(&mut s);
+        }
+        if s.contains(text) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    false
+}
+
+#[test]
+fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
+    let Some((_x, display)) = xvfb() else {
+        println!("skipping: Xvfb is not installed");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state");
+    let mut session = Session::default();
+    session.slots = [
+        Some(ClipSource::demo("dog-march")),
+        Some(ClipSource::demo("dog-march")),
+        Some(ClipSource::demo("dog-march")),
+    ];
+    session.document.pairs.push(ManualPair {
+        target: "Tail2.end".into(),
+        source: "RightHand.end".into(),
+        sign: Some(-1.0),
+        gain: Some(0.5),
+    });
+    session.document.constraints.push(PoseConstraint {
+        frame: 10,
+        weight: 2.0,
+        joints: [("Head".to_owned(), vec![0.0, 20.0, 0.0])]
+            .into_iter()
+            .collect(),
+        root_height_h: None,
+    });
+    // The reference regulariser makes the solve take seconds: time to kill it mid-way.
+    session.document.settings.transfer.w_reg = 1e-3;
+    session.camera.yaw = 1.1;
+    let file = dir.path().join("work.session.json");
+    session.save(&file).unwrap();
+
+    let log = dir.path().join("first.log");
+    let mut first = start_app(
+        &display,
+        &state,
+        &["--session", file.to_str().unwrap(), "--solve"],
+        &log,
+    );
+    assert!(
+        wait_for_log(&log, "solver: started", 60),
+        "the solve starts: {}",
+        std::fs::read_to_string(&log).unwrap_or_default()
+    );
+    let autosave = Autosave {
+        path: state.join("autosave.session.json"),
+    };
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !autosave.path.is_file() {
+        assert!(Instant::now() < deadline, "the autosave is written");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(700));
+    assert!(
+        first.0.try_wait().unwrap().is_none(),
+        "still solving when killed"
+    );
+    first.0.kill().unwrap(); // SIGKILL
+    first.0.wait().unwrap();
+
+    let saved = autosave.pending().expect("an autosave is left").unwrap();
+    assert_eq!(
+        saved.document, session.document,
+        "nothing of the document is lost"
+    );
+    assert_eq!(saved.slots, session.slots);
+    assert_eq!(saved.camera.yaw, session.camera.yaw);
+
+    let log2 = dir.path().join("second.log");
+    let _second = start_app(&display, &state, &["--demo", "child-march"], &log2);
+    assert!(
+        wait_for_log(
+            &log2,
+            "autosave: offering the session left by the last run (1 pairs, 1 constraints)",
+            60
+        ),
+        "the restart offers the autosave: {}",
+        std::fs::read_to_string(&log2).unwrap_or_default()
+    );
+}
