@@ -11,7 +11,7 @@ use crate::core::character::Character;
 use crate::core::clip::Clip;
 use crate::core::constraints::{from_body_dofs, PoseConstraint};
 use crate::core::correspondence::ManualPair;
-use crate::core::export::bvh::to_bvh_string;
+use crate::core::export::bvh::{to_bvh_string_with, RotationChannels};
 use crate::core::import::bvh;
 use crate::core::pipeline::{self, PipelineSettings, Prepared, TransferRequest};
 use crate::core::report::TransferReport;
@@ -139,7 +139,7 @@ pub fn case_request(case: &str) -> Result<TransferRequest> {
 /// same example whether spider-walk ran in this process or not.
 fn as_written(clip: &Clip) -> Result<Clip> {
     Ok(bvh::parse(
-        to_bvh_string(clip).as_bytes(),
+        to_bvh_string_with(clip, RotationChannels::Three).as_bytes(),
         "spider-walk.bvh",
     )?)
 }

@@ -250,7 +250,8 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &str) -> Result<T> {
     serde_json::from_str(&text).with_context(|| format!("{path}: not the expected JSON"))
 }
 
-/// Writes Q_B' by extension (.glb, .gltf + .bin, .bvh).
+/// Writes Q_B' by extension (.glb, .gltf + .bin, .bvh with three rotation channels on
+/// every turning joint, which Blender's importer needs).
 pub fn write_clip(path: &Path, clip: &Clip) -> Result<()> {
     match path
         .extension()
@@ -259,8 +260,11 @@ pub fn write_clip(path: &Path, clip: &Clip) -> Result<()> {
         .as_deref()
     {
         Some("glb" | "gltf") => export::gltf::write(path, clip)?,
-        Some("bvh") => export::write_atomically(path, export::bvh::to_bvh_string(clip).as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?,
+        Some("bvh") => {
+            let text = export::bvh::to_bvh_string_with(clip, export::bvh::RotationChannels::Three);
+            export::write_atomically(path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?
+        }
         _ => bail!(
             "{}: the output must end in .glb, .gltf or .bvh",
             path.display()

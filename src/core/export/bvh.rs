@@ -1,19 +1,47 @@
-//! BVH export of a clip on its own skeleton: each joint keeps its channel layout and
-//! rotation order; rotations are written continuous over time (no ±180° flips).
+//! BVH export of a clip on its own skeleton: each joint keeps its rotation order and its
+//! position channels, and its rotation channels (`to_bvh_string`) or three of them
+//! (`to_bvh_string_with`, `RotationChannels::Three`, what other tools read); rotations are
+//! written continuous over time (no ±180° flips).
 
 use crate::core::clip::Clip;
 use crate::core::math::EulerOrder;
 use crate::core::skeleton::{Channel, Skeleton};
 use std::fmt::Write as _;
 
-/// The channels a joint is written with: its own, or three rotations (Z X Y) for a
-/// non-leaf joint that has none (BVH requires channels on every JOINT).
-fn export_channels(skeleton: &Skeleton, joint: usize) -> Vec<Channel> {
+/// The rotation channels of the exported joints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RotationChannels {
+    /// Each joint's own: a hinge keeps its one rotation channel, so the file reads back to
+    /// the same skeleton and DOF model (the demo assets).
+    Own,
+    /// Three on every joint with one or two, in its rotation order (the axes of its
+    /// channels completed with the missing ones, whose angles are then written too: zero
+    /// for a pose that turns only about the joint's own axes). Blender 5.0's BVH importer
+    /// reads a joint with no or three rotation channels only (`CHANNELS 1 Xrotation`
+    /// stops it with `KeyError: (0, None, None)`); the command line writes these.
+    Three,
+}
+
+/// The channels a joint is written with: its own (rotations completed to three under
+/// `RotationChannels::Three`), or three rotations (Z X Y) for a non-leaf joint that has
+/// none (BVH requires channels on every JOINT).
+fn export_channels(skeleton: &Skeleton, joint: usize, rotations: RotationChannels) -> Vec<Channel> {
     let j = &skeleton.joints[joint];
+    let order = j.rotation_order.unwrap_or(EulerOrder::ZXY);
+    let rotation_axes = j.rotation_channel_axes().len();
+    if rotations == RotationChannels::Three && (1..3).contains(&rotation_axes) {
+        let positions = j
+            .channels
+            .iter()
+            .filter(|c| matches!(c, Channel::Position(_)))
+            .copied();
+        return positions
+            .chain(order.0.iter().map(|a| Channel::Rotation(*a)))
+            .collect();
+    }
     if !j.channels.is_empty() || j.end_site {
         return j.channels.clone();
     }
-    let order = j.rotation_order.unwrap_or(EulerOrder::ZXY);
     order.0.iter().map(|a| Channel::Rotation(*a)).collect()
 }
 
@@ -39,11 +67,18 @@ fn fmt_f(v: f64) -> String {
     }
 }
 
-/// The BVH text of `clip`.
+/// The BVH text of `clip`, every joint with its own channels.
 pub fn to_bvh_string(clip: &Clip) -> String {
+    to_bvh_string_with(clip, RotationChannels::Own)
+}
+
+/// The BVH text of `clip`, with `rotations` channels.
+pub fn to_bvh_string_with(clip: &Clip, rotations: RotationChannels) -> String {
     let sk = &clip.skeleton;
     let scales = parent_scales(sk);
-    let channels: Vec<Vec<Channel>> = (0..sk.len()).map(|j| export_channels(sk, j)).collect();
+    let channels: Vec<Vec<Channel>> = (0..sk.len())
+        .map(|j| export_channels(sk, j, rotations))
+        .collect();
     let mut out = String::from("HIERARCHY\n");
     write_hierarchy(sk, &channels, &scales, &mut out);
     let frames = clip.poses.len();
@@ -161,6 +196,34 @@ mod tests {
         let back = bvh::parse(text.as_bytes(), "b.bvh").unwrap();
         assert_eq!(back.skeleton.len(), clip.skeleton.len());
         for f in 0..3 {
+            let (a, b) = (clip.world_transforms(f), back.world_transforms(f));
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x.position - y.position).length() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn three_rotation_channels_complete_a_hinge_and_keep_its_positions() {
+        let src = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Knee\n {\n  OFFSET 0 -10 0\n  CHANNELS 1 Xrotation\n  JOINT Ankle\n  {\n   OFFSET 0 -10 0\n   CHANNELS 2 Yrotation Xrotation\n   End Site\n   {\n    OFFSET 0 0 5\n   }\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n0 90 0 10 20 30 40 50 60\n1 91 0 170 -80 179 -95 -20 30\n";
+        let clip = bvh::parse(src.as_bytes(), "a.bvh").unwrap();
+        let own = to_bvh_string(&clip);
+        assert!(
+            own.contains("CHANNELS 1 Xrotation") && own.contains("CHANNELS 2 Yrotation Xrotation")
+        );
+        let three = to_bvh_string_with(&clip, RotationChannels::Three);
+        assert!(
+            three.contains("CHANNELS 3 Xrotation Yrotation Zrotation"),
+            "{three}"
+        );
+        assert!(
+            three.contains("CHANNELS 3 Yrotation Xrotation Zrotation"),
+            "{three}"
+        );
+        assert!(three
+            .contains("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"));
+        let back = bvh::parse(three.as_bytes(), "b.bvh").unwrap();
+        for f in 0..2 {
             let (a, b) = (clip.world_transforms(f), back.world_transforms(f));
             for (x, y) in a.iter().zip(&b) {
                 assert!((x.position - y.position).length() < 1e-5);
