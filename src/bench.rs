@@ -71,6 +71,7 @@ pub struct Bench {
     pub human_to_dog: Option<RealCase>,
     pub skipped: Option<String>,
     pub demo: Vec<DemoCase>,
+    pub ui: Option<UiFrames>,
     /// VmHWM of this process at the end, kB (Linux).
     pub peak_memory_kb: Option<u64>,
 }
@@ -255,6 +256,16 @@ fn print_tables(b: &Bench) {
     if !b.release_build {
         println!("warning: a debug build; the timings mean little (cargo build --release)");
     }
+    if let Some(u) = &b.ui {
+        println!(
+            "UI frame, demo scene (layout + scene preparation, CPU; {} frames, {} while the solver streamed):",
+            u.frames, u.frames_while_solving
+        );
+        println!(
+            "  all: median {:.2} ms, p99 {:.2} ms, max {:.2} ms; while solving: median {:.2} ms, max {:.2} ms",
+            u.median_ms, u.p99_ms, u.max_ms, u.solving_median_ms, u.solving_max_ms
+        );
+    }
     match (&b.human_to_dog, &b.skipped) {
         (Some(r), _) => print_real(r),
         (None, Some(why)) => println!("human-to-dog on the real clips: skipped ({why})"),
@@ -310,6 +321,7 @@ pub fn command(raw: &[String]) -> Result<i32> {
         human_to_dog,
         skipped,
         demo,
+        ui: Some(ui_frames()?),
         peak_memory_kb: peak_memory_kb(),
     };
     if json {
@@ -318,4 +330,77 @@ pub fn command(raw: &[String]) -> Result<i32> {
         print_tables(&bench);
     }
     Ok(0)
+}
+
+/// UI frame times on the demo scene (dog-march solving and streaming, then playing):
+/// the app's own frame function run on an egui context at 60 Hz, without a GPU. This is
+/// the CPU side of a frame (layout + scene preparation); the GPU draw is not in it.
+#[derive(Clone, Debug, Serialize)]
+pub struct UiFrames {
+    pub frames: usize,
+    pub frames_while_solving: usize,
+    pub median_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+    pub solving_median_ms: f64,
+    pub solving_max_ms: f64,
+}
+
+fn ui_frames() -> Result<UiFrames> {
+    use crate::app::{App, AppOptions, FrameTimes};
+    use eframe::egui;
+    let ctx = egui::Context::default();
+    let mut app = App::with_context(
+        ctx.clone(),
+        AppOptions {
+            demo: Some("dog-march".into()),
+            solve_on_start: true,
+            ..AppOptions::default()
+        },
+    );
+    let frame = std::time::Duration::from_secs_f64(1.0 / 60.0);
+    let mut time = 0.0;
+    let mut after_solve = 0;
+    let started = Instant::now();
+    // The first frames (fonts, layout caches) and the load are not what we measure.
+    let mut warm = 0;
+    while after_solve < 240 {
+        anyhow::ensure!(
+            started.elapsed().as_secs() < 120,
+            "the demo solve did not finish in 2 minutes"
+        );
+        let t0 = Instant::now();
+        let input = egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(1400.0, 900.0),
+            )),
+            time: Some(time),
+            ..Default::default()
+        };
+        let _ = ctx.run_ui(input, |ui| app.frame_ui(ui));
+        time += frame.as_secs_f64();
+        if app.last_solve.is_some() && !app.is_busy() {
+            after_solve += 1;
+        }
+        if warm < 10 {
+            warm += 1;
+            app.frame_times = FrameTimes::default();
+        }
+        if let Some(rest) = frame.checked_sub(t0.elapsed()) {
+            std::thread::sleep(rest);
+        }
+    }
+    let t = &app.frame_times;
+    let (median, p99, max) = FrameTimes::summary(&t.secs).unwrap_or_default();
+    let (s_median, _, s_max) = FrameTimes::summary(&t.while_solving).unwrap_or_default();
+    Ok(UiFrames {
+        frames: t.secs.len(),
+        frames_while_solving: t.while_solving.len(),
+        median_ms: median * 1e3,
+        p99_ms: p99 * 1e3,
+        max_ms: max * 1e3,
+        solving_median_ms: s_median * 1e3,
+        solving_max_ms: s_max * 1e3,
+    })
 }

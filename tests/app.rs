@@ -333,6 +333,9 @@ fn snapshots_of_the_demo_scene_and_panels() {
     solve(&mut h, "Run");
     h.state_mut().apply(Command::Seek(1.0));
     h.state_mut().status.clear();
+    // Frame the scene as it stands at 1 s (the load took a varying number of frames).
+    h.state_mut().session.camera = Default::default();
+    h.state_mut().ui_state.frame_all_requested = true;
     h.step();
     let options = SnapshotOptions::new()
         .threshold(2.0)

@@ -73,12 +73,14 @@ fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
     };
     let dir = tempfile::tempdir().unwrap();
     let state = dir.path().join("state");
-    let mut session = Session::default();
-    session.slots = [
-        Some(ClipSource::demo("dog-march")),
-        Some(ClipSource::demo("dog-march")),
-        Some(ClipSource::demo("dog-march")),
-    ];
+    let mut session = Session {
+        slots: [
+            Some(ClipSource::demo("dog-march")),
+            Some(ClipSource::demo("dog-march")),
+            Some(ClipSource::demo("dog-march")),
+        ],
+        ..Session::default()
+    };
     session.document.pairs.push(ManualPair {
         target: "Tail2.end".into(),
         source: "RightHand.end".into(),

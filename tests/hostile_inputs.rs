@@ -11,6 +11,8 @@
 //! `HOSTILE_WRITE_CORPUS=1 cargo test --release --test hostile_inputs` rewrites the small
 //! cases into tests/corpus/ (names: `ok_*` must load, `either_*` may load or fail, anything
 //! else must fail with a message naming the file).
+// Watchdog and pipe-reader threads of a test need no names.
+#![allow(clippy::disallowed_methods)]
 
 use base64::Engine as _;
 use motion_analogies::core::clip::Clip;

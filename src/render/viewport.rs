@@ -361,18 +361,20 @@ impl ViewportRenderer {
         }
     }
 
-    /// Renders `geometry` seen through `clip_from_world` into the offscreen target.
+    /// Renders one frame's scene into the offscreen target.
     pub fn render(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         encoder: &mut wgpu::CommandEncoder,
-        size: [u32; 2],
-        clip_from_world: Mat4,
-        light_dir: Vec3,
-        geometry: &SceneGeometry,
+        view: &ViewportCallback,
     ) {
-        let size = [size[0].clamp(1, 8192), size[1].clamp(1, 8192)];
+        let (geometry, clip_from_world, light_dir) =
+            (&*view.geometry, view.clip_from_world, view.light_dir);
+        let size = [
+            view.size_px[0].clamp(1, 8192),
+            view.size_px[1].clamp(1, 8192),
+        ];
         self.ensure_targets(device, size);
         let frame = FrameUniform {
             clip_from_world: clip_from_world.to_cols_array_2d(),
@@ -454,15 +456,7 @@ impl egui_wgpu::CallbackTrait for ViewportCallback {
         callback_resources: &mut egui_wgpu::CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
         if let Some(renderer) = callback_resources.get_mut::<ViewportRenderer>() {
-            renderer.render(
-                device,
-                queue,
-                egui_encoder,
-                self.size_px,
-                self.clip_from_world,
-                self.light_dir,
-                &self.geometry,
-            );
+            renderer.render(device, queue, egui_encoder, self);
         }
         Vec::new()
     }

@@ -63,8 +63,7 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
         }
         Some(l) => {
             let c = &l.clip;
-            ui.label(format!("{}", c.name))
-                .on_hover_text(l.source.label());
+            ui.label(c.name.as_str()).on_hover_text(l.source.label());
             ui.small(format!(
                 "{} joints · {} DOFs · {} frames · {:.0} fps · {:.2} s · body {:.2} m",
                 c.skeleton.len(),
