@@ -332,7 +332,8 @@ pub fn command(raw: &[String]) -> Result<i32> {
     Ok(0)
 }
 
-/// UI frame times on the demo scene (dog-march solving and streaming, then playing):
+/// UI frame times on the demo scene (dog-march solved from scratch five times while
+/// streaming, then playing):
 /// the app's own frame function run on an egui context at 60 Hz, without a GPU. This is
 /// the CPU side of a frame (layout + scene preparation); the GPU draw is not in it.
 #[derive(Clone, Debug, Serialize)]
@@ -361,6 +362,7 @@ fn ui_frames() -> Result<UiFrames> {
     let frame = std::time::Duration::from_secs_f64(1.0 / 60.0);
     let mut time = 0.0;
     let mut after_solve = 0;
+    let mut solves = 1;
     let started = Instant::now();
     // The first frames (fonts, layout caches) and the load are not what we measure.
     let mut warm = 0;
@@ -381,7 +383,13 @@ fn ui_frames() -> Result<UiFrames> {
         let _ = ctx.run_ui(input, |ui| app.frame_ui(ui));
         time += frame.as_secs_f64();
         if app.last_solve.is_some() && !app.is_busy() {
-            after_solve += 1;
+            if solves < 5 {
+                solves += 1;
+                app.apply(crate::app::Command::Reset);
+                app.apply(crate::app::Command::Solve);
+            } else {
+                after_solve += 1;
+            }
         }
         if warm < 10 {
             warm += 1;

@@ -6,6 +6,7 @@
 //! within one iteration. `Task` runs one short job (an import, an export) on a named
 //! thread. The core knows nothing of threads: its solver reports through a callback.
 
+use crate::app::analysis::EigenView;
 use crate::core::clip::Clip;
 use crate::core::pipeline::{self, Prepared, TransferRequest};
 use crate::core::transfer::{self, Coordinations, ObjectiveTerms, StopReason};
@@ -52,7 +53,9 @@ pub struct Finished {
 }
 
 pub enum SolveEvent {
-    Prepared(Arc<Prepared>),
+    /// The prepared problem and what the eigenmotion panel shows of it (computed here,
+    /// off the UI thread).
+    Prepared(Arc<Prepared>, Box<EigenView>),
     Finished(Box<Finished>),
     Failed(String),
 }
@@ -151,7 +154,8 @@ fn run(
     wake: &Wake,
 ) -> Result<(), String> {
     let prepared = Arc::new(pipeline::prepare(&job.request).map_err(|e| e.to_string())?);
-    let _ = tx.send(SolveEvent::Prepared(prepared.clone()));
+    let eigen = EigenView::new(&prepared, job.request.settings.correspondence.mode);
+    let _ = tx.send(SolveEvent::Prepared(prepared.clone(), Box::new(eigen)));
     wake();
     if !job.solve || cancel.load(Ordering::Relaxed) {
         return Ok(());

@@ -358,3 +358,106 @@ fn snapshots_of_the_demo_scene_and_panels() {
     mask(&mut h);
     h.snapshot_options("demo_with_examples", &options);
 }
+
+fn mocap(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/mocap")
+        .join(rel);
+    if p.is_file() {
+        Some(p)
+    } else {
+        println!("skipping: {} is absent", p.display());
+        None
+    }
+}
+
+/// The Khronos Fox: a skinned mesh with three animations. It lands in B with a chooser,
+/// the viewport skins its mesh, and choosing another animation reloads the slot.
+#[test]
+fn a_gltf_with_several_animations_offers_a_chooser_and_draws_its_skinned_mesh() {
+    let Some(fox) = mocap("quadruped/fox.glb") else {
+        return;
+    };
+    let mut h = demo("dog-march");
+    let b_card = h.state().ui_state.slot_rects[Slot::Target.index()].unwrap();
+    drop_files(&mut h, Some(b_card.center()), &[fox]);
+    step_until(&mut h, "the Fox to load", |a| {
+        a.slots[2].as_ref().is_some_and(|l| l.clip.mesh.is_some()) && idle(a)
+    });
+    let animations = h.state().slots[2].as_ref().unwrap().animations.clone();
+    assert!(animations.len() >= 3, "{animations:?}");
+    h.get_by_label("Animation");
+    h.step();
+    let (lit, _) = h.state().ui_state.viewport.vertex_counts;
+    let mesh_triangles: usize = h.state().slots[2]
+        .as_ref()
+        .unwrap()
+        .clip
+        .mesh
+        .as_ref()
+        .unwrap()
+        .primitives
+        .iter()
+        .map(|p| p.indices.len())
+        .sum();
+    assert!(
+        lit >= mesh_triangles,
+        "the Fox's mesh is drawn: {lit} vertices, {mesh_triangles} indices"
+    );
+    if let Ok(dir) = std::env::var("MA_DEBUG_RENDER_DIR") {
+        h.render()
+            .unwrap()
+            .save(Path::new(&dir).join("fox.png"))
+            .unwrap();
+    }
+    // Choosing another animation reloads the slot with it.
+    // The Fox is modelled in centimetres though glTF means metres: the slot says so,
+    // and the units override fixes it.
+    assert!(h.query_all_by_label_contains("implausible").count() == 1);
+    let other = animations[1].clone();
+    let mut source = h.state().slots[2].as_ref().unwrap().source.clone();
+    source.animation = Some(other.clone());
+    source.metres_per_unit = Some(0.01);
+    h.state_mut()
+        .apply(Command::SetSlotSource(Slot::Target, source));
+    step_until(&mut h, "the reload", idle);
+    let l = h.state().slots[2].as_ref().unwrap();
+    assert_eq!(l.source.animation.as_deref(), Some(other.as_str()));
+    assert!(l.clip.name.contains(&other), "{}", l.clip.name);
+    assert!((0.2..2.0).contains(&l.body_scale_m), "{}", l.body_scale_m);
+    h.step();
+    h.step();
+    if let Ok(dir) = std::env::var("MA_DEBUG_RENDER_DIR") {
+        h.render()
+            .unwrap()
+            .save(Path::new(&dir).join("fox_units.png"))
+            .unwrap();
+    }
+}
+
+/// Stop cancels a running solve within an iteration and keeps the last iterate.
+#[test]
+fn stop_cancels_a_running_solve() {
+    let mut h = demo("dog-march");
+    // The reference regulariser: a solve of many seconds.
+    h.state_mut()
+        .apply(Command::edit("w reg", |d| d.settings.transfer.w_reg = 1e-3));
+    step_until(&mut h, "the re-analysis", idle);
+    h.get_by_label("Run").click();
+    h.step();
+    step_until(&mut h, "a few iterates", |a| a.objective_history.len() >= 3);
+    let pressed = Instant::now();
+    h.get_by_label("Stop").click();
+    h.step();
+    step_until(&mut h, "the solve to stop", |a| {
+        a.last_solve.is_some() && idle(a)
+    });
+    let s = h.state().last_solve.clone().unwrap();
+    assert_eq!(s.stop_reason, "Cancelled");
+    assert!(
+        pressed.elapsed() < Duration::from_secs(2),
+        "stopped in {:?}",
+        pressed.elapsed()
+    );
+    assert!(h.state().result_clip.is_some(), "the last iterate is kept");
+}

@@ -386,14 +386,11 @@ impl App {
         }
         for e in events {
             match e {
-                SolveEvent::Prepared(p) => {
+                SolveEvent::Prepared(p, eigen) => {
                     if self.prepared.is_none() {
                         self.ui_state.frame_all_requested = true;
                     }
-                    self.eigen = Some(EigenView::new(
-                        &p,
-                        self.session.document.settings.correspondence.mode,
-                    ));
+                    self.eigen = Some(*eigen);
                     self.prepared = Some(p);
                     self.analysis_error = None;
                 }
@@ -454,6 +451,7 @@ impl App {
                 self.solution = None;
                 self.last_solve = None;
                 self.objective_history.clear();
+                self.ui_state.frame_all_requested = true;
                 self.analysis_changed();
             }
             Err(e) => {

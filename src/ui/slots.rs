@@ -73,6 +73,15 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
                 c.duration_secs(),
                 l.body_scale_m
             ));
+            if !(0.05..=5.0).contains(&l.body_scale_m) {
+                ui.colored_label(
+                    ui.visuals().warn_fg_color,
+                    format!(
+                        "Body scale {:.2} m is implausible: set Units (0.01 m/unit for centimetres, 1 for metres).",
+                        l.body_scale_m
+                    ),
+                );
+            }
             let file_source = matches!(
                 l.source.origin,
                 crate::app::session::ClipOrigin::File { .. }
