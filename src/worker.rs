@@ -119,7 +119,17 @@ impl SolveWorker {
                 Err(TryRecvError::Empty) => break,
                 Err(TryRecvError::Disconnected) => {
                     if let Some(h) = self.handle.take() {
-                        let _ = h.join();
+                        if let Err(panic) = h.join() {
+                            let why = panic
+                                .downcast_ref::<String>()
+                                .map(String::as_str)
+                                .or_else(|| panic.downcast_ref::<&str>().copied())
+                                .unwrap_or("unknown cause");
+                            events.push(SolveEvent::Failed(format!(
+                                "the solver stopped unexpectedly ({why}); the session is intact: \
+                                 reset and solve again"
+                            )));
+                        }
                     }
                     break;
                 }

@@ -297,3 +297,46 @@ pub fn figure_markers(prepared: Option<&Prepared>, figure: Figure) -> (Option<&M
         None => (None, 0),
     }
 }
+
+/// B' at the selected constraint's frame with the constraint's joint angles applied, so
+/// an edit shows on the character before the re-solve. The body root's angles are
+/// heading-free and left to the solve.
+pub fn constraint_preview(app: &super::App) -> Option<Clip> {
+    let i = app.ui_state.selected_constraint?;
+    let c = app.session.document.constraints.get(i)?;
+    let clip = app.result_clip.as_ref()?;
+    if app.current_frame() != c.frame || c.frame >= clip.frame_count() {
+        return None;
+    }
+    let p = app.prepared.as_ref()?;
+    let mean = p.problem.mean_pose_b.as_slice();
+    let dofs = crate::core::constraints::to_dof_constraints(
+        std::slice::from_ref(c),
+        &p.target,
+        p.problem.frames(),
+        mean,
+    )
+    .ok()?;
+    let mut q = mean.to_vec();
+    for &(d, v) in &dofs.first()?.values {
+        if let Some(slot) = q.get_mut(d) {
+            *slot = v;
+        }
+    }
+    let mut pose = clip.poses[c.frame].clone();
+    for name in c.joints.keys() {
+        let Some(j) = p.target.skeleton.find(name) else {
+            continue;
+        };
+        if j != p.target.body_root && j < pose.rotations.len() {
+            pose.rotations[j] = p.target.joint_rotation(&q, j);
+        }
+    }
+    Some(Clip {
+        name: clip.name.clone(),
+        skeleton: clip.skeleton.clone(),
+        fps: clip.fps,
+        poses: vec![pose],
+        mesh: clip.mesh.clone(),
+    })
+}

@@ -22,7 +22,10 @@ pub struct ViewportState {
     pub vertex_counts: (usize, usize),
 }
 
-fn figure_inputs(app: &App) -> Vec<FigureInput<'_>> {
+fn figure_inputs<'a>(
+    app: &'a App,
+    preview: Option<&'a crate::core::clip::Clip>,
+) -> Vec<FigureInput<'a>> {
     let slot = |s: Slot| app.slots[s.index()].as_ref();
     let mut out = Vec::new();
     for figure in scene::figure_order(app.session.view.show_examples) {
@@ -38,8 +41,8 @@ fn figure_inputs(app: &App) -> Vec<FigureInput<'_>> {
                 SceneStyle::SOURCE,
             ),
             Figure::Result => (
-                app.result_clip
-                    .as_deref()
+                preview
+                    .or(app.result_clip.as_deref())
                     .or(slot(Slot::Target).map(|l| &*l.clip)),
                 slot(Slot::Target),
                 SceneStyle::TARGET,
@@ -58,7 +61,11 @@ fn figure_inputs(app: &App) -> Vec<FigureInput<'_>> {
         out.push(FigureInput {
             figure,
             clip,
-            time_secs: app.time_secs,
+            time_secs: if figure == Figure::Result && preview.is_some() {
+                0.0
+            } else {
+                app.time_secs
+            },
             markers,
             body_root: body_root.min(clip.skeleton.len().saturating_sub(1)),
             scale_m: scale.map_or(1.0, |l| l.body_scale_m as f32),
@@ -97,8 +104,9 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     let response = ui.allocate_rect(rect, Sense::click_and_drag());
     let ppp = ui.ctx().pixels_per_point();
     let size = Vec2::new(rect.width().max(1.0), rect.height().max(1.0));
+    let preview = scene::constraint_preview(app);
     let prepared = {
-        let figures = figure_inputs(app);
+        let figures = figure_inputs(app, preview.as_ref());
         let input = SceneInput {
             figures,
             correspondence: app.prepared.as_ref().map(|p| &p.correspondence),
@@ -183,6 +191,15 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
                 ui.visuals().strong_text_color(),
             );
         }
+    }
+    if preview.is_some() {
+        ui.painter().text(
+            rect.left_bottom() + egui::vec2(8.0, -8.0),
+            egui::Align2::LEFT_BOTTOM,
+            "Previewing the selected pose constraint: re-solve to apply it",
+            egui::FontId::proportional(14.0),
+            ui.visuals().warn_fg_color,
+        );
     }
     app.ui_state.viewport.rect = Some(rect);
     app.ui_state.viewport.pickables = prepared.pickables;
