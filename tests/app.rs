@@ -484,3 +484,65 @@ fn stop_cancels_a_running_solve() {
     );
     assert!(h.state().result_clip.is_some(), "the last iterate is kept");
 }
+
+/// The spider has no example motion: the transfer runs on its manual pairs alone.
+#[test]
+fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
+    let mut h = demo("spider-walk");
+    assert!(!h.state().session.document.target_has_example);
+    let pairs = h.state().session.document.pairs.len();
+    assert!(pairs >= 8, "{pairs}");
+    let matches = &h.state().prepared.as_ref().unwrap().correspondence.matches;
+    assert_eq!(matches.len(), pairs);
+    assert!(matches.iter().all(|m| m.manual));
+    solve(&mut h, "Run");
+    let s = h.state().last_solve.clone().unwrap();
+    assert!(s.final_objective < s.initial_objective, "{s:?}");
+    // Unticking "B has an example motion" is undoable like any edit.
+    h.get_by_label("B has an example motion").click();
+    h.step();
+    assert!(h.state().session.document.target_has_example);
+    h.state_mut().apply(Command::Undo);
+    assert!(!h.state().session.document.target_has_example);
+}
+
+/// Save session, change things, open it again: the document and camera come back.
+#[test]
+fn a_saved_session_opens_to_the_same_work() {
+    let mut h = demo("dog-march");
+    h.state_mut().apply(Command::edit("pairs", |d| {
+        d.pairs
+            .push(motion_analogies::core::correspondence::ManualPair {
+                target: "Head.end".into(),
+                source: "Head.end".into(),
+                sign: Some(-1.0),
+                gain: Some(0.7),
+            })
+    }));
+    h.state_mut().session.camera.yaw = 2.0;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("work.session.json");
+    h.state_mut()
+        .apply(Command::SavePairs(dir.path().join("pairs.json")));
+    h.state_mut().apply(Command::SaveSession(path.clone()));
+    let saved = h.state().session.clone();
+    h.state_mut()
+        .apply(Command::edit("clear", |d| d.pairs.clear()));
+    h.state_mut().apply(Command::OpenSession(path));
+    step_until(&mut h, "the session's clips", |a| {
+        a.slots.iter().all(Option::is_some) && a.prepared.is_some() && idle(a)
+    });
+    assert_eq!(h.state().session.document, saved.document);
+    assert_eq!(
+        h.state().session.camera,
+        saved.camera,
+        "the session's camera, not a re-frame"
+    );
+    let pairs: Vec<motion_analogies::core::correspondence::ManualPair> =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("pairs.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        pairs, saved.document.pairs,
+        "pairs.json in the CLI's format"
+    );
+}

@@ -240,7 +240,7 @@ impl App {
                 }
             }
         }
-        self.ui_state.frame_all_requested = true;
+        self.keep_camera = true;
         self.schedule_autosave();
     }
 

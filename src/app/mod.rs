@@ -129,6 +129,8 @@ pub struct App {
     pub frame_times: FrameTimes,
     frame_stats: bool,
     last_edit: Option<(String, Instant)>,
+    /// A session was opened: keep its camera until its clips are in and analysed.
+    pub(crate) keep_camera: bool,
     pub(crate) wake: Wake,
 }
 
@@ -177,6 +179,7 @@ impl App {
             frame_times: FrameTimes::default(),
             frame_stats: options.frame_stats,
             last_edit: None,
+            keep_camera: false,
             wake,
         };
         if let Some(pending) = app.autosave.as_ref().and_then(Autosave::pending) {
@@ -387,7 +390,10 @@ impl App {
         for e in events {
             match e {
                 SolveEvent::Prepared(p, eigen) => {
-                    if self.prepared.is_none() {
+                    if self.keep_camera {
+                        self.keep_camera = false;
+                        self.ui_state.frame_all_requested = false;
+                    } else if self.prepared.is_none() {
                         self.ui_state.frame_all_requested = true;
                     }
                     self.eigen = Some(*eigen);
@@ -451,7 +457,7 @@ impl App {
                 self.solution = None;
                 self.last_solve = None;
                 self.objective_history.clear();
-                self.ui_state.frame_all_requested = true;
+                self.ui_state.frame_all_requested = !self.keep_camera;
                 self.analysis_changed();
             }
             Err(e) => {
@@ -476,7 +482,7 @@ impl App {
         self.time_secs = 0.0;
         self.info(format!("Opened the demo case {}", case.case));
         self.analysis_changed();
-        self.ui_state.frame_all_requested = true;
+        self.ui_state.frame_all_requested = !self.keep_camera;
     }
 
     fn write_autosave(&mut self) {
