@@ -150,8 +150,13 @@ pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
             }) if figure == f.figure => Some(j),
             _ => None,
         };
+        let has_mesh = f
+            .clip
+            .mesh
+            .as_ref()
+            .is_some_and(|m| !m.primitives.is_empty());
         match &f.clip.mesh {
-            Some(mesh) if !mesh.primitives.is_empty() => {
+            Some(mesh) if has_mesh => {
                 g.skinned_mesh(mesh, &world, &place, [1.0; 4]);
                 if let Some(j) = highlight {
                     g.sphere(
@@ -209,7 +214,11 @@ pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
                 } else {
                     (colors[i], 0.013)
                 };
-                g.sphere(*p, r * f.scale_m, color);
+                if has_mesh {
+                    g.overlay_sphere(*p, r * f.scale_m, color);
+                } else {
+                    g.sphere(*p, r * f.scale_m, color);
+                }
             }
         }
         for (i, p) in positions.iter().enumerate() {

@@ -68,6 +68,8 @@ impl Placement {
 #[derive(Clone, Debug, Default)]
 pub struct SceneGeometry {
     pub lit: Vec<LitVertex>,
+    /// Lit triangles drawn over everything (markers inside a skinned mesh).
+    pub overlay: Vec<LitVertex>,
     pub lines: Vec<LineVertex>,
     /// Bounds of what was added except the grid, metres.
     pub min: Vec3,
@@ -152,6 +154,14 @@ impl SceneGeometry {
         }
         self.grow(a);
         self.grow(b);
+    }
+
+    /// A sphere drawn over everything else (x-ray), for markers hidden by a mesh.
+    pub fn overlay_sphere(&mut self, centre: Vec3, radius: f32, color: [f32; 4]) {
+        let start = self.lit.len();
+        self.sphere(centre, radius, color);
+        let moved: Vec<LitVertex> = self.lit.drain(start..).collect();
+        self.overlay.extend(moved);
     }
 
     /// A small sphere (an icosahedron), `radius` metres.
@@ -294,6 +304,15 @@ mod tests {
             );
         }
         assert_eq!((g.min, g.max), (Vec3::ZERO, Vec3::Y));
+    }
+
+    #[test]
+    fn x_ray_markers_go_to_the_overlay_and_still_count_in_the_bounds() {
+        let mut g = SceneGeometry::new();
+        g.overlay_sphere(Vec3::new(1.0, 2.0, 3.0), 0.1, SceneStyle::SELECTED);
+        assert!(g.lit.is_empty());
+        assert_eq!(g.overlay.len(), 60);
+        assert_eq!(g.max, Vec3::new(1.0, 2.0, 3.0));
     }
 
     #[test]

@@ -41,6 +41,7 @@ struct Targets {
 pub struct ViewportRenderer {
     lit_pipeline: wgpu::RenderPipeline,
     line_pipeline: wgpu::RenderPipeline,
+    overlay_pipeline: wgpu::RenderPipeline,
     composite_pipeline: wgpu::RenderPipeline,
     frame_buffer: wgpu::Buffer,
     frame_bind: wgpu::BindGroup,
@@ -49,8 +50,10 @@ pub struct ViewportRenderer {
     sampler: wgpu::Sampler,
     lit_vertices: Option<(wgpu::Buffer, u64)>,
     line_vertices: Option<(wgpu::Buffer, u64)>,
+    overlay_vertices: Option<(wgpu::Buffer, u64)>,
     lit_count: u32,
     line_count: u32,
+    overlay_count: u32,
     targets: Option<Targets>,
 }
 
@@ -125,7 +128,8 @@ impl ViewportRenderer {
                               vs: &str,
                               fs: &str,
                               layout: wgpu::VertexBufferLayout,
-                              topology: wgpu::PrimitiveTopology| {
+                              topology: wgpu::PrimitiveTopology,
+                              x_ray: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&scene_layout),
@@ -142,8 +146,12 @@ impl ViewportRenderer {
                 },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                    depth_write_enabled: Some(!x_ray),
+                    depth_compare: Some(if x_ray {
+                        wgpu::CompareFunction::Always
+                    } else {
+                        wgpu::CompareFunction::LessEqual
+                    }),
                     stencil: wgpu::StencilState::default(),
                     bias: wgpu::DepthBiasState::default(),
                 }),
@@ -171,6 +179,15 @@ impl ViewportRenderer {
             "fs_lit",
             vertex_layout(std::mem::size_of::<LitVertex>(), &lit_attributes),
             wgpu::PrimitiveTopology::TriangleList,
+            false,
+        );
+        let overlay_pipeline = scene_pipeline(
+            "viewport overlay",
+            "vs_lit",
+            "fs_lit",
+            vertex_layout(std::mem::size_of::<LitVertex>(), &lit_attributes),
+            wgpu::PrimitiveTopology::TriangleList,
+            true,
         );
         let line_pipeline = scene_pipeline(
             "viewport lines",
@@ -178,6 +195,7 @@ impl ViewportRenderer {
             "fs_line",
             vertex_layout(std::mem::size_of::<LineVertex>(), &line_attributes),
             wgpu::PrimitiveTopology::LineList,
+            false,
         );
 
         let composite_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -262,6 +280,7 @@ impl ViewportRenderer {
         ViewportRenderer {
             lit_pipeline,
             line_pipeline,
+            overlay_pipeline,
             composite_pipeline,
             frame_buffer,
             frame_bind,
@@ -270,8 +289,10 @@ impl ViewportRenderer {
             sampler,
             lit_vertices: None,
             line_vertices: None,
+            overlay_vertices: None,
             lit_count: 0,
             line_count: 0,
+            overlay_count: 0,
             targets: None,
         }
     }
@@ -391,8 +412,17 @@ impl ViewportRenderer {
             lines,
             "viewport lines",
         );
+        let overlay: &[u8] = bytemuck::cast_slice(&geometry.overlay);
+        Self::upload(
+            device,
+            queue,
+            &mut self.overlay_vertices,
+            overlay,
+            "viewport overlay",
+        );
         self.lit_count = geometry.lit.len() as u32;
         self.line_count = geometry.lines.len() as u32;
+        self.overlay_count = geometry.overlay.len() as u32;
         let Some(targets) = &self.targets else { return };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("viewport scene"),
@@ -427,6 +457,11 @@ impl ViewportRenderer {
             pass.set_pipeline(&self.lit_pipeline);
             pass.set_vertex_buffer(0, buffer.slice(..));
             pass.draw(0..self.lit_count, 0..1);
+        }
+        if let (Some((buffer, _)), true) = (&self.overlay_vertices, self.overlay_count > 0) {
+            pass.set_pipeline(&self.overlay_pipeline);
+            pass.set_vertex_buffer(0, buffer.slice(..));
+            pass.draw(0..self.overlay_count, 0..1);
         }
     }
 
