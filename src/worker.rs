@@ -164,7 +164,7 @@ fn run(
     wake: &Wake,
 ) -> Result<(), String> {
     let prepared = Arc::new(pipeline::prepare(&job.request).map_err(|e| e.to_string())?);
-    let eigen = EigenView::new(&prepared, job.request.settings.correspondence.mode);
+    let eigen = EigenView::new(&prepared, &job.request.settings.correspondence);
     let _ = tx.send(SolveEvent::Prepared(prepared.clone(), Box::new(eigen)));
     wake();
     if !job.solve || cancel.load(Ordering::Relaxed) {

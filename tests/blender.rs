@@ -320,24 +320,7 @@ fn worst_distance_m(original: &Clip, back: &Clip, skip_end_sites: bool) -> f64 {
         back.fps,
         original.fps
     );
-    let (a, b) = (original.world_positions(), back.world_positions());
-    let (mpu_a, mpu_b) = (
-        original.skeleton.metres_per_unit,
-        back.skeleton.metres_per_unit,
-    );
-    let mut worst = 0.0f64;
-    for (j, joint) in original.skeleton.joints.iter().enumerate() {
-        if skip_end_sites && joint.end_site {
-            continue;
-        }
-        let Some(k) = back.skeleton.find(&joint.name) else {
-            panic!("{name}: joint '{}' is missing after Blender", joint.name);
-        };
-        for f in 0..a.len() {
-            worst = worst.max((a[f][j] * mpu_a - b[f][k] * mpu_b).length());
-        }
-    }
-    worst
+    common::worst_joint_distance_m(original, back, skip_end_sites)
 }
 
 #[test]

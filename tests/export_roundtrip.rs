@@ -49,28 +49,7 @@ fn worst_joint_distance_m(solved: &Clip, back: &Clip) -> f64 {
         back.fps,
         solved.fps
     );
-    let (a, b) = (solved.world_positions(), back.world_positions());
-    let (mpu_a, mpu_b) = (
-        solved.skeleton.metres_per_unit,
-        back.skeleton.metres_per_unit,
-    );
-    let mut worst = 0.0f64;
-    for (j, joint) in solved.skeleton.joints.iter().enumerate() {
-        let k = back
-            .skeleton
-            .find(&joint.name)
-            .unwrap_or_else(|| panic!("joint '{}' is missing after the round trip", joint.name));
-        for f in 0..a.len() {
-            let d = (a[f][j] * mpu_a - b[f][k] * mpu_b).length();
-            assert!(
-                d.is_finite(),
-                "frame {f}, joint '{}': not finite",
-                joint.name
-            );
-            worst = worst.max(d);
-        }
-    }
-    worst
+    common::worst_joint_distance_m(solved, back, false)
 }
 
 /// Every number in the BVH text is finite (Rust's parser, like most BVH readers, takes

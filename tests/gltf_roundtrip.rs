@@ -87,27 +87,12 @@ fn assert_same_motion(original: &Clip, back: &Clip) {
         original.fps
     );
     let tolerance = 1e-4 * body_size_m(original);
-    let (a, b) = (original.world_positions(), back.world_positions());
-    let (mpu_a, mpu_b) = (
-        original.skeleton.metres_per_unit,
-        back.skeleton.metres_per_unit,
+    let worst = common::worst_joint_distance_m(original, back, false);
+    assert!(
+        worst <= tolerance,
+        "{}: joints {worst} m apart (tolerance {tolerance} m)",
+        original.name
     );
-    let mut worst = 0.0f64;
-    for (j, joint) in original.skeleton.joints.iter().enumerate() {
-        let k = back
-            .skeleton
-            .find(&joint.name)
-            .unwrap_or_else(|| panic!("joint '{}' is missing after the round trip", joint.name));
-        for f in 0..a.len() {
-            let d = (a[f][j] * mpu_a - b[f][k] * mpu_b).length();
-            worst = worst.max(d);
-            assert!(
-                d <= tolerance,
-                "frame {f}, joint '{}': {d} m apart (tolerance {tolerance} m)",
-                joint.name
-            );
-        }
-    }
     println!(
         "{}: worst joint distance {worst:.3e} m (tolerance {tolerance:.3e} m)",
         original.name

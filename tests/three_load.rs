@@ -7,6 +7,9 @@
 //! Skips (with a message) when node or tests/validator/node_modules/three is absent
 //! (`npm ci` in tests/validator installs it).
 
+mod common;
+
+use common::validator_dir;
 use motion_analogies::core::clip::Clip;
 use motion_analogies::core::demo_assets::{child_walk, dog_walk, human_walk};
 use motion_analogies::core::export::gltf::to_glb;
@@ -15,7 +18,6 @@ use motion_analogies::core::pipeline;
 use motion_analogies::demo::case_request;
 use serde_json::Value;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Durations agree within this many seconds (three.js reads the f32 key times).
@@ -23,10 +25,6 @@ const DURATION_TOLERANCE_S: f64 = 1e-3;
 /// Bones posed by three.js at the last key are within this many metres of our joints
 /// (glTF stores f32; a wrong axis, order or unit moves them by centimetres or more).
 const POSITION_TOLERANCE_M: f64 = 1e-4;
-
-fn validator_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator")
-}
 
 /// Whether three.js and node are installed; prints why not when they are not.
 fn three_available() -> bool {

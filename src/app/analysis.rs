@@ -3,7 +3,7 @@
 //! their explained variance, and in aligned mode B's curves turned into A's components.
 
 use crate::core::correspondence::eigen::alignment;
-use crate::core::correspondence::{CorrespondenceMode, MotionSide};
+use crate::core::correspondence::{CorrespondenceMode, CorrespondenceSettings, MotionSide};
 use crate::core::pca::Pca;
 use crate::core::pipeline::Prepared;
 
@@ -39,7 +39,9 @@ fn series(name: &str, pca: &Pca, rows: Option<&nalgebra::DMatrix<f64>>, fps: f64
 }
 
 impl EigenView {
-    pub fn new(p: &Prepared, mode: CorrespondenceMode) -> EigenView {
+    /// The view of `p`, prepared with the correspondence `settings` (whose aligned mode
+    /// fits with the same component count).
+    pub fn new(p: &Prepared, settings: &CorrespondenceSettings) -> EigenView {
         let a = &p.source_analysis;
         let pa = Pca::new(&a.markers);
         let pn = Pca::new(&p.source_new_analysis.markers);
@@ -50,7 +52,7 @@ impl EigenView {
         if let Some(b) = &p.target_analysis {
             let pb = Pca::new(&b.markers);
             out.push(series("B", &pb, None, b.fps));
-            if mode == CorrespondenceMode::Aligned {
+            if settings.mode == CorrespondenceMode::Aligned {
                 let side = |c, m, fps| MotionSide {
                     character: c,
                     markers: m,
@@ -59,7 +61,7 @@ impl EigenView {
                 let al = alignment(
                     &side(&p.source, &a.markers, a.fps),
                     &side(&p.target, &b.markers, b.fps),
-                    &Default::default(),
+                    settings,
                 );
                 if let Some(al) = al {
                     let rows = al.b_in_a_components();

@@ -116,11 +116,7 @@ impl App {
                 if let Some(w) = self.worker.take() {
                     w.cancel();
                 }
-                self.solution = None;
-                self.result_clip = None;
-                self.objective_history.clear();
-                self.last_solve = None;
-                self.solution_stale = false;
+                self.clear_solution();
                 self.info("Reset: B' cleared; the next solve starts from the initial guess");
                 self.analysis_changed();
             }
@@ -213,10 +209,7 @@ impl App {
         self.slots = [None, None, None];
         self.prepared = None;
         self.eigen = None;
-        self.solution = None;
-        self.result_clip = None;
-        self.last_solve = None;
-        self.objective_history.clear();
+        self.clear_solution();
         if let Some(case) = demo {
             // The demo's clips come with the case; the session's document wins.
             let doc = s.document.clone();

@@ -6,7 +6,6 @@ use super::session::{ClipOrigin, ClipSource, Document, Slot};
 use crate::core::clip::Clip;
 use crate::core::import::{self, ImportOptions};
 use anyhow::{Context, Result};
-use std::path::Path;
 use std::sync::Arc;
 
 /// A clip in a slot, with where it came from.
@@ -34,31 +33,16 @@ impl LoadedClip {
     }
 }
 
-fn is_gltf(path: &Path) -> bool {
-    matches!(
-        path.extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref(),
-        Some("glb" | "gltf")
-    )
-}
-
 /// Loads a file slot's clip with its overrides.
 pub fn load_file(source: &ClipSource) -> Result<LoadedClip> {
     let ClipOrigin::File { path } = &source.origin else {
         anyhow::bail!("{} is not a file", source.label());
     };
-    let animations = if is_gltf(path) {
-        import::gltf::animation_names(path)?
-    } else {
-        Vec::new()
-    };
     let options = ImportOptions {
         animation: source.animation.clone(),
         metres_per_unit: source.metres_per_unit,
     };
-    let clip = import::load_clip(path, &options)?;
+    let (clip, animations) = import::load_clip_with_animations(path, &options)?;
     if clip.frame_count() == 0 {
         anyhow::bail!("{}: the clip has no frames", path.display());
     }

@@ -453,10 +453,7 @@ impl App {
                 self.session.slots[slot.index()] = Some(loaded.source.clone());
                 self.slots[slot.index()] = Some(loaded);
                 self.slot_errors[slot.index()] = None;
-                self.result_clip = None;
-                self.solution = None;
-                self.last_solve = None;
-                self.objective_history.clear();
+                self.clear_solution();
                 self.ui_state.frame_all_requested = !self.keep_camera;
                 self.analysis_changed();
             }
@@ -475,14 +472,20 @@ impl App {
             self.slots[slot.index()] = Some(clip);
             self.slot_errors[slot.index()] = None;
         }
-        self.result_clip = None;
-        self.solution = None;
-        self.last_solve = None;
-        self.objective_history.clear();
+        self.clear_solution();
         self.time_secs = 0.0;
         self.info(format!("Opened the demo case {}", case.case));
         self.analysis_changed();
         self.ui_state.frame_all_requested = !self.keep_camera;
+    }
+
+    /// Forgets B' and its solve (new clips, a reset): the next solve starts afresh.
+    pub(crate) fn clear_solution(&mut self) {
+        self.solution = None;
+        self.result_clip = None;
+        self.objective_history.clear();
+        self.last_solve = None;
+        self.solution_stale = false;
     }
 
     fn write_autosave(&mut self) {

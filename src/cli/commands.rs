@@ -5,7 +5,7 @@ use crate::core::character::Character;
 use crate::core::clip::Clip;
 use crate::core::constraints::PoseConstraint;
 use crate::core::correspondence::{CorrespondenceMode, ManualPair};
-use crate::core::import::{load_clip, ImportOptions};
+use crate::core::import::{load_clip, load_clip_with_animations, ImportOptions};
 use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
 use crate::core::{export, report};
 use anyhow::{bail, Context, Result};
@@ -133,11 +133,16 @@ fn inspect(raw: &[String]) -> Result<i32> {
         bail!("inspect takes one CLIP\n\n{USAGE}")
     };
     let path = PathBuf::from(path);
-    let clip = load(&path, animation, None, units)?;
+    let (clip, animations) = load_clip_with_animations(
+        &path,
+        &ImportOptions {
+            animation,
+            metres_per_unit: units,
+        },
+    )?;
     let resampled = clip.resampled(pipeline::DEFAULT_FPS);
     let ch = Character::new(resampled.skeleton.clone(), Some(&resampled));
     let analysis = ch.analyze(&resampled).ok();
-    let is_gltf = path.extension().is_some_and(|e| e == "glb" || e == "gltf");
     let info = Inspection {
         file: path.display().to_string(),
         name: clip.name.clone(),
@@ -155,11 +160,7 @@ fn inspect(raw: &[String]) -> Result<i32> {
             * clip.skeleton.metres_per_unit,
         mean_speed_h_per_sec: analysis.as_ref().map_or(0.0, |x| x.mean_speed_h_per_sec()),
         has_mesh: clip.mesh.is_some(),
-        animations: if is_gltf {
-            crate::core::import::gltf::animation_names(&path)?
-        } else {
-            Vec::new()
-        },
+        animations,
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&info)?);

@@ -23,6 +23,37 @@ fn current_body_dofs(app: &App, frame: usize) -> Option<Vec<f64>> {
     Some(q.iter().copied().collect())
 }
 
+/// A constraint at `frame` from B's current pose: the whole pose (with the root
+/// height), or only joint `only`. Built when a button is clicked, not every frame.
+fn current_constraint(app: &App, frame: usize, only: Option<&str>) -> Option<PoseConstraint> {
+    let p = app.prepared.as_ref()?;
+    let q = current_body_dofs(app, frame)?;
+    let mut c = from_body_dofs(&p.target, &q, frame, 1.0, only.is_none());
+    if let Some(j) = only {
+        c.joints.retain(|name, _| name == j);
+    }
+    (!c.joints.is_empty()).then_some(c)
+}
+
+/// Whether B's joint `name` has rotation DOFs a constraint can hold.
+fn has_dofs(app: &App, name: &str) -> bool {
+    app.prepared.as_ref().is_some_and(|p| {
+        p.target
+            .skeleton
+            .find(name)
+            .is_some_and(|j| p.target.rotation_dof(j).is_some())
+    })
+}
+
+fn add_constraint(app: &mut App, out: &mut Vec<Command>, c: Option<PoseConstraint>) {
+    if let Some(c) = c {
+        app.ui_state.selected_constraint = Some(app.session.document.constraints.len());
+        out.push(Command::edit("add constraint", move |d| {
+            d.constraints.push(c)
+        }));
+    }
+}
+
 fn selected_joint(app: &App) -> Option<String> {
     let p = app.prepared.as_ref()?;
     match app.selection {
@@ -39,49 +70,30 @@ fn selected_joint(app: &App) -> Option<String> {
 
 pub fn constraints_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     let frame = app.current_frame();
-    let joint = selected_joint(app);
-    let pose = current_body_dofs(app, frame);
-    let make = |only: Option<String>| {
-        let p = app.prepared.as_ref()?;
-        let q = pose.as_ref()?;
-        let mut c = from_body_dofs(&p.target, q, frame, 1.0, only.is_none());
-        if let Some(j) = only {
-            c.joints.retain(|name, _| *name == j);
-        }
-        (!c.joints.is_empty()).then_some(c)
-    };
+    let joint = selected_joint(app).filter(|j| has_dofs(app, j));
     ui.horizontal(|ui| {
-        let whole = make(None);
         if ui
-            .add_enabled(whole.is_some(), egui::Button::new("Add pose constraint"))
+            .add_enabled(
+                app.prepared.is_some(),
+                egui::Button::new("Add pose constraint"),
+            )
             .on_hover_text(format!("Hold B's whole current pose at frame {frame}"))
             .clicked()
         {
-            if let Some(c) = whole {
-                let index = app.session.document.constraints.len();
-                app.ui_state.selected_constraint = Some(index);
-                out.push(Command::edit("add constraint", move |d| {
-                    d.constraints.push(c)
-                }));
-            }
+            let c = current_constraint(app, frame, None);
+            add_constraint(app, out, c);
         }
-        let one = joint.clone().and_then(|j| make(Some(j)));
         let text = match &joint {
             Some(j) => format!("Add for {j}"),
             None => "Add for the selected joint".to_owned(),
         };
         if ui
-            .add_enabled(one.is_some(), egui::Button::new(text))
+            .add_enabled(joint.is_some(), egui::Button::new(text))
             .on_hover_text("Select a joint of B' in the viewport first")
             .clicked()
         {
-            if let Some(c) = one {
-                let index = app.session.document.constraints.len();
-                app.ui_state.selected_constraint = Some(index);
-                out.push(Command::edit("add constraint", move |d| {
-                    d.constraints.push(c)
-                }));
-            }
+            let c = current_constraint(app, frame, joint.as_deref());
+            add_constraint(app, out, c);
         }
     });
     let constraints = app.session.document.constraints.clone();
@@ -126,19 +138,9 @@ pub fn constraints_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     else {
         return;
     };
-    constraint_editor_ui(ui, i, &constraints[i], joint, make_joint(app, frame), out);
-}
-
-/// The angles of `joint` in B's current pose, for adding it to a constraint.
-fn make_joint(app: &App, frame: usize) -> impl Fn(&str) -> Option<Vec<f64>> + '_ {
-    move |joint: &str| {
-        let p = app.prepared.as_ref()?;
-        let q = current_body_dofs(app, frame)?;
-        from_body_dofs(&p.target, &q, frame, 1.0, false)
-            .joints
-            .get(joint)
-            .cloned()
-    }
+    let held =
+        |j: &str| current_constraint(app, frame, Some(j)).and_then(|mut c| c.joints.remove(j));
+    constraint_editor_ui(ui, i, &constraints[i], joint, held, out);
 }
 
 fn constraint_editor_ui(
@@ -146,6 +148,7 @@ fn constraint_editor_ui(
     i: usize,
     c: &PoseConstraint,
     selected_joint: Option<String>,
+    // The joint's angles in B's current pose, computed when "Hold … too" is clicked.
     joint_angles: impl Fn(&str) -> Option<Vec<f64>>,
     out: &mut Vec<Command>,
 ) {
@@ -183,8 +186,8 @@ fn constraint_editor_ui(
             ui.end_row();
         });
     if let Some(j) = selected_joint.filter(|j| !c.joints.contains_key(j)) {
-        if let Some(angles) = joint_angles(&j) {
-            if ui.button(format!("Hold {j} too")).clicked() {
+        if ui.button(format!("Hold {j} too")).clicked() {
+            if let Some(angles) = joint_angles(&j) {
                 out.push(Command::edit("constraint joint", move |d| {
                     if let Some(c) = d.constraints.get_mut(i) {
                         c.joints.insert(j, angles);

@@ -26,38 +26,25 @@ fn figure_inputs<'a>(
     app: &'a App,
     preview: Option<&'a crate::core::clip::Clip>,
 ) -> Vec<FigureInput<'a>> {
-    let slot = |s: Slot| app.slots[s.index()].as_ref();
     let mut out = Vec::new();
     for figure in scene::figure_order(app.session.view.show_examples) {
-        let (clip, scale, color) = match figure {
-            Figure::Source => (
-                slot(Slot::Source).map(|l| &*l.clip),
-                slot(Slot::Source),
-                SceneStyle::EXAMPLE,
-            ),
-            Figure::SourceNew => (
-                slot(Slot::SourceNew).map(|l| &*l.clip),
-                slot(Slot::SourceNew),
-                SceneStyle::SOURCE,
-            ),
-            Figure::Result => (
-                preview
-                    .or(app.result_clip.as_deref())
-                    .or(slot(Slot::Target).map(|l| &*l.clip)),
-                slot(Slot::Target),
-                SceneStyle::TARGET,
-            ),
-            Figure::Target => (
-                slot(Slot::Target).map(|l| &*l.clip),
-                slot(Slot::Target),
-                SceneStyle::EXAMPLE,
-            ),
+        let (slot, color) = match figure {
+            Figure::Source => (Slot::Source, SceneStyle::EXAMPLE),
+            Figure::SourceNew => (Slot::SourceNew, SceneStyle::SOURCE),
+            Figure::Result => (Slot::Target, SceneStyle::TARGET),
+            Figure::Target => (Slot::Target, SceneStyle::EXAMPLE),
         };
-        let Some(clip) = clip else { continue };
-        let (mut markers, body_root) = scene::figure_markers(app.prepared.as_deref(), figure);
-        if markers.is_some_and(|m| m.markers.iter().any(|mk| mk.joint >= clip.skeleton.len())) {
-            markers = None;
-        }
+        let loaded = app.slots[slot.index()].as_ref();
+        let shown = match figure {
+            // B' while there is one (or the constraint preview of it), else B.
+            Figure::Result => preview.or(app.result_clip.as_deref()),
+            _ => None,
+        };
+        let Some(clip) = shown.or(loaded.map(|l| &*l.clip)) else {
+            continue;
+        };
+        // `prepare_scene` skips markers that do not fit the clip's skeleton.
+        let (markers, body_root) = scene::figure_markers(app.prepared.as_deref(), figure);
         out.push(FigureInput {
             figure,
             clip,
@@ -68,7 +55,7 @@ fn figure_inputs<'a>(
             },
             markers,
             body_root: body_root.min(clip.skeleton.len().saturating_sub(1)),
-            scale_m: scale.map_or(1.0, |l| l.body_scale_m as f32),
+            scale_m: loaded.map_or(1.0, |l| l.body_scale_m as f32),
             color,
         });
     }

@@ -52,3 +52,41 @@ pub fn validate_gltf(files: &[PathBuf]) {
         assert_eq!(r["warnings"], 0, "{r}");
     }
 }
+
+/// Worst distance in metres, over every frame, from each joint of `original` (but its
+/// End Sites when `skip_end_sites`) to the joint of the same name in `back`. Panics when
+/// a joint is missing from `back` or a distance is not finite. Callers check frame
+/// counts and rates first (with their own tolerances).
+pub fn worst_joint_distance_m(
+    original: &motion_analogies::core::clip::Clip,
+    back: &motion_analogies::core::clip::Clip,
+    skip_end_sites: bool,
+) -> f64 {
+    let (a, b) = (original.world_positions(), back.world_positions());
+    let (mpu_a, mpu_b) = (
+        original.skeleton.metres_per_unit,
+        back.skeleton.metres_per_unit,
+    );
+    let mut worst = 0.0f64;
+    for (j, joint) in original.skeleton.joints.iter().enumerate() {
+        if skip_end_sites && joint.end_site {
+            continue;
+        }
+        let k = back.skeleton.find(&joint.name).unwrap_or_else(|| {
+            panic!(
+                "{}: joint '{}' is missing from {}",
+                original.name, joint.name, back.name
+            )
+        });
+        for f in 0..a.len().min(b.len()) {
+            let d = (a[f][j] * mpu_a - b[f][k] * mpu_b).length();
+            assert!(
+                d.is_finite(),
+                "frame {f}, joint '{}': not finite",
+                joint.name
+            );
+            worst = worst.max(d);
+        }
+    }
+    worst
+}

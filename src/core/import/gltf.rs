@@ -39,6 +39,14 @@ impl Ctx<'_> {
 
 /// Loads a .gltf or .glb file; external buffers are resolved beside it.
 pub fn load(path: &Path, animation: Option<&str>) -> Result<Clip, ImportError> {
+    load_with_animations(path, animation).map(|(clip, _)| clip)
+}
+
+/// `load`, and the names of all the file's animations (one read of the file).
+pub fn load_with_animations(
+    path: &Path,
+    animation: Option<&str>,
+) -> Result<(Clip, Vec<String>), ImportError> {
     let bytes = super::read_bytes(path)?;
     let base_dir = path.parent().map(|p| {
         if p.as_os_str().is_empty() {
@@ -47,7 +55,15 @@ pub fn load(path: &Path, animation: Option<&str>) -> Result<Clip, ImportError> {
             p
         }
     });
-    parse(&bytes, &super::file_label(path), base_dir, animation)
+    parse_with_animations(&bytes, &super::file_label(path), base_dir, animation)
+}
+
+fn names_of(root: &json::Root) -> Vec<String> {
+    root.animations
+        .iter()
+        .enumerate()
+        .map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("#{i}")))
+        .collect()
 }
 
 /// The names of a glTF file's animations, in file order (`#i` for unnamed ones).
@@ -57,12 +73,7 @@ pub fn animation_names(path: &Path) -> Result<Vec<String>, ImportError> {
     let ctx = Ctx { file: &label };
     let parts = container::split(&bytes, &ctx)?;
     let root = parse_json(parts.json, &ctx)?;
-    Ok(root
-        .animations
-        .iter()
-        .enumerate()
-        .map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("#{i}")))
-        .collect())
+    Ok(names_of(&root))
 }
 
 /// Parses glTF or GLB bytes. `file` names the file in errors; external buffer URIs are
@@ -74,6 +85,16 @@ pub fn parse(
     base_dir: Option<&Path>,
     animation: Option<&str>,
 ) -> Result<Clip, ImportError> {
+    parse_with_animations(bytes, file, base_dir, animation).map(|(clip, _)| clip)
+}
+
+/// `parse`, and the names of all the file's animations.
+pub fn parse_with_animations(
+    bytes: &[u8],
+    file: &str,
+    base_dir: Option<&Path>,
+    animation: Option<&str>,
+) -> Result<(Clip, Vec<String>), ImportError> {
     let ctx = Ctx { file };
     let parts = container::split(bytes, &ctx)?;
     let root = parse_json(parts.json, &ctx)?;
@@ -115,13 +136,14 @@ pub fn parse(
         Some(s) => mesh::read(&reader, s, &joint_of_node)?,
         None => None,
     };
-    Ok(Clip {
+    let clip = Clip {
         name: clip_name(file, anim.and_then(|a| root.animations[a].name.as_deref())),
         skeleton,
         fps,
         poses,
         mesh,
-    })
+    };
+    Ok((clip, names_of(&root)))
 }
 
 /// The JSON through the gltf crate's parser and validator.

@@ -93,17 +93,25 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
 
 /// Loads a clip from a BVH, glTF or GLB file, chosen by extension.
 pub fn load_clip(path: &Path, options: &ImportOptions) -> Result<Clip, ImportError> {
+    load_clip_with_animations(path, options).map(|(clip, _)| clip)
+}
+
+/// `load_clip`, and the file's animation names (glTF; none for BVH), from one read.
+pub fn load_clip_with_animations(
+    path: &Path,
+    options: &ImportOptions,
+) -> Result<(Clip, Vec<String>), ImportError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    let mut clip = match ext.as_str() {
+    let (mut clip, animations) = match ext.as_str() {
         "bvh" => {
             let bytes = read_bytes(path)?;
-            bvh::parse(&bytes, &file_label(path))?
+            (bvh::parse(&bytes, &file_label(path))?, Vec::new())
         }
-        "gltf" | "glb" => gltf::load(path, options.animation.as_deref())?,
+        "gltf" | "glb" => gltf::load_with_animations(path, options.animation.as_deref())?,
         _ => {
             return Err(ImportError::UnknownFormat {
                 file: file_label(path),
@@ -113,5 +121,5 @@ pub fn load_clip(path: &Path, options: &ImportOptions) -> Result<Clip, ImportErr
     if let Some(m) = options.metres_per_unit {
         clip.skeleton.metres_per_unit = m;
     }
-    Ok(clip)
+    Ok((clip, animations))
 }
