@@ -290,7 +290,7 @@ fn summary(case: &str, r: &TransferReport, target: &Skeleton) -> String {
         .copied()
         .reduce(f64::max);
     format!(
-        "{case:<15} {} frames, {joints} joints, {} pairs, {:>3} iterations, E {:.5} -> {:.5}, {}{}, foot skate {:.3} h/s, {:.2} s",
+        "{case:<15} {} frames, {joints} joints, {} pairs, {:>3} iterations, E {:.5} -> {:.5}, {}{}, foot skate {} h/s, {:.2} s",
         r.frames,
         r.correspondence.len(),
         r.iterations,
@@ -298,7 +298,9 @@ fn summary(case: &str, r: &TransferReport, target: &Skeleton) -> String {
         r.objective.total,
         if r.converged { "converged" } else { "NOT converged" },
         residual.map_or(String::new(), |x| format!(", pose residual {x:.4} rad")),
-        r.foot_skate_h_per_sec.mean,
+        r.foot_skate_h_per_sec
+            .mean
+            .map_or("n/a".into(), |m| format!("{m:.3}")),
         r.timings_secs.total,
     )
 }

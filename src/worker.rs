@@ -50,6 +50,8 @@ pub struct Finished {
     pub final_objective: f64,
     pub warm_started: bool,
     pub solve_secs: f64,
+    /// How B' steps and travels against the analogy, measured off the UI thread.
+    pub locomotion: crate::core::report::LocomotionReport,
 }
 
 pub enum SolveEvent {
@@ -211,7 +213,10 @@ fn run(
         );
     }
     let clip = Arc::new(pipeline::synthesize(&prepared, &result.solution));
+    let gait = crate::core::report::result_gait(&prepared, &clip);
+    let locomotion = crate::core::report::locomotion_report(&prepared, &gait, &clip);
     let finished = Finished {
+        locomotion,
         clip,
         history: result.history.clone(),
         iterations: result.iterations,

@@ -285,12 +285,13 @@ fn check_report(r: &Value) {
         "no constraints given"
     );
     let skate = &r["foot_skate_h_per_sec"];
-    let per = skate["per_end_site"]
+    let per = skate["per_foot"]
         .as_object()
-        .expect("per_end_site is an object");
-    assert!(!per.is_empty(), "no end site touches the ground: {skate}");
+        .expect("per_foot is an object");
+    assert!(!per.is_empty(), "no foot touches the ground: {skate}");
+    assert_eq!(skate["feet_in_contact"], per.len());
     let mean = number(&skate["mean"], "foot skate mean");
-    let values: Vec<f64> = per.values().map(|v| number(v, "per end site")).collect();
+    let values: Vec<f64> = per.values().map(|v| number(v, "per foot")).collect();
     assert!(
         (mean - values.iter().sum::<f64>() / values.len() as f64).abs() < 1e-9,
         "{skate}"

@@ -18,12 +18,24 @@ pub struct LoadedClip {
     /// Body scale in metres (for the slot card and viewport spacing).
     pub body_scale_m: f64,
     pub dofs: usize,
+    /// How the clip walks (speed, stride period), for the card.
+    pub gait: Option<crate::core::locomotion::gait::Gait>,
 }
 
 impl LoadedClip {
     pub fn new(clip: Clip, source: ClipSource, animations: Vec<String>) -> LoadedClip {
         let character = crate::core::character::Character::new(clip.skeleton.clone(), Some(&clip));
+        let fps = crate::core::pipeline::DEFAULT_FPS;
+        let gait = character.analyze(&clip.resampled(fps)).ok().map(|a| {
+            let feet = crate::core::locomotion::gait::find_feet(
+                &clip.skeleton,
+                &character.markers,
+                &a.markers,
+            );
+            crate::core::locomotion::gait::measure(&a, &character.markers, &feet)
+        });
         LoadedClip {
+            gait,
             body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
             dofs: character.dof_count(),
             clip: Arc::new(clip),

@@ -71,6 +71,7 @@ pub struct SolveSummary {
     pub stop_reason: String,
     pub warm_started: bool,
     pub solve_secs: f64,
+    pub locomotion: crate::core::report::LocomotionReport,
 }
 
 /// CPU time of each UI frame (layout + scene preparation), for `--frame-stats` and
@@ -424,6 +425,7 @@ impl App {
             stop_reason: format!("{:?}", f.stop_reason),
             warm_started: f.warm_started,
             solve_secs: f.solve_secs,
+            locomotion: f.locomotion.clone(),
         };
         self.info(format!(
             "Solved in {} iterations ({:.2} s): E {:.4} -> {:.4} ({})",

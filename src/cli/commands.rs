@@ -6,6 +6,8 @@ use crate::core::clip::Clip;
 use crate::core::constraints::PoseConstraint;
 use crate::core::correspondence::{CorrespondenceMode, ManualPair};
 use crate::core::import::{load_clip, load_clip_with_animations, ImportOptions};
+use crate::core::locomotion::retime::Retiming;
+use crate::core::locomotion::Travel;
 use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
 use crate::core::{export, report};
 use anyhow::{bail, Context, Result};
@@ -320,7 +322,7 @@ pub fn run_job(job: &Job) -> Result<report::TransferReport> {
     }
     if !quiet {
         println!(
-            "{} iterations, E {:.5} -> {:.5} (track {:.5}), {}converged ({:?}); {} matches; foot skate {:.3} h/s; {:.2} s",
+            "{} iterations, E {:.5} -> {:.5} (track {:.5}), {}converged ({:?}); {} matches; foot skate {} h/s over {} feet; {:.2} s",
             r.iterations,
             r.initial_objective,
             r.objective.total,
@@ -328,14 +330,36 @@ pub fn run_job(job: &Job) -> Result<report::TransferReport> {
             if r.converged { "" } else { "NOT " },
             r.stop_reason,
             r.correspondence.len(),
-            r.foot_skate_h_per_sec.mean,
+            r.foot_skate_h_per_sec
+                .mean
+                .map_or("n/a".into(), |m| format!("{m:.3}")),
+            r.foot_skate_h_per_sec.feet_in_contact,
             r.timings_secs.total
         );
+        let l = &r.locomotion;
+        println!(
+            "locomotion ({}, {}): speed(B')/speed(B) {} (analogy {}), cadence(B')/cadence(B) {} (analogy {}){}",
+            l.retiming,
+            l.travel,
+            show(&l.speed_ratio),
+            show(&l.speed_ratio_target),
+            show(&l.cadence_ratio),
+            show(&l.cadence_ratio_target),
+            if l.in_place { ", in place" } else { "" }
+        );
+        for note in &l.notes {
+            println!("note: {note}");
+        }
         for out in &job.outputs {
             println!("wrote {}", out.display());
         }
     }
     Ok(r)
+}
+
+/// A measure for a progress line: its value, or n/a.
+fn show(m: &crate::core::locomotion::gait::Measure) -> String {
+    m.value.map_or("n/a".into(), |v| format!("{v:.3}"))
 }
 
 fn transfer(raw: &[String]) -> Result<i32> {
@@ -344,7 +368,12 @@ fn transfer(raw: &[String]) -> Result<i32> {
         &["no-orthogonal", "quiet", "reference", "no-foot-planting"],
     )?;
     let started = Instant::now();
-    let mut settings = PipelineSettings::default();
+    // The reference is a preset: flags given with it override it.
+    let mut settings = if a.flag("reference") {
+        PipelineSettings::reference()
+    } else {
+        PipelineSettings::default()
+    };
     correspondence_settings(&mut a, &mut settings)?;
     if let Some(l) = a.number("components")? {
         if l < 1.0 || l.fract() != 0.0 {
@@ -352,9 +381,20 @@ fn transfer(raw: &[String]) -> Result<i32> {
         }
         settings.components = Some(l as usize);
     }
-    settings.transfer.orthogonal = !a.flag("no-orthogonal");
-    if a.flag("reference") {
-        settings = crate::evaluate::reference_settings();
+    if a.flag("no-orthogonal") {
+        settings.transfer.orthogonal = false;
+    }
+    if let Some(r) = a.value("retiming") {
+        settings.retiming = Retiming::parse(&r).with_context(|| {
+            format!("unknown --retiming '{r}' (frame-by-frame, keep-duration or keep-steps)")
+        })?;
+    }
+    if let Some(t) = a.value("travel") {
+        settings.travel = match t.as_str() {
+            "analogy" => Travel::Analogy,
+            "reference" => Travel::Reference,
+            _ => bail!("unknown --travel '{t}' (analogy or reference)"),
+        };
     }
     if a.flag("no-foot-planting") {
         settings.foot_planting = false;

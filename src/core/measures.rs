@@ -1,62 +1,11 @@
-//! Measures every run reports (ALGORITHM.md §7) and the evaluation uses: foot skate,
-//! time alignment by dynamic time warping, marker error.
+//! Measures the evaluation uses (time alignment by dynamic time warping, marker
+//! error) and the contact height of ALGORITHM.md §7; the gait measures (foot skate,
+//! speed, cadence) are in `locomotion::gait`.
 
-use crate::core::character::body_scale;
-use crate::core::clip::Clip;
 use nalgebra::DMatrix;
-use serde::Serialize;
-use std::collections::BTreeMap;
 
 /// Contact height: a foot below this many h above the ground is planted.
 pub const CONTACT_HEIGHT_H: f64 = 0.03;
-
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct FootSkate {
-    /// Mean horizontal speed while in contact, h per second, per end site.
-    pub per_end_site: BTreeMap<String, f64>,
-    pub mean: f64,
-}
-
-/// Foot skate of a clip: for every end site that touches the ground, its mean
-/// horizontal speed while below `CONTACT_HEIGHT_H` (ALGORITHM.md §7). `body_root` and
-/// `h` come from the character; the ground is the clip's own (2nd percentile).
-pub fn foot_skate(clip: &Clip, body_root: usize) -> FootSkate {
-    let worlds: Vec<_> = clip
-        .poses
-        .iter()
-        .map(|p| clip.skeleton.world_transforms(p))
-        .collect();
-    if worlds.len() < 2 {
-        return FootSkate::default();
-    }
-    let (h, ground) = body_scale(&worlds, body_root);
-    if h <= 0.0 {
-        return FootSkate::default();
-    }
-    let mut per_end_site = BTreeMap::new();
-    for (j, joint) in clip.skeleton.joints.iter().enumerate() {
-        if !joint.end_site || !clip.skeleton.is_descendant(j, body_root) {
-            continue;
-        }
-        let (mut distance, mut time) = (0.0, 0.0);
-        for t in 1..worlds.len() {
-            let (a, b) = (worlds[t - 1][j].position, worlds[t][j].position);
-            if (a.y - ground) / h < CONTACT_HEIGHT_H && (b.y - ground) / h < CONTACT_HEIGHT_H {
-                distance += ((b.x - a.x).powi(2) + (b.z - a.z).powi(2)).sqrt() / h;
-                time += 1.0 / clip.fps;
-            }
-        }
-        if time > 0.0 {
-            per_end_site.insert(joint.name.clone(), distance / time);
-        }
-    }
-    let mean = if per_end_site.is_empty() {
-        0.0
-    } else {
-        per_end_site.values().sum::<f64>() / per_end_site.len() as f64
-    };
-    FootSkate { per_end_site, mean }
-}
 
 /// Dynamic time warping between the columns of two matrices (Euclidean cost); returns
 /// the aligned index pairs.

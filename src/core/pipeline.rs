@@ -10,6 +10,10 @@ use crate::core::correspondence::{
     automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
     ManualPair, MotionSide,
 };
+use crate::core::locomotion::gait::FOOT_HEIGHT_H;
+use crate::core::locomotion::planting::{plant_feet, Path};
+use crate::core::locomotion::retime::Retiming;
+use crate::core::locomotion::{GaitInputs, LocomotionPlan, Travel};
 use crate::core::pca::Pca;
 use crate::core::transfer::kinematics::BodyKinematics;
 use crate::core::transfer::{Coordinations, TrackedMarker, TransferProblem, TransferSettings};
@@ -27,9 +31,16 @@ pub struct PipelineSettings {
     /// Components L; the rule of ALGORITHM.md §3 on Q_A' when `None`.
     pub components: Option<usize>,
     pub transfer: TransferSettings,
-    /// Solve B''s root speed from its planted feet (see `trajectory.rs`) instead of
-    /// scaling A''s speed (ALGORITHM.md §6, the reference).
+    /// Pin B''s feet in contact to the floor along its path (`locomotion::planting`);
+    /// off in the reference (ALGORITHM.md §6 has no planting).
     pub foot_planting: bool,
+    /// When B' steps: at B's cadence scaled by A''s (the default) or frame by frame as
+    /// A' does (the reference).
+    #[serde(default)]
+    pub retiming: Retiming,
+    /// Where B' goes: walking speeds in analogy (the default) or §6's rule.
+    #[serde(default)]
+    pub travel: Travel,
 }
 
 impl Default for PipelineSettings {
@@ -40,7 +51,26 @@ impl Default for PipelineSettings {
             components: None,
             transfer: TransferSettings::default(),
             foot_planting: true,
+            retiming: Retiming::default(),
+            travel: Travel::default(),
         }
+    }
+}
+
+impl PipelineSettings {
+    /// The paper's formulation as ALGORITHM.md fixes it: paper-mode correspondence, no
+    /// mean-shift term, w_pose 100, w_reg 1e-3, frame-by-frame timing, the §6 root speed
+    /// and no foot planting.
+    pub fn reference() -> PipelineSettings {
+        let mut s = PipelineSettings::default();
+        s.correspondence.mode = crate::core::correspondence::CorrespondenceMode::Paper;
+        s.transfer.w_mean_shift = 0.0;
+        s.transfer.w_pose = 100.0;
+        s.transfer.w_reg = 1e-3;
+        s.foot_planting = false;
+        s.retiming = Retiming::FrameByFrame;
+        s.travel = Travel::Reference;
+        s
     }
 }
 
@@ -98,6 +128,8 @@ pub struct Prepared {
     pub source: Character,
     pub target: Character,
     pub source_analysis: ClipAnalysis,
+    /// Q_A' as B' is timed (`locomotion::retime`): its poses and markers at B''s
+    /// frames.
     pub source_new_analysis: ClipAnalysis,
     pub target_analysis: Option<ClipAnalysis>,
     /// DOF-space eigen analysis of Q_A', truncated to L.
@@ -108,6 +140,8 @@ pub struct Prepared {
     pub source_new_name: String,
     pub correspondence_mode: &'static str,
     pub foot_planting: bool,
+    /// When B' steps and where it goes.
+    pub locomotion: LocomotionPlan,
     pub timings: Timings,
 }
 
@@ -213,7 +247,7 @@ fn tracked_markers(
                 // A foot keeps its mean height: B stands on the same ground whatever A
                 // does with the marker it follows (a human's hands lifting in a march
                 // must not lift a dog's front paws off the floor).
-                if mb[3 * i + 1] < crate::core::trajectory::FOOT_HEIGHT_H {
+                if mb[3 * i + 1] < FOOT_HEIGHT_H {
                     t[1] = mb[3 * i + 1];
                 }
                 t
@@ -258,7 +292,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         .components
         .unwrap_or_else(|| s.correspondence.components.count(&dof_pca_full))
         .clamp(1, dof_pca_full.variances.len());
-    let source_new_dof_pca = dof_pca_full.truncated(l);
+    let mut source_new_dof_pca = dof_pca_full.truncated(l);
     let pca_done = Instant::now();
     let correspondence = correspond(
         &source,
@@ -270,18 +304,35 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
     )?;
     let correspondence_done = Instant::now();
     let mean_pose_b = target_mean_pose(&target, target_analysis.as_ref());
+    let h_b = target_analysis
+        .as_ref()
+        .map_or(target.example_scale, |a| a.h);
+    let c_b = target_analysis.as_ref().map_or(0.0, |a| a.travel_angle);
+    let kinematics = BodyKinematics::new(&target, h_b, c_b);
+    let locomotion = LocomotionPlan::new(
+        &GaitInputs {
+            source: &source_analysis,
+            source_markers: &source.markers,
+            source_skeleton: &source.skeleton,
+            source_new: &source_new_analysis,
+            target: target_analysis.as_ref(),
+            target_markers: &target.markers,
+            target_skeleton: &target.skeleton,
+            target_rest_markers: rest_markers(&kinematics, &mean_pose_b),
+        },
+        s.retiming,
+        s.travel,
+    );
+    let source_new_analysis = locomotion.warp.analysis(&source_new_analysis);
+    source_new_dof_pca.eigenmotion = locomotion.warp.content(&source_new_dof_pca.eigenmotion);
     let constraints = to_dof_constraints(
         &request.constraints,
         &target,
         source_new_analysis.frames,
         mean_pose_b.as_slice(),
     )?;
-    let h_b = target_analysis
-        .as_ref()
-        .map_or(target.example_scale, |a| a.h);
-    let c_b = target_analysis.as_ref().map_or(0.0, |a| a.travel_angle);
     let problem = TransferProblem {
-        kinematics: BodyKinematics::new(&target, h_b, c_b),
+        kinematics,
         eigenmotion: source_new_dof_pca.eigenmotion.clone(),
         tracked: tracked_markers(
             &correspondence,
@@ -311,31 +362,57 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         source_new_name: request.source_new.name.clone(),
         correspondence_mode: s.correspondence.mode.name(),
         foot_planting: s.foot_planting,
+        locomotion,
         timings,
     })
+}
+
+/// B's markers (travel frame / h) in pose `q`, one column.
+fn rest_markers(kinematics: &BodyKinematics, q: &DVector<f64>) -> DMatrix<f64> {
+    let mut fk = crate::core::transfer::kinematics::FrameKinematics::default();
+    kinematics.forward(q.as_slice(), &mut fk);
+    DMatrix::from_iterator(
+        3 * fk.markers.len(),
+        1,
+        fk.markers.iter().flat_map(|x| [x.x, x.y, x.z]),
+    )
 }
 
 /// Q_B' on B's skeleton from a solution (any iterate), at the common rate.
 pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
     let q = x.motion(&p.problem.eigenmotion);
-    let (ground, heading) = crate::core::trajectory::root_trajectory(p, &q);
+    let h_b = p.target_scale();
+    let fps = p.source_new_analysis.fps;
+    let path = p.locomotion.root_path(h_b, fps, p.target_travel_angle());
     let q = if p.foot_planting {
-        crate::core::footplant::plant_feet(p, &q, &ground, &heading)
+        let feet_path = Path {
+            ground: &path.feet_path,
+            heading: &path.heading,
+            h: h_b,
+            travel_angle: p.target_travel_angle(),
+        };
+        plant_feet(
+            &p.problem.kinematics,
+            &q,
+            &p.locomotion.feet,
+            &p.locomotion.stepping,
+            &feet_path,
+            &p.problem.constraints,
+        )
     } else {
         q
     };
-    let h_b = p.target_scale();
     let poses = (0..q.ncols())
         .map(|t| {
             let col: Vec<f64> = q.column(t).iter().copied().collect();
             p.target
-                .pose_from_body_dofs(&col, heading[t], ground[t], h_b, 0.0)
+                .pose_from_body_dofs(&col, path.heading[t], path.ground[t], h_b, 0.0)
         })
         .collect();
     Clip {
         name: format!("{} as {}", p.source_new_name, p.target_clip.name),
         skeleton: p.target.skeleton.clone(),
-        fps: p.source_new_analysis.fps,
+        fps,
         poses,
         mesh: p.target_clip.mesh.clone(),
     }

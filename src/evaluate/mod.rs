@@ -8,10 +8,9 @@ pub mod labels;
 use crate::cli::commands::load;
 use crate::core::character::Character;
 use crate::core::clip::Clip;
-use crate::core::correspondence::eigen::dominant_period;
 use crate::core::correspondence::CorrespondenceMode;
-use crate::core::measures::{dtw_path, foot_skate, mean_marker_error};
-use crate::core::pca::Pca;
+use crate::core::locomotion::gait::{self, Gait, Measure};
+use crate::core::measures::{dtw_path, mean_marker_error};
 use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
 use anyhow::{bail, Context, Result};
 use edit::SkeletonEdit;
@@ -123,7 +122,9 @@ pub struct TransferRow {
     pub copy_by_name_error_h: f64,
     pub mean_pose_error_h: f64,
     pub amplitude_ratio: f64,
-    pub cadence_ratio: f64,
+    /// cadence(B')/cadence(truth) and speed(B')/speed(truth).
+    pub cadence_ratio: Measure,
+    pub speed_ratio: Measure,
     pub iterations: usize,
     pub converged: bool,
     pub solve_secs: f64,
@@ -145,12 +146,16 @@ fn centred(x: &DMatrix<f64>) -> DMatrix<f64> {
     c
 }
 
-fn leading_period(x: &DMatrix<f64>) -> Option<usize> {
-    let pca = Pca::new(x);
-    dominant_period(
-        &pca.eigenmotion.row(0).iter().copied().collect::<Vec<_>>(),
-        pipeline::DEFAULT_FPS,
-    )
+/// The gait of `clip` on `character`, with the feet found on the character's example.
+fn gait_of(character: &Character, example: &Clip, clip: &Clip) -> Result<Gait> {
+    let fps = pipeline::DEFAULT_FPS;
+    let feet = gait::find_feet(
+        &character.skeleton,
+        &character.markers,
+        &character.analyze(&example.resampled(fps))?.markers,
+    );
+    let a = character.analyze(&clip.resampled(fps))?;
+    Ok(gait::measure(&a, &character.markers, &feet))
 }
 
 /// Mean over markers of rms(B') / rms(truth), for markers that move in the truth.
@@ -213,10 +218,8 @@ pub fn transfer_against_truth(
         &edit.copy_by_name(&styled, height_ratio),
     )?;
     let error = |x: &DMatrix<f64>| mean_marker_error(x, &x_truth, &dtw_path(x, &x_truth));
-    let cadence_ratio = match (leading_period(&x_truth), leading_period(&x_result)) {
-        (Some(pt), Some(pr)) => pt as f64 / pr as f64,
-        _ => f64::NAN,
-    };
+    let gait_truth = gait_of(&evaluation_character, &target, &truth)?;
+    let gait_result = gait_of(&evaluation_character, &target, &outcome.clip)?;
     Ok(TransferRow {
         style: style.into(),
         transfer_error_h: error(&x_result),
@@ -224,54 +227,179 @@ pub fn transfer_against_truth(
         copy_by_name_error_h: error(&x_copy),
         mean_pose_error_h: mean_pose_error(&x_result, &x_truth),
         amplitude_ratio: amplitude_ratio(&x_result, &x_truth),
-        cadence_ratio,
+        cadence_ratio: gait_result
+            .cadence_hz
+            .ratio(&gait_truth.cadence_hz, "cadence(B')/cadence(truth)"),
+        speed_ratio: gait_result
+            .speed_h_per_sec
+            .ratio(&gait_truth.speed_h_per_sec, "speed(B')/speed(truth)"),
         iterations: outcome.result.iterations,
         converged: outcome.result.converged,
         solve_secs: outcome.prepared.timings.solve,
     })
 }
 
+/// One transfer's locomotion against the analogy and against B's own gait.
 #[derive(Clone, Debug, Serialize)]
-pub struct SkateRow {
-    pub style: String,
-    pub foot_skate_h_per_sec: f64,
-    pub dog_own_h_per_sec: f64,
-    pub converged: bool,
+pub struct LocomotionRow {
+    pub case: String,
+    pub run: &'static str,
+    pub speed_ratio: Measure,
+    pub speed_ratio_target: Measure,
+    pub cadence_ratio: Measure,
+    pub cadence_ratio_target: Measure,
+    pub stride_length_h: Measure,
+    pub target_stride_length_h: Measure,
+    pub foot_skate_h_per_sec: Measure,
+    pub target_foot_skate_h_per_sec: Measure,
+    pub feet: usize,
+    pub lowest_foot_h: Measure,
+    /// Mean share of frames with a foot in contact, B' and B.
+    pub contact_share: f64,
+    pub target_contact_share: f64,
+    pub max_joint_jump_deg: f64,
+    pub in_place: bool,
+    pub notes: Vec<String>,
 }
 
-pub fn human_to_dog_skate(
-    dir: &Path,
-    style: &str,
-    settings: &PipelineSettings,
-) -> Result<SkateRow> {
-    let dog = dog_walk(dir)?;
-    let request = TransferRequest {
-        source: bandai(dir, "normal")?,
-        source_new: bandai(dir, style)?,
-        target: dog.clone(),
+fn mean_contact_share(g: &Gait) -> f64 {
+    g.feet.iter().map(|f| f.contact_share).sum::<f64>() / g.feet.len().max(1) as f64
+}
+
+/// The runs each locomotion case is measured under.
+pub fn locomotion_runs() -> Vec<(&'static str, PipelineSettings)> {
+    let no_planting = PipelineSettings {
+        foot_planting: false,
+        ..PipelineSettings::default()
+    };
+    vec![
+        ("default", PipelineSettings::default()),
+        ("no-foot-planting", no_planting),
+        ("reference", PipelineSettings::reference()),
+    ]
+}
+
+/// Transfers A → A' onto B under `settings` and measures B''s locomotion.
+pub fn locomotion_row(
+    case: &str,
+    run: &'static str,
+    request: TransferRequest,
+) -> Result<LocomotionRow> {
+    let outcome = pipeline::run(&request, |_| std::ops::ControlFlow::Continue(()))?;
+    let r = crate::core::report::build(
+        &outcome.prepared,
+        &outcome.result,
+        &outcome.clip,
+        outcome.prepared.timings,
+    );
+    let l = r.locomotion;
+    let b = l
+        .target
+        .clone()
+        .context("the locomotion cases have a Q_B")?;
+    Ok(LocomotionRow {
+        case: case.into(),
+        run,
+        speed_ratio: l.speed_ratio,
+        speed_ratio_target: l.speed_ratio_target,
+        cadence_ratio: l.cadence_ratio,
+        cadence_ratio_target: l.cadence_ratio_target,
+        stride_length_h: l.result.stride_length_h.clone(),
+        target_stride_length_h: b.stride_length_h.clone(),
+        foot_skate_h_per_sec: l.result.foot_skate_h_per_sec.clone(),
+        target_foot_skate_h_per_sec: b.foot_skate_h_per_sec.clone(),
+        feet: l.result.feet.len(),
+        lowest_foot_h: l.result.lowest_foot_h.clone(),
+        contact_share: mean_contact_share(&l.result),
+        target_contact_share: mean_contact_share(&b),
+        max_joint_jump_deg: l.max_joint_jump_deg,
+        in_place: l.in_place,
+        notes: l.notes,
+    })
+}
+
+/// The do-nothing baseline: B' = B, measured as B' would be.
+pub fn do_nothing_row(case: &str, request: &TransferRequest) -> Result<LocomotionRow> {
+    let fps = request.settings.fps;
+    let target = request.target.resampled(fps);
+    let (character, analysis) = Character::from_example(&target, fps)?;
+    let feet = gait::find_feet(&character.skeleton, &character.markers, &analysis.markers);
+    let b = gait::measure(&analysis, &character.markers, &feet);
+    let (jump, _) = gait::max_joint_jump_deg(&target);
+    let one = |what: &str| Measure::of(1.0).ratio(&Measure::of(1.0), what);
+    Ok(LocomotionRow {
+        case: case.into(),
+        run: "do nothing (B' = B)",
+        speed_ratio: one("speed"),
+        speed_ratio_target: Measure::none("not a transfer"),
+        cadence_ratio: one("cadence"),
+        cadence_ratio_target: Measure::none("not a transfer"),
+        stride_length_h: b.stride_length_h.clone(),
+        target_stride_length_h: b.stride_length_h.clone(),
+        foot_skate_h_per_sec: b.foot_skate_h_per_sec.clone(),
+        target_foot_skate_h_per_sec: b.foot_skate_h_per_sec.clone(),
+        feet: feet.len(),
+        lowest_foot_h: b.lowest_foot_h.clone(),
+        contact_share: mean_contact_share(&b),
+        target_contact_share: mean_contact_share(&b),
+        max_joint_jump_deg: jump,
+        in_place: b.in_place,
+        notes: Vec::new(),
+    })
+}
+
+/// The locomotion cases: human → dog in four styles, human → child (the demo's own
+/// characters), and the Bandai old walk onto each rig in ../shared/data/rigs.
+pub fn locomotion_cases(dir: &Path) -> Result<Vec<(String, Result<TransferRequest>)>> {
+    let normal = bandai(dir, "normal")?;
+    let request = |source_new: Clip, target: Clip| TransferRequest {
+        source: normal.clone(),
+        source_new,
+        target,
         target_has_example: true,
         pairs: Vec::new(),
         constraints: Vec::new(),
-        settings: settings.clone(),
+        settings: PipelineSettings::default(),
     };
-    let outcome = pipeline::run(&request, |_| std::ops::ControlFlow::Continue(()))?;
-    let own = foot_skate(
-        &dog.resampled(settings.fps),
-        outcome.prepared.target.body_root,
-    );
-    Ok(SkateRow {
-        style: style.into(),
-        foot_skate_h_per_sec: foot_skate(&outcome.clip, outcome.prepared.target.body_root).mean,
-        dog_own_h_per_sec: own.mean,
-        converged: outcome.result.converged,
-    })
+    let mut cases = Vec::new();
+    for style in ["old", "proud", "tired", "not-confident"] {
+        let r = request(bandai(dir, style)?, dog_walk(dir)?);
+        cases.push((format!("human → dog, {style}"), Ok(r)));
+    }
+    let mut child = crate::demo::case_request("child-march")?;
+    child.settings = PipelineSettings::default();
+    cases.push(("demo human → child, march".into(), Ok(child)));
+    let rigs = dir.join("../rigs");
+    for (name, file, animation) in [
+        ("wolf", "quadruped/quaternius_wolf.glb", "Walk"),
+        (
+            "farm cow",
+            "quadruped/quaternius_farm_cow.glb",
+            "Armature|Armature|Walk",
+        ),
+        ("rat", "quadruped/quaternius_rat.glb", "Rat_Walk"),
+        ("casual man", "humanoid/quaternius_casual_male.glb", "Walk"),
+        ("Xia actor", "humanoid/xia_normal_walk.bvh", ""),
+    ] {
+        let path = rigs.join(file);
+        if !path.is_file() {
+            continue;
+        }
+        let animation = (!animation.is_empty()).then(|| animation.to_string());
+        let old = bandai(dir, "old")?;
+        let r = load(&path, animation, None, None).map(|b| request(old, b));
+        cases.push((format!("human → {name}, old"), r));
+    }
+    Ok(cases)
 }
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Evaluation {
     pub correspondence: Vec<CorrespondenceRow>,
     pub transfer: Vec<TransferRow>,
-    pub foot_skate: Vec<SkateRow>,
+    pub locomotion: Vec<LocomotionRow>,
+    /// Cases that could not be run, and why.
+    pub failures: Vec<(String, String)>,
 }
 
 pub fn evaluate(
@@ -312,15 +440,43 @@ pub fn evaluate(
         ));
         transfer.push(transfer_against_truth(dir, style, settings)?);
     }
-    let mut skate = Vec::new();
-    for style in ["old", "tired", "proud"] {
-        progress(&format!("human → dog, {style}"));
-        skate.push(human_to_dog_skate(dir, style, settings)?);
+    let mut locomotion = Vec::new();
+    let mut failures = Vec::new();
+    let runs = if *settings == PipelineSettings::default() {
+        locomotion_runs()
+    } else {
+        vec![("given settings", settings.clone())]
+    };
+    for (case, request) in locomotion_cases(dir)? {
+        progress(&format!("locomotion: {case}"));
+        let request = match request {
+            Ok(r) => r,
+            Err(e) => {
+                failures.push((case, format!("{e:#}")));
+                continue;
+            }
+        };
+        match do_nothing_row(&case, &request) {
+            Ok(r) => locomotion.push(r),
+            Err(e) => failures.push((case.clone(), format!("{e:#}"))),
+        }
+        for (run, s) in &runs {
+            let mut r = request.clone();
+            r.settings = s.clone();
+            // A panic is a bug to report, not a reason to lose the other cases.
+            let row = std::panic::catch_unwind(|| locomotion_row(&case, run, r));
+            match row {
+                Ok(Ok(row)) => locomotion.push(row),
+                Ok(Err(e)) => failures.push((format!("{case} ({run})"), format!("{e:#}"))),
+                Err(_) => failures.push((format!("{case} ({run})"), "panicked".into())),
+            }
+        }
     }
     Ok(Evaluation {
         correspondence,
         transfer,
-        foot_skate: skate,
+        locomotion,
+        failures,
     })
 }
 
@@ -338,18 +494,19 @@ pub fn print_tables(e: &Evaluation) {
             100.0 * r.accuracy_ignoring_sides
         );
     }
-    println!("\nTransfer against ground truth (B = edited Bandai skeleton; errors in h after DTW)");
-    println!("| A' style | transfer | do nothing | copy by name | mean pose | amplitude | cadence | iterations | solve s |\n|---|---|---|---|---|---|---|---|---|");
+    println!("\nTransfer against ground truth (B = edited Bandai skeleton; errors in h after DTW; cadence and speed as B'/truth)");
+    println!("| A' style | transfer | do nothing | copy by name | mean pose | amplitude | cadence | speed | iterations | solve s |\n|---|---|---|---|---|---|---|---|---|---|");
     for r in &e.transfer {
         println!(
-            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {}{} | {:.2} |",
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} | {}{} | {:.2} |",
             r.style,
             r.transfer_error_h,
             r.do_nothing_error_h,
             r.copy_by_name_error_h,
             r.mean_pose_error_h,
             r.amplitude_ratio,
-            r.cadence_ratio,
+            cell(&r.cadence_ratio, 3),
+            cell(&r.speed_ratio, 3),
             r.iterations,
             if r.converged { "" } else { " (not converged)" },
             r.solve_secs
@@ -358,34 +515,49 @@ pub fn print_tables(e: &Evaluation) {
     let n = e.transfer.len().max(1) as f64;
     let mean = |f: &dyn Fn(&TransferRow) -> f64| e.transfer.iter().map(f).sum::<f64>() / n;
     println!(
-        "| mean | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | | |",
+        "| mean | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | | | | |",
         mean(&|r| r.transfer_error_h),
         mean(&|r| r.do_nothing_error_h),
         mean(&|r| r.copy_by_name_error_h),
         mean(&|r| r.mean_pose_error_h),
         mean(&|r| r.amplitude_ratio),
-        mean(&|r| r.cadence_ratio)
     );
-    println!("\nHuman to dog: foot skate of B' (h/s)");
-    println!("| A' style | B' skate | dog's own walk |\n|---|---|---|");
-    for r in &e.foot_skate {
+    println!("\nLocomotion of B' (speeds and strides in h of B; skate in h/s over B's feet; B's own value after the slash)");
+    println!("| case | run | speed ratio (analogy) | cadence ratio (analogy) | stride h | skate | feet | lowest foot h | contact | max jump ° |\n|---|---|---|---|---|---|---|---|---|---|");
+    for r in &e.locomotion {
         println!(
-            "| {} | {:.3} | {:.3} |",
-            r.style, r.foot_skate_h_per_sec, r.dog_own_h_per_sec
+            "| {} | {}{} | {} ({}) | {} ({}) | {} / {} | {} / {} | {} | {} | {:.2} / {:.2} | {:.1} |",
+            r.case,
+            r.run,
+            if r.in_place { ", in place" } else { "" },
+            cell(&r.speed_ratio, 3),
+            cell(&r.speed_ratio_target, 3),
+            cell(&r.cadence_ratio, 3),
+            cell(&r.cadence_ratio_target, 3),
+            cell(&r.stride_length_h, 2),
+            cell(&r.target_stride_length_h, 2),
+            cell(&r.foot_skate_h_per_sec, 3),
+            cell(&r.target_foot_skate_h_per_sec, 3),
+            r.feet,
+            cell(&r.lowest_foot_h, 3),
+            r.contact_share,
+            r.target_contact_share,
+            r.max_joint_jump_deg,
         );
+    }
+    for (case, why) in &e.failures {
+        println!("\nnot measured: {case}: {why}");
     }
 }
 
-/// The paper's formulation as ALGORITHM.md fixes it: paper-mode correspondence, no
-/// mean-shift term, w_pose 100, the §6 root speed without foot planting.
+/// A table cell: the value, or "null" (the reason is in the JSON).
+fn cell(m: &Measure, digits: usize) -> String {
+    m.value.map_or("null".into(), |v| format!("{v:.digits$}"))
+}
+
+/// The paper's formulation as ALGORITHM.md fixes it (`PipelineSettings::reference`).
 pub fn reference_settings() -> PipelineSettings {
-    let mut s = PipelineSettings::default();
-    s.correspondence.mode = CorrespondenceMode::Paper;
-    s.transfer.w_mean_shift = 0.0;
-    s.transfer.w_pose = 100.0;
-    s.transfer.w_reg = 1e-3;
-    s.foot_planting = false;
-    s
+    PipelineSettings::reference()
 }
 
 pub fn command(raw: &[String]) -> Result<i32> {

@@ -73,6 +73,23 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
                 c.duration_secs(),
                 l.body_scale_m
             ));
+            if let Some(g) = &l.gait {
+                let speed_m = g.speed_h_per_sec.value.map(|v| v * l.body_scale_m);
+                ui.small(format!(
+                    "{} · stride {}",
+                    match (speed_m, g.in_place) {
+                        (Some(v), false) => format!("walks {v:.2} m/s"),
+                        (Some(v), true) => format!("in place, feet sweep {v:.2} m/s"),
+                        (None, _) => "no walking speed".into(),
+                    },
+                    g.period_secs
+                        .value
+                        .map_or("not periodic".into(), |p| format!(
+                            "{p:.2} s ({:.2} strides/s)",
+                            1.0 / p
+                        ))
+                ));
+            }
             if !(0.05..=5.0).contains(&l.body_scale_m) {
                 ui.colored_label(
                     ui.visuals().warn_fg_color,

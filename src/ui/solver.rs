@@ -3,6 +3,9 @@
 
 use crate::app::{App, Command};
 use crate::core::correspondence::CorrespondenceMode;
+use crate::core::locomotion::gait::Measure;
+use crate::core::locomotion::retime::Retiming;
+use crate::core::report::LocomotionReport;
 use eframe::egui::{self, Ui};
 use egui_plot::{Line, Plot, PlotPoints};
 
@@ -116,6 +119,25 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
         }));
     }
     ui.horizontal(|ui| {
+        let timing_label = ui.label("Timing");
+        let retiming = s.retiming;
+        egui::ComboBox::new("retiming", "")
+            .selected_text(retiming_label(retiming))
+            .show_ui(ui, |ui| {
+                for r in Retiming::ALL {
+                    if ui
+                        .selectable_label(r == retiming, retiming_label(r))
+                        .clicked()
+                        && r != retiming
+                    {
+                        out.push(Command::edit("timing", move |d| d.settings.retiming = r));
+                    }
+                }
+            })
+            .response
+            .labelled_by(timing_label.id);
+    });
+    ui.horizontal(|ui| {
         let solving = app.is_solving();
         if ui.add_enabled(!solving, egui::Button::new("Run")).clicked() {
             out.push(Command::Solve);
@@ -162,7 +184,84 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
             r.stop_reason
         ));
     }
+    if let Some(r) = &app.last_solve {
+        locomotion_ui(ui, &r.locomotion);
+    }
     objective_plot_ui(ui, &app.objective_history);
+}
+
+fn retiming_label(r: Retiming) -> &'static str {
+    match r {
+        Retiming::FrameByFrame => "A''s timing (paper)",
+        Retiming::KeepDuration => "B's cadence, A''s duration",
+        Retiming::KeepSteps => "B's cadence, A''s strides",
+    }
+}
+
+/// Speed, cadence and foot skate of B' beside what the analogy asks and what B does,
+/// with a warning colour where they are off.
+fn locomotion_ui(ui: &mut Ui, l: &LocomotionReport) {
+    let number = |m: &Measure| m.value.map_or("n/a".to_string(), |v| format!("{v:.2}"));
+    let off = |m: &Measure, target: &Measure| match (m.value, target.value) {
+        (Some(a), Some(b)) if b.abs() > 1e-9 => (a / b - 1.0).abs() > 0.1,
+        _ => false,
+    };
+    let line = |ui: &mut Ui, warn: bool, text: String| {
+        if warn {
+            ui.colored_label(ui.visuals().warn_fg_color, format!("Off: {text}"));
+        } else {
+            ui.small(text);
+        }
+    };
+    ui.label("Locomotion of B'");
+    line(
+        ui,
+        off(&l.speed_ratio, &l.speed_ratio_target),
+        format!(
+            "Speed {} h/s{}: {}× B's, the analogy asks {}×",
+            number(&l.result.speed_h_per_sec),
+            if l.in_place { " (in place)" } else { "" },
+            number(&l.speed_ratio),
+            number(&l.speed_ratio_target)
+        ),
+    );
+    line(
+        ui,
+        off(&l.cadence_ratio, &l.cadence_ratio_target),
+        format!(
+            "Cadence {} strides/s (stride {} s): {}× B's, the analogy asks {}×",
+            number(&l.result.cadence_hz),
+            number(&l.result.period_secs),
+            number(&l.cadence_ratio),
+            number(&l.cadence_ratio_target)
+        ),
+    );
+    let own = l.target.as_ref().map(|b| &b.foot_skate_h_per_sec);
+    let skate_off = match (
+        l.result.foot_skate_h_per_sec.value,
+        own.and_then(|o| o.value),
+    ) {
+        (Some(s), Some(o)) => s > 1.2 * o,
+        _ => false,
+    };
+    line(
+        ui,
+        skate_off,
+        format!(
+            "Foot skate {} h/s over {} feet (B's own {}){}",
+            number(&l.result.foot_skate_h_per_sec),
+            l.result.feet.len(),
+            own.map_or("n/a".into(), number),
+            l.result
+                .foot_skate_h_per_sec
+                .reason
+                .as_ref()
+                .map_or(String::new(), |r| format!(": {r}"))
+        ),
+    );
+    for note in &l.notes {
+        ui.small(note.as_str());
+    }
 }
 
 fn objective_plot_ui(ui: &mut Ui, history: &[f64]) {

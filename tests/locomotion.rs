@@ -1,0 +1,195 @@
+//! Locomotion of B' on the real clips: it travels at the analogy's speed with its feet
+//! planted, steps at the analogy's cadence, stays in place when A' does, and its feet
+//! are found on glTF rigs without end sites.
+
+mod common;
+
+use motion_analogies::core::clip::Clip;
+use motion_analogies::core::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
+use motion_analogies::core::report::{self, TransferReport};
+use motion_analogies::evaluate;
+use std::ops::ControlFlow;
+use std::path::Path;
+
+fn transfer(dir: &Path, style: &str, target: Clip, settings: PipelineSettings) -> TransferOutcome {
+    let request = TransferRequest {
+        source: evaluate::bandai(dir, "normal").unwrap(),
+        source_new: evaluate::bandai(dir, style).unwrap(),
+        target,
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings,
+    };
+    pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs")
+}
+
+fn report_of(o: &TransferOutcome) -> TransferReport {
+    report::build(&o.prepared, &o.result, &o.clip, o.prepared.timings)
+}
+
+fn value(m: &motion_analogies::core::locomotion::gait::Measure, what: &str) -> f64 {
+    m.value
+        .unwrap_or_else(|| panic!("{what} is null: {:?}", m.reason))
+}
+
+/// Horizontal distance the body root covers over the clip, in file units.
+fn root_travel(clip: &Clip, root: usize) -> f64 {
+    let first = clip.world_transforms(0)[root].position;
+    let last = clip.world_transforms(clip.frame_count() - 1)[root].position;
+    (last.x - first.x).hypot(last.z - first.z)
+}
+
+#[test]
+fn human_to_dog_travels_at_the_analogy_speed_and_cadence_with_planted_paws() {
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    for style in ["old", "proud"] {
+        let o = transfer(
+            &dir,
+            style,
+            evaluate::dog_walk(&dir).unwrap(),
+            PipelineSettings::default(),
+        );
+        let r = report_of(&o);
+        let l = &r.locomotion;
+        let speed = value(&l.speed_ratio, "speed ratio");
+        let speed_target = value(&l.speed_ratio_target, "speed ratio target");
+        assert!(
+            (speed / speed_target - 1.0).abs() < 0.1,
+            "{style}: speed(B')/speed(B) {speed:.3}, analogy {speed_target:.3}"
+        );
+        let cadence = value(&l.cadence_ratio, "cadence ratio");
+        let cadence_target = value(&l.cadence_ratio_target, "cadence ratio target");
+        assert!(
+            (cadence / cadence_target - 1.0).abs() < 0.1,
+            "{style}: cadence(B')/cadence(B) {cadence:.3}, analogy {cadence_target:.3}"
+        );
+        // It really travels: the root covers speed × duration.
+        let h = o.prepared.target_scale();
+        let expected = value(&l.result.speed_h_per_sec, "speed") * h * o.clip.duration_secs();
+        let travelled = root_travel(&o.clip, o.prepared.target.body_root);
+        assert!(
+            travelled > 0.8 * expected && expected > 0.0,
+            "{style}: the dog covers {travelled:.1} of {expected:.1} units"
+        );
+        // ... on paws that hold: skate within 1.2× the dog's own, not below the floor.
+        let skate = r.foot_skate_h_per_sec.mean.expect("paws touch the ground");
+        let own = value(
+            &l.target.as_ref().unwrap().foot_skate_h_per_sec,
+            "the dog's own skate",
+        );
+        assert!(
+            skate <= 1.2 * own,
+            "{style}: skate {skate:.3} h/s, the dog's own {own:.3}"
+        );
+        assert_eq!(r.foot_skate_h_per_sec.feet, 4, "a dog has four paws");
+        let lowest = value(&l.result.lowest_foot_h, "lowest paw");
+        assert!(lowest >= -0.01, "{style}: a paw sinks to {lowest:.3} h");
+    }
+}
+
+#[test]
+fn the_reference_keeps_the_papers_timing() {
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let o = transfer(
+        &dir,
+        "old",
+        evaluate::dog_walk(&dir).unwrap(),
+        PipelineSettings::reference(),
+    );
+    let l = report_of(&o).locomotion;
+    assert_eq!(l.retiming, "frame-by-frame");
+    assert_eq!(l.time_rate, 1.0);
+    // Frame by frame, B' takes A''s stride period: far from the analogy's cadence.
+    let a2 = value(&l.source_new.period_secs, "A' period");
+    let b2 = value(&l.result.period_secs, "B' period");
+    assert!((b2 / a2 - 1.0).abs() < 0.1, "A' {a2:.3} s, B' {b2:.3} s");
+}
+
+/// A' with its root held at its first ground position: a treadmill walk.
+fn in_place(clip: &Clip) -> Clip {
+    let mut out = clip.clone();
+    let root = (0..clip.skeleton.len())
+        .find(|&j| {
+            let p0 = clip.poses[0].translations[j];
+            clip.poses
+                .iter()
+                .any(|p| (p.translations[j] - p0).length() > 1e-6)
+        })
+        .expect("the walk has a moving root");
+    let first = clip.poses[0].translations[root];
+    for p in &mut out.poses {
+        p.translations[root].x = first.x;
+        p.translations[root].z = first.z;
+    }
+    out.name = format!("{} in place", clip.name);
+    out
+}
+
+#[test]
+fn an_in_place_source_gives_an_in_place_target() {
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let request = TransferRequest {
+        source: evaluate::bandai(&dir, "normal").unwrap(),
+        source_new: in_place(&evaluate::bandai(&dir, "old").unwrap()),
+        target: evaluate::dog_walk(&dir).unwrap(),
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings: PipelineSettings::default(),
+    };
+    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).unwrap();
+    let r = report_of(&o);
+    let l = &r.locomotion;
+    assert!(l.source_new.in_place, "A' is measured as in place");
+    assert!(l.in_place, "B' is planned in place");
+    let h = o.prepared.target_scale();
+    let travelled = root_travel(&o.clip, o.prepared.target.body_root);
+    assert!(travelled < 0.05 * h, "B' drifts {travelled:.2} units");
+    // In place, the stance feet sweep over a treadmill at the analogy's speed.
+    let sweep = value(&l.result.stance_sweep_h_per_sec, "stance sweep");
+    let target = value(&l.target.as_ref().unwrap().speed_h_per_sec, "B's speed")
+        * value(&l.speed_ratio_target, "speed ratio target");
+    assert!(
+        sweep > 0.5 * target,
+        "the paws sweep at {sweep:.2} h/s, the treadmill runs at {target:.2}"
+    );
+    assert!(r.foot_skate_h_per_sec.mean.is_none());
+    assert!(r.foot_skate_h_per_sec.reason.is_some());
+}
+
+#[test]
+fn a_gltf_target_without_end_sites_has_its_feet_measured() {
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let fox = motion_analogies::core::import::load_clip(
+        &dir.join("quadruped/fox.glb"),
+        &motion_analogies::core::import::ImportOptions {
+            animation: Some("Walk".into()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        !fox.skeleton
+            .joints
+            .iter()
+            .any(|j| j.end_site && j.offset.length() > 1e-9),
+        "the Fox has no end sites with an offset"
+    );
+    let o = transfer(&dir, "old", fox, PipelineSettings::default());
+    let r = report_of(&o);
+    assert!(
+        r.foot_skate_h_per_sec.feet_in_contact >= 2,
+        "feet measured on the Fox: {:?}",
+        r.foot_skate_h_per_sec
+    );
+    assert!(r.foot_skate_h_per_sec.mean.is_some());
+}
