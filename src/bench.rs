@@ -266,6 +266,15 @@ fn print_tables(b: &Bench) {
             u.median_ms, u.p99_ms, u.max_ms, u.solving_median_ms, u.solving_max_ms
         );
     }
+    let cli_dog_march = b.demo.iter().find(|d| d.case == "dog-march");
+    if let (Some(u), Some(d)) = (&b.ui, cli_dog_march) {
+        println!(
+            "  dog-march solve in the app: {:.3} s (median of 5, streaming) against {:.3} s from the command line: {:.2}× (goal ≤ 1.2×)",
+            u.app_solve_secs,
+            d.solve_secs,
+            u.app_solve_secs / d.solve_secs.max(1e-9)
+        );
+    }
     match (&b.human_to_dog, &b.skipped) {
         (Some(r), _) => print_real(r),
         (None, Some(why)) => println!("human-to-dog on the real clips: skipped ({why})"),
@@ -345,6 +354,9 @@ pub struct UiFrames {
     pub max_ms: f64,
     pub solving_median_ms: f64,
     pub solving_max_ms: f64,
+    /// The app's dog-march solve (worker thread, iterates streaming, the UI running):
+    /// median over the solves, seconds.
+    pub app_solve_secs: f64,
 }
 
 fn ui_frames() -> Result<UiFrames> {
@@ -363,6 +375,7 @@ fn ui_frames() -> Result<UiFrames> {
     let mut time = 0.0;
     let mut after_solve = 0;
     let mut solves = 1;
+    let mut app_solves: Vec<f64> = Vec::new();
     let started = Instant::now();
     // The first frames (fonts, layout caches) and the load are not what we measure.
     let mut warm = 0;
@@ -383,6 +396,9 @@ fn ui_frames() -> Result<UiFrames> {
         let _ = ctx.run_ui(input, |ui| app.frame_ui(ui));
         time += frame.as_secs_f64();
         if app.last_solve.is_some() && !app.is_busy() {
+            if app_solves.len() < solves {
+                app_solves.push(app.last_solve.as_ref().map_or(0.0, |r| r.solve_secs));
+            }
             if solves < 5 {
                 solves += 1;
                 app.apply(crate::app::Command::Reset);
@@ -410,5 +426,6 @@ fn ui_frames() -> Result<UiFrames> {
         max_ms: max * 1e3,
         solving_median_ms: s_median * 1e3,
         solving_max_ms: s_max * 1e3,
+        app_solve_secs: self::median(app_solves),
     })
 }

@@ -72,7 +72,77 @@ pub struct SolveWorker {
 
 /// Iterates are synthesised into a clip for the viewport at most this often; the
 /// objective history still gets every iterate.
-const CLIP_INTERVAL: Duration = Duration::from_millis(30);
+const CLIP_INTERVAL: Duration = Duration::from_millis(100);
+
+/// The newest iterate waiting for the preview thread, and whether the solve is over.
+#[derive(Default)]
+struct PreviewQueue {
+    state: Mutex<(Option<Pending>, bool)>,
+    ready: std::sync::Condvar,
+}
+
+struct Pending {
+    iteration: usize,
+    terms: ObjectiveTerms,
+    history: Vec<f64>,
+    solution: Coordinations,
+}
+
+impl PreviewQueue {
+    fn post(&self, p: Option<Pending>, done: bool) {
+        if let Ok(mut s) = self.state.lock() {
+            if p.is_some() {
+                s.0 = p;
+            }
+            s.1 |= done;
+        }
+        self.ready.notify_one();
+    }
+
+    /// The newest pending iterate, or `None` once the solve is over and nothing waits.
+    fn take(&self) -> Option<Pending> {
+        let mut s = self.state.lock().ok()?;
+        loop {
+            if let Some(p) = s.0.take() {
+                return Some(p);
+            }
+            if s.1 {
+                return None;
+            }
+            s = self.ready.wait(s).ok()?;
+        }
+    }
+}
+
+/// Synthesises streamed iterates for the viewport on a thread of its own, so that the
+/// solver never waits for it (a synthesis with planted feet costs more than an
+/// iteration). Previews show v + F n on B''s path; the feet are planted in the final
+/// clip.
+fn spawn_preview(
+    prepared: Arc<Prepared>,
+    queue: Arc<PreviewQueue>,
+    latest: Arc<Mutex<Option<Progress>>>,
+    wake: Wake,
+) -> JoinHandle<()> {
+    std::thread::Builder::new()
+        .name("preview".into())
+        .spawn(move || {
+            while let Some(p) = queue.take() {
+                let clip = Arc::new(pipeline::synthesize_with(&prepared, &p.solution, false));
+                if let Ok(mut slot) = latest.lock() {
+                    *slot = Some(Progress {
+                        iteration: p.iteration,
+                        terms: p.terms,
+                        history: p.history,
+                        solution: p.solution,
+                        clip,
+                    });
+                }
+                wake();
+            }
+        })
+        .expect("the OS can start a thread")
+}
 
 impl SolveWorker {
     pub fn spawn(job: SolveJob, wake: Wake) -> SolveWorker {
@@ -161,7 +231,7 @@ impl Drop for SolveWorker {
 fn run(
     job: SolveJob,
     cancel: &AtomicBool,
-    latest: &Mutex<Option<Progress>>,
+    latest: &Arc<Mutex<Option<Progress>>>,
     tx: &std::sync::mpsc::SyncSender<SolveEvent>,
     wake: &Wake,
 ) -> Result<(), String> {
@@ -183,6 +253,13 @@ fn run(
     let started = Instant::now();
     let mut history = Vec::new();
     let mut last_clip = None::<Instant>;
+    let queue = Arc::new(PreviewQueue::default());
+    let preview = spawn_preview(
+        prepared.clone(),
+        queue.clone(),
+        latest.clone(),
+        wake.clone(),
+    );
     let result = transfer::solve_from(problem, start, |it| {
         history.push(it.terms.total);
         if cancel.load(Ordering::Relaxed) {
@@ -190,20 +267,20 @@ fn run(
         }
         if last_clip.is_none_or(|t| t.elapsed() >= CLIP_INTERVAL) {
             last_clip = Some(Instant::now());
-            let clip = Arc::new(pipeline::synthesize(&prepared, &it.solution));
-            if let Ok(mut slot) = latest.lock() {
-                *slot = Some(Progress {
+            queue.post(
+                Some(Pending {
                     iteration: it.iteration,
                     terms: it.terms,
                     history: history.clone(),
                     solution: it.solution.clone(),
-                    clip,
-                });
-            }
-            wake();
+                }),
+                false,
+            );
         }
         ControlFlow::Continue(())
     });
+    queue.post(None, true);
+    let _ = preview.join();
     let final_objective = result.terms.total;
     if !final_objective.is_finite() {
         return Err(

@@ -380,11 +380,16 @@ fn rest_markers(kinematics: &BodyKinematics, q: &DVector<f64>) -> DMatrix<f64> {
 
 /// Q_B' on B's skeleton from a solution (any iterate), at the common rate.
 pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
+    synthesize_with(p, x, p.foot_planting)
+}
+
+/// `synthesize`, planting the feet or not (a quick preview of an iterate).
+pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
     let q = x.motion(&p.problem.eigenmotion);
     let h_b = p.target_scale();
     let fps = p.source_new_analysis.fps;
     let path = p.locomotion.root_path(h_b, fps, p.target_travel_angle());
-    let q = if p.foot_planting {
+    let q = if plant {
         let feet_path = Path {
             ground: &path.feet_path,
             heading: &path.heading,

@@ -264,19 +264,36 @@ pub fn plant_feet(
             _ => None,
         }
         .unwrap_or_else(|| contacts(&y, duty, steps.period));
-        for &(start, end) in &spans {
-            let n = (end - start) as f64;
-            let anchor = (start..end).fold([0.0, 0.0], |a, s| {
-                let w = path.to_world(s, original[s][fi]);
-                [a[0] + w[0] / n, a[1] + w[1] / n]
-            });
+        let anchors: Vec<[f64; 2]> = spans
+            .iter()
+            .map(|&(start, end)| {
+                let n = (end - start) as f64;
+                (start..end).fold([0.0, 0.0], |a, s| {
+                    let w = path.to_world(s, original[s][fi]);
+                    [a[0] + w[0] / n, a[1] + w[1] / n]
+                })
+            })
+            .collect();
+        for (&(start, end), &anchor) in spans.iter().zip(&anchors) {
             for t in start..end {
                 row[t] = Some(path.to_travel(t, anchor, floor) - original[t][fi]);
             }
         }
         blend_swings(row, &spans);
-        if let Some(c) = steps.clearance.get(fi).copied().flatten() {
-            lift_swings(row, &spans, &y, floor, c);
+        let clearance = steps.clearance.get(fi).copied().flatten().unwrap_or(0.0);
+        for (i, pair) in spans.windows(2).enumerate() {
+            let swing = Swing {
+                from: anchors[i],
+                to: anchors[i + 1],
+                last_down: pair[0].1 - 1,
+                next_down: pair[1].0,
+                clearance,
+                floor,
+            };
+            for t in swing.last_down + 1..swing.next_down {
+                let target = swing.at(t, path, original[t][fi].y + row[t].unwrap_or_default().y);
+                row[t] = Some(target - original[t][fi]);
+            }
         }
     }
     let legs = leg_dofs(kin, &q.column(0).clone_owned(), feet);
@@ -351,25 +368,30 @@ fn blend_swings(row: &mut [Option<DVec3>], spans: &[(usize, usize)]) {
     }
 }
 
-/// Raises each swing between two contacts to at least `clearance` above the floor at
-/// its middle (a half sine), so a paw that v + F n barely lifts clears the ground as
-/// B's do.
-fn lift_swings(
-    row: &mut [Option<DVec3>],
-    spans: &[(usize, usize)],
-    heights: &[f64],
-    floor: f64,
+/// A foot's way from one contact to the next: over the ground from the one anchor to
+/// the other, easing out and in (so it neither slides as it lifts nor as it lands),
+/// and lifted at least to B's own clearance at its middle (a half sine) or as high as
+/// v + F n carries it.
+struct Swing {
+    from: [f64; 2],
+    to: [f64; 2],
+    last_down: usize,
+    next_down: usize,
     clearance: f64,
-) {
-    for pair in spans.windows(2) {
-        let (a, b) = (pair[0].1 - 1, pair[1].0);
-        for t in a + 1..b {
-            let u = (t - a) as f64 / (b - a) as f64;
-            let lift = floor + clearance * (std::f64::consts::PI * u).sin();
-            if let Some(o) = row[t].as_mut() {
-                o.y = o.y.max(lift - heights[t]);
-            }
-        }
+    floor: f64,
+}
+
+impl Swing {
+    /// The travel-frame target at frame t, given the height the blended solve gives.
+    fn at(&self, t: usize, path: &Path, solved_height: f64) -> DVec3 {
+        let u = (t - self.last_down) as f64 / (self.next_down - self.last_down) as f64;
+        let s = smoothstep(u);
+        let w = [
+            self.from[0] + (self.to[0] - self.from[0]) * s,
+            self.from[1] + (self.to[1] - self.from[1]) * s,
+        ];
+        let lift = self.floor + self.clearance * (std::f64::consts::PI * u).sin();
+        path.to_travel(t, w, solved_height.max(lift))
     }
 }
 
