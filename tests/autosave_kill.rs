@@ -65,6 +65,77 @@ fn wait_for_log(log: &std::path::Path, text: &str, secs: u64) -> bool {
     false
 }
 
+/// The session files in a state folder.
+fn autosaves(state: &std::path::Path) -> Vec<std::path::PathBuf> {
+    std::fs::read_dir(state.join("autosaves"))
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.to_string_lossy().ends_with(".session.json"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+fn sigterm_ends_cleanly_and_the_next_start_offers_nothing() {
+    let Some((_x, display)) = xvfb() else {
+        panic!("Xvfb is not installed: apt-get install xvfb");
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state");
+    let log = dir.path().join("first.log");
+    let mut first = start_app(
+        &display,
+        &state,
+        &["--demo", "child-march", "--solve"],
+        &log,
+    );
+    // The offer, if any, is made before the first solve starts.
+    assert!(wait_for_log(&log, "solver: started", 60), "the app starts");
+    assert!(
+        !std::fs::read_to_string(&log)
+            .unwrap()
+            .contains("autosave: offering"),
+        "a clean state folder offers nothing"
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while autosaves(&state).is_empty() {
+        assert!(Instant::now() < deadline, "the autosave is written");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let pid = first.0.id().to_string();
+    let status = Command::new("kill").args(["-TERM", &pid]).status().unwrap();
+    assert!(status.success());
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while first.0.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < deadline, "SIGTERM ends the app");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(wait_for_log(&log, "closing on a termination signal", 1));
+    assert!(
+        autosaves(&state).is_empty(),
+        "a clean end leaves no autosave: {:?}",
+        autosaves(&state)
+    );
+    let log2 = dir.path().join("second.log");
+    let _second = start_app(
+        &display,
+        &state,
+        &["--demo", "child-march", "--solve"],
+        &log2,
+    );
+    assert!(
+        wait_for_log(&log2, "solver: started", 60),
+        "the app starts again"
+    );
+    let text = std::fs::read_to_string(&log2).unwrap_or_default();
+    assert!(
+        !text.contains("autosave: offering"),
+        "nothing was lost, so nothing is offered: {text}"
+    );
+}
+
 #[test]
 fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
     let Some((_x, display)) = xvfb() else {
@@ -113,11 +184,8 @@ fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
         "the solve starts: {}",
         std::fs::read_to_string(&log).unwrap_or_default()
     );
-    let autosave = Autosave {
-        path: state.join("autosave.session.json"),
-    };
     let deadline = Instant::now() + Duration::from_secs(10);
-    while !autosave.path.is_file() {
+    while autosaves(&state).is_empty() {
         assert!(Instant::now() < deadline, "the autosave is written");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -129,7 +197,9 @@ fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
     first.0.kill().unwrap(); // SIGKILL
     first.0.wait().unwrap();
 
-    let saved = autosave.pending().expect("an autosave is left").unwrap();
+    let lost = Autosave::new_in(&state).lost_sessions();
+    assert_eq!(lost.len(), 1, "one session is lost: {lost:?}");
+    let saved = lost.into_iter().next().unwrap().session.unwrap();
     assert_eq!(
         saved.document, session.document,
         "nothing of the document is lost"

@@ -169,11 +169,17 @@ impl App {
                 if let Some(s) = self.recovery.take() {
                     self.info("Restored the autosaved session");
                     self.open_session(s);
+                    self.schedule_autosave();
+                }
+                if let Some(f) = self.recovery_file.take() {
+                    super::session::Autosave::forget(&f);
                 }
             }
             Command::DiscardRecovery => {
                 self.recovery = None;
-                self.schedule_autosave();
+                if let Some(f) = self.recovery_file.take() {
+                    super::session::Autosave::forget(&f);
+                }
             }
         }
     }

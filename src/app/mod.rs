@@ -126,6 +126,8 @@ pub struct App {
     pub status: Vec<StatusMessage>,
     /// An autosaved session from a run that did not exit cleanly, offered back.
     pub recovery: Option<Session>,
+    /// The file the offered session was lost in, forgotten once restored or declined.
+    pub recovery_file: Option<std::path::PathBuf>,
     pub ui_state: UiState,
     pub frame_times: FrameTimes,
     frame_stats: bool,
@@ -176,6 +178,7 @@ impl App {
             pending_pair_source: None,
             status: Vec::new(),
             recovery: None,
+            recovery_file: None,
             ui_state: UiState::default(),
             frame_times: FrameTimes::default(),
             frame_stats: options.frame_stats,
@@ -183,8 +186,13 @@ impl App {
             keep_camera: false,
             wake,
         };
-        if let Some(pending) = app.autosave.as_ref().and_then(Autosave::pending) {
-            match pending {
+        let lost = app
+            .autosave
+            .as_ref()
+            .map(Autosave::lost_sessions)
+            .unwrap_or_default();
+        if let Some(newest) = lost.into_iter().next() {
+            match newest.session {
                 Ok(s) => {
                     eprintln!(
                         "autosave: offering the session left by the last run ({} pairs, {} constraints)",
@@ -192,8 +200,12 @@ impl App {
                         s.document.constraints.len()
                     );
                     app.recovery = Some(s);
+                    app.recovery_file = Some(newest.path);
                 }
-                Err(e) => app.error(format!("The autosaved session could not be read: {e:#}")),
+                Err(e) => app.error(format!(
+                    "The autosaved session {} could not be read: {e:#}",
+                    newest.path.display()
+                )),
             }
         }
         if let Some(path) = &options.session {
@@ -574,6 +586,11 @@ impl App {
 
 impl eframe::App for App {
     fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
+        if TERMINATE.load(std::sync::atomic::Ordering::SeqCst) {
+            eprintln!("app: closing on a termination signal");
+            ui.ctx()
+                .send_viewport_cmd(eframe::egui::ViewportCommand::Close);
+        }
         self.frame_ui(ui);
     }
 
@@ -583,7 +600,19 @@ impl eframe::App for App {
 }
 
 /// Opens the app window.
+/// Set by SIGTERM or SIGINT: the window closes as if the user closed it, so the run
+/// ends cleanly and leaves no autosave to be offered as lost.
+static TERMINATE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static REPAINT: std::sync::OnceLock<eframe::egui::Context> = std::sync::OnceLock::new();
+
 pub fn run_native(options: AppOptions) -> anyhow::Result<()> {
+    ctrlc::set_handler(|| {
+        TERMINATE.store(true, std::sync::atomic::Ordering::SeqCst);
+        if let Some(ctx) = REPAINT.get() {
+            ctx.request_repaint();
+        }
+    })
+    .map_err(|e| anyhow::anyhow!("could not handle SIGTERM/SIGINT: {e}"))?;
     let native = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()
             .with_title("Motion Analogies")
@@ -597,7 +626,10 @@ pub fn run_native(options: AppOptions) -> anyhow::Result<()> {
     eframe::run_native(
         "Motion Analogies",
         native,
-        Box::new(move |cc| Ok(Box::new(App::new(cc, options)))),
+        Box::new(move |cc| {
+            let _ = REPAINT.set(cc.egui_ctx.clone());
+            Ok(Box::new(App::new(cc, options)))
+        }),
     )
     .map_err(|e| anyhow::anyhow!("could not open the window: {e}"))
 }

@@ -266,18 +266,31 @@ impl History {
     }
 }
 
-/// The autosave: the session as it is now, rewritten after each change, removed on a
-/// clean exit. Finding one at start means the last run did not exit cleanly.
+/// The autosave of one running session: the session as it is now, rewritten after each
+/// change, removed on a clean exit (a window closed, SIGTERM or SIGINT). Each run keeps
+/// its own file, named by the session's identity, beside an owner file naming its
+/// process, so two windows never overwrite each other's work and a session is offered
+/// back only when it was really lost: its file is left and its process is gone.
 #[derive(Clone, Debug)]
 pub struct Autosave {
+    /// `STATE_DIR/autosaves`.
+    pub dir: PathBuf,
+    /// The session's identity: when and by which process it was started.
+    pub id: String,
+}
+
+/// A session some earlier run left behind.
+#[derive(Debug)]
+pub struct LostSession {
     pub path: PathBuf,
+    pub session: Result<Session>,
 }
 
 impl Autosave {
     /// `$MOTION_ANALOGIES_STATE_DIR`, else `$XDG_STATE_HOME/motion-analogies`, else
     /// `~/.local/state/motion-analogies`.
-    pub fn default_location() -> Autosave {
-        let dir = std::env::var_os("MOTION_ANALOGIES_STATE_DIR")
+    pub fn state_dir() -> PathBuf {
+        std::env::var_os("MOTION_ANALOGIES_STATE_DIR")
             .map(PathBuf::from)
             .or_else(|| {
                 std::env::var_os("XDG_STATE_HOME")
@@ -287,28 +300,100 @@ impl Autosave {
                 std::env::var_os("HOME")
                     .map(|h| PathBuf::from(h).join(".local/state/motion-analogies"))
             })
-            .unwrap_or_else(|| std::env::temp_dir().join("motion-analogies"));
+            .unwrap_or_else(|| std::env::temp_dir().join("motion-analogies"))
+    }
+
+    /// A new session's autosave in the default state folder.
+    pub fn default_location() -> Autosave {
+        Autosave::new_in(&Autosave::state_dir())
+    }
+
+    pub fn new_in(state_dir: &Path) -> Autosave {
+        let millis = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis());
         Autosave {
-            path: dir.join("autosave.session.json"),
+            dir: state_dir.join("autosaves"),
+            id: format!("{millis}-{}", std::process::id()),
         }
+    }
+
+    pub fn path(&self) -> PathBuf {
+        self.dir.join(format!("{}.session.json", self.id))
+    }
+
+    fn owner_path(session_file: &Path) -> PathBuf {
+        session_file.with_extension("owner")
     }
 
     pub fn write(&self, session: &Session) -> Result<()> {
-        if let Some(dir) = self.path.parent() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(&self.dir)
+            .with_context(|| format!("creating {}", self.dir.display()))?;
+        let path = self.path();
+        let owner = Autosave::owner_path(&path);
+        if !owner.is_file() {
+            write_atomically(&owner, std::process::id().to_string().as_bytes())
+                .with_context(|| format!("writing {}", owner.display()))?;
         }
-        session.save(&self.path)
+        session.save(&path)
     }
 
-    /// The session left by a run that did not exit cleanly, if any. An unreadable
-    /// autosave is reported, not deleted.
-    pub fn pending(&self) -> Option<Result<Session>> {
-        self.path.is_file().then(|| Session::load(&self.path))
+    /// Sessions left by runs that did not end cleanly and whose process is gone, the
+    /// newest first. An unreadable one is reported, not deleted.
+    pub fn lost_sessions(&self) -> Vec<LostSession> {
+        let Ok(entries) = std::fs::read_dir(&self.dir) else {
+            return Vec::new();
+        };
+        let mut found: Vec<(std::time::SystemTime, PathBuf)> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.to_string_lossy().ends_with(".session.json") && *p != self.path())
+            .filter(|p| !owner_is_running(&Autosave::owner_path(p)))
+            .map(|p| {
+                let modified = std::fs::metadata(&p)
+                    .and_then(|m| m.modified())
+                    .unwrap_or(std::time::UNIX_EPOCH);
+                (modified, p)
+            })
+            .collect();
+        found.sort_by_key(|f| std::cmp::Reverse(f.0));
+        found
+            .into_iter()
+            .map(|(_, path)| LostSession {
+                session: Session::load(&path),
+                path,
+            })
+            .collect()
+    }
+
+    /// Forgets a lost session (restored into this one, or discarded).
+    pub fn forget(session_file: &Path) {
+        let _ = std::fs::remove_file(session_file);
+        let _ = std::fs::remove_file(Autosave::owner_path(session_file));
     }
 
     pub fn clear(&self) {
-        let _ = std::fs::remove_file(&self.path);
+        Autosave::forget(&self.path());
     }
+}
+
+/// Whether the process named in an owner file still runs (Linux: its /proc entry).
+fn owner_is_running(owner: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(owner) else {
+        return false;
+    };
+    let Ok(pid) = text.trim().parse::<u32>() else {
+        return false;
+    };
+    if pid == std::process::id() {
+        return false;
+    }
+    let proc_dir = Path::new("/proc");
+    if !proc_dir.is_dir() {
+        // No way to tell: never offer a session that may be open in another window.
+        return true;
+    }
+    proc_dir.join(pid.to_string()).is_dir()
 }
 
 #[cfg(test)]
@@ -336,6 +421,40 @@ mod tests {
         s.save(&path).unwrap();
         assert_eq!(Session::load(&path).unwrap(), s);
         assert!(Session::from_json("{\"format\": \"x\"}").is_err());
+    }
+
+    #[test]
+    fn only_sessions_whose_process_is_gone_are_lost() {
+        let state = tempfile::tempdir().unwrap();
+        let mut running = Autosave::new_in(state.path());
+        running.id = "running".into();
+        running.write(&Session::default()).unwrap();
+        // An earlier run whose process no longer exists (pid beyond any real one).
+        let dead = Autosave {
+            id: "dead".into(),
+            ..running.clone()
+        };
+        dead.write(&Session::default()).unwrap();
+        std::fs::write(Autosave::owner_path(&dead.path()), "4294967295").unwrap();
+        // A second window of this user, still open: this very test's parent process.
+        let alive = Autosave {
+            id: "alive".into(),
+            ..running.clone()
+        };
+        alive.write(&Session::default()).unwrap();
+        let parent = std::fs::read_to_string("/proc/self/stat")
+            .ok()
+            .and_then(|s| s.split_whitespace().nth(3).map(str::to_owned))
+            .unwrap();
+        std::fs::write(Autosave::owner_path(&alive.path()), parent).unwrap();
+        let lost = running.lost_sessions();
+        assert_eq!(lost.len(), 1, "{lost:?}");
+        assert_eq!(lost[0].path, dead.path());
+        assert!(lost[0].session.is_ok());
+        Autosave::forget(&lost[0].path);
+        assert!(running.lost_sessions().is_empty());
+        running.clear();
+        assert!(!running.path().exists());
     }
 
     #[test]
