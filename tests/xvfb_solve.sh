@@ -27,7 +27,7 @@ done
 xdotool windowmove "$win" 0 0
 sleep 4 # the demo case loads and is analysed
 # The solver panel's Run button (left panel, below the weights).
-xdotool mousemove --window "$win" 27 513 click 1
+xdotool mousemove --window "$win" 27 575 click 1
 for _ in $(seq 120); do
   grep -q "solver: started" "$state/app.log" && break
   sleep 0.25
