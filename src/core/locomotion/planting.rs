@@ -29,6 +29,11 @@ const IK_MAX_STEP: f64 = 0.2;
 const PIN_MARGIN: f64 = 2.0;
 /// Contacts shorter than this (frames) are not pinned.
 const MIN_CONTACT_FRAMES: usize = 3;
+/// A stance frame whose foot the IK leaves farther than this (h) from its anchor is
+/// out of the leg's reach: the contact is shortened there and planned again, at most
+/// `MAX_TRIM_PASSES` times.
+const REACH_TOLERANCE_H: f64 = 0.01;
+const MAX_TRIM_PASSES: usize = 3;
 /// A foot whose fore-aft range is below this (h) does not sweep: its height decides
 /// its contacts.
 const MIN_SWEEP_H: f64 = 0.03;
@@ -252,18 +257,73 @@ pub fn plant_feet(
         .collect();
     heights.sort_by(f64::total_cmp);
     let floor = heights[((heights.len() - 1) as f64 * 0.02).round() as usize];
-    // Per foot and frame, the travel-frame offset that takes the solved foot to its
-    // target.
-    let mut offsets: Vec<Vec<Option<DVec3>>> = vec![vec![None; k]; feet.len()];
-    for (fi, row) in offsets.iter_mut().enumerate() {
-        let y: Vec<f64> = original.iter().map(|o| o[fi].y).collect();
-        let duty = steps.duty.get(fi).copied().flatten();
-        let fore_aft: Vec<f64> = original.iter().map(|o| o[fi].z).collect();
-        let spans = match (duty, steps.period) {
-            (Some(d), Some(p)) => contacts_by_sweep(&fore_aft, d, p),
-            _ => None,
+    let mut spans: Vec<Vec<(usize, usize)>> = (0..feet.len())
+        .map(|fi| {
+            let y: Vec<f64> = original.iter().map(|o| o[fi].y).collect();
+            let duty = steps.duty.get(fi).copied().flatten();
+            let fore_aft: Vec<f64> = original.iter().map(|o| o[fi].z).collect();
+            match (duty, steps.period) {
+                (Some(d), Some(p)) => contacts_by_sweep(&fore_aft, d, p),
+                _ => None,
+            }
+            .unwrap_or_else(|| contacts(&y, duty, steps.period))
+        })
+        .collect();
+    let legs = leg_dofs(kin, &q.column(0).clone_owned(), feet);
+    let plan = Plan {
+        original: &original,
+        path,
+        floor,
+        clearance: &steps.clearance,
+    };
+    let mut out = q.clone();
+    for pass in 0..=MAX_TRIM_PASSES {
+        let offsets: Vec<Vec<Option<DVec3>>> = (0..feet.len())
+            .map(|fi| plan.offsets(fi, &spans[fi]))
+            .collect();
+        let (planted, errors) = track(kin, q, &original, &offsets, floor, feet, &legs, constraints);
+        out = planted;
+        // Where a leg cannot reach its anchor, the stance is shorter: its ends are
+        // given to the swings around it, and the anchors are placed again.
+        let mut trimmed = false;
+        for (fi, foot_spans) in spans.iter_mut().enumerate() {
+            for span in foot_spans.iter_mut() {
+                let bad = |t: usize| errors[fi][t] > REACH_TOLERANCE_H;
+                while span.1 > span.0 + MIN_CONTACT_FRAMES && bad(span.0) {
+                    span.0 += 1;
+                    trimmed = true;
+                }
+                while span.1 > span.0 + MIN_CONTACT_FRAMES && bad(span.1 - 1) {
+                    span.1 -= 1;
+                    trimmed = true;
+                }
+            }
         }
-        .unwrap_or_else(|| contacts(&y, duty, steps.period));
+        if !trimmed || pass == MAX_TRIM_PASSES {
+            break;
+        }
+    }
+    // Stand on the floor: B's ground is where its planted feet are.
+    for t in 0..k {
+        out[(0, t)] -= floor;
+    }
+    out
+}
+
+/// What the targets of a foot are made from.
+struct Plan<'a> {
+    original: &'a [Vec<DVec3>],
+    path: &'a Path<'a>,
+    floor: f64,
+    clearance: &'a [Option<f64>],
+}
+
+impl Plan<'_> {
+    /// Per frame, the travel-frame offset that takes the solved foot `fi` to its
+    /// target: pinned to one anchor per contact, carried over the ground between them.
+    fn offsets(&self, fi: usize, spans: &[(usize, usize)]) -> Vec<Option<DVec3>> {
+        let (original, path, floor) = (self.original, self.path, self.floor);
+        let mut row = vec![None; original.len()];
         let anchors: Vec<[f64; 2]> = spans
             .iter()
             .map(|&(start, end)| {
@@ -279,8 +339,8 @@ pub fn plant_feet(
                 row[t] = Some(path.to_travel(t, anchor, floor) - original[t][fi]);
             }
         }
-        blend_swings(row, &spans);
-        let clearance = steps.clearance.get(fi).copied().flatten().unwrap_or(0.0);
+        blend_swings(&mut row, spans);
+        let clearance = self.clearance.get(fi).copied().flatten().unwrap_or(0.0);
         for (i, pair) in spans.windows(2).enumerate() {
             let swing = Swing {
                 from: anchors[i],
@@ -295,12 +355,29 @@ pub fn plant_feet(
                 row[t] = Some(target - original[t][fi]);
             }
         }
+        row
     }
-    let legs = leg_dofs(kin, &q.column(0).clone_owned(), feet);
+}
+
+/// The IK over the clip: each frame starts from the solved pose plus the previous
+/// frame's correction, so the legs follow their targets continuously. Returns the
+/// corrected DOFs and, per foot and frame, how far the foot stays from its target (h).
+#[allow(clippy::too_many_arguments)]
+fn track(
+    kin: &BodyKinematics,
+    q: &DMatrix<f64>,
+    original: &[Vec<DVec3>],
+    offsets: &[Vec<Option<DVec3>>],
+    floor: f64,
+    feet: &[usize],
+    legs: &[Vec<usize>],
+    constraints: &[DofConstraint],
+) -> (DMatrix<f64>, Vec<Vec<f64>>) {
+    let k = q.ncols();
     let mut out = q.clone();
-    // Each frame starts from the solved pose plus the previous frame's correction, so
-    // the IK follows its targets continuously.
+    let mut errors = vec![vec![0.0; k]; feet.len()];
     let mut correction = DVector::<f64>::zeros(q.nrows());
+    let mut fk = FrameKinematics::default();
     for (t, mut column) in out.column_iter_mut().enumerate() {
         let targets: Vec<(usize, DVec3)> = offsets
             .iter()
@@ -329,17 +406,17 @@ pub fn plant_feet(
             &(&solved + &correction),
             &targets,
             feet,
-            &legs,
+            legs,
             &held,
         );
+        kin.forward(planted.as_slice(), &mut fk);
+        for &(fi, x) in &targets {
+            errors[fi][t] = (fk.markers[feet[fi]] - x).length();
+        }
         correction = &planted - &solved;
         column.copy_from(&planted);
     }
-    // Stand on the floor: B's ground is where its planted feet are.
-    for t in 0..k {
-        out[(0, t)] -= floor;
-    }
-    out
+    (out, errors)
 }
 
 /// Fills the frames between contacts: the offset eases from the end of one contact to
