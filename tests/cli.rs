@@ -496,3 +496,22 @@ fn unknown_option_is_a_clear_error() {
         "{err}"
     );
 }
+
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_the_solve() {
+    let dir = tempfile::tempdir().unwrap();
+    for (out, report, expected) in [
+        ("b.fbx", "r.json", ".glb, .gltf, .bvh"),
+        ("missing/b.glb", "r.json", "missing does not exist"),
+        ("b.glb", "nowhere/r.json", "nowhere does not exist"),
+    ] {
+        let err = assert_failure(&cli(dir.path(), &transfer_args(out, report)));
+        assert!(err.contains(expected), "{out}, {report}: {err}");
+        // Nothing was solved: a solve would have written its report.
+        assert!(
+            !dir.path().join("r.json").exists(),
+            "{out}: a report was written"
+        );
+        assert!(!dir.path().join("b.glb").exists());
+    }
+}

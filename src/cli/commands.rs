@@ -278,6 +278,38 @@ pub fn write_clip(path: &Path, clip: &Clip) -> Result<()> {
     Ok(())
 }
 
+/// Refuses an output the job could not write, before any work: an unknown extension
+/// or a folder that does not exist.
+pub fn check_output(path: &Path, extensions: &[&str]) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !ext.as_deref().is_some_and(|e| extensions.contains(&e)) {
+        bail!(
+            "{}: the output must end in {}",
+            path.display(),
+            extensions
+                .iter()
+                .map(|e| format!(".{e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{}: the folder {} does not exist (create it first)",
+            path.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 /// One transfer job as the command line and the demo run it.
 pub struct Job {
     pub request: TransferRequest,
@@ -430,6 +462,10 @@ fn transfer(raw: &[String]) -> Result<i32> {
     let out = PathBuf::from(a.required("out")?);
     let report = a.value("report").map(PathBuf::from);
     a.finish()?;
+    check_output(&out, &["glb", "gltf", "bvh"])?;
+    if let Some(r) = &report {
+        check_output(r, &["json"])?;
+    }
     if !has_example {
         println!(
             "target without example motion: using the {} manual pair(s) only",
