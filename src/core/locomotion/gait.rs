@@ -257,7 +257,7 @@ pub struct Gait {
 }
 
 /// Box average over `half` frames either side.
-fn smoothed(v: &[[f64; 2]], half: usize) -> Vec<[f64; 2]> {
+pub(crate) fn smoothed(v: &[[f64; 2]], half: usize) -> Vec<[f64; 2]> {
     let k = v.len();
     (0..k)
         .map(|t| {

@@ -276,18 +276,9 @@ fn analogy_velocity(
         .map_or((0.5 * a2.fps) as usize, |p| {
             (p * a2.fps / 2.0).round() as usize
         });
-    let k = a2.ground_velocity.len();
-    let averaged: Vec<[f64; 2]> = (0..k)
-        .map(|t| {
-            let (lo, hi) = (t.saturating_sub(half), (t + half).min(k - 1));
-            let n = (hi - lo + 1) as f64;
-            (lo..=hi).fold([0.0, 0.0], |s, i| {
-                [
-                    s[0] + a2.ground_velocity[i][0] * scale / n,
-                    s[1] + a2.ground_velocity[i][1] * scale / n,
-                ]
-            })
-        })
+    let averaged: Vec<[f64; 2]> = gait::smoothed(&a2.ground_velocity, half)
+        .iter()
+        .map(|v| [v[0] * scale, v[1] * scale])
         .collect();
     (warp.path(&averaged), false)
 }
