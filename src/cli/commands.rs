@@ -30,7 +30,7 @@ USAGE
                    [--mode structural|paper|aligned] [--threshold S] [--components L]
                    [--no-orthogonal] [--no-foot-planting] [--mean-shift W] [--reference]
                    [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
-  motion-analogies evaluate [--data DIR] [--json] [--reference] [--mode M]
+  motion-analogies evaluate [--data DIR] [--json] [--reference] [--mode M] [--correspondence-only]
   motion-analogies bench [--data DIR] [--json] [--repeat N]
   motion-analogies demo CASE --out DIR      (CASE: child-march, dog-march, dog-march-pose,
                                              dog-sneaky, spider-walk, spider-march, all)

@@ -53,19 +53,29 @@ fn side_of(name: &str) -> Side {
 
 /// The label of a joint name.
 pub fn label_of(name: &str) -> Label {
+    // Leaf nodes of glTF rigs repeat their joint's name with `_end`.
+    let name = name.strip_suffix("_end").unwrap_or(name);
     let lower = name.to_ascii_lowercase();
     let has = |words: &[&str]| words.iter().any(|w| lower.contains(w));
+    let limb = has(&["leg", "shoulder", "foot"]);
     let part = if has(&["tail"]) {
         Part::Tail
-    } else if has(&["head", "neck", "eye", "jaw", "skull"]) {
+    } else if has(&["head", "neck", "eye", "jaw", "skull"]) || lower.starts_with("ear") {
         Part::Head
+    } else if limb && lower.starts_with("front") {
+        // Quaternius quadrupeds: FrontLeg, FrontShoulder... are front legs, labelled
+        // arms like the MANN dog's Arm chains.
+        Part::Arm
+    } else if limb && lower.starts_with("back") {
+        Part::Leg
     } else if has(&[
         "shoulder", "arm", "hand", "collar", "shldr", "elbow", "wrist", "finger", "thumb", "index",
-        "mid", "ring", "pinky", "clavicle",
+        "mid", "ring", "pinky", "clavicle", "fist",
     ]) {
         Part::Arm
     } else if has(&[
         "upleg", "leg", "thigh", "shin", "foot", "toe", "knee", "ankle", "buttock", "calf",
+        "hipjoint",
     ]) {
         Part::Leg
     } else {
@@ -79,12 +89,35 @@ pub fn label_of(name: &str) -> Label {
     Label { part, side }
 }
 
+/// Joints whose part the naming rules get wrong on one rig, by name: `(rig file name,
+/// joint, part)`. On the Quaternius cow and rat `Back` is the root of the tail alone.
+pub const OVERRIDES: &[(&str, &str, Part)] = &[
+    ("quaternius_farm_cow.glb", "Back", Part::Tail),
+    ("quaternius_rat.glb", "Back", Part::Tail),
+];
+
+/// `label_of` with the overrides of rig `file` (a file name).
+pub fn label_on_rig(file: &str, name: &str) -> Label {
+    match OVERRIDES.iter().find(|(f, j, _)| *f == file && *j == name) {
+        Some(&(_, _, part)) => Label {
+            part,
+            side: Side::Centre,
+        },
+        None => label_of(name),
+    }
+}
+
 /// The label of every marker of a character (a marker takes its label joint's label).
 pub fn marker_labels(character: &Character) -> Vec<Label> {
+    marker_labels_on_rig(character, "")
+}
+
+/// `marker_labels` with the overrides of rig `file` (a file name).
+pub fn marker_labels_on_rig(character: &Character, file: &str) -> Vec<Label> {
     (0..character.markers.len())
         .map(|m| {
             let j = character.markers.label_joint(&character.skeleton, m);
-            label_of(&character.skeleton.joints[j].name)
+            label_on_rig(file, &character.skeleton.joints[j].name)
         })
         .collect()
 }
@@ -133,5 +166,34 @@ mod tests {
             }
         );
         assert_eq!(label_of("Spine1").part, Part::Spine);
+        assert_eq!(
+            label_of("FrontLowLeg.R_end"),
+            Label {
+                part: Part::Arm,
+                side: Side::Right
+            }
+        );
+        assert_eq!(
+            label_of("BackShoulder.L"),
+            Label {
+                part: Part::Leg,
+                side: Side::Left
+            }
+        );
+        assert_eq!(label_of("Ear2.L").part, Part::Head);
+        assert_eq!(label_of("LeftForeArm").part, Part::Arm);
+        assert_eq!(
+            label_of("LHipJoint"),
+            Label {
+                part: Part::Leg,
+                side: Side::Left
+            }
+        );
+        assert_eq!(label_of("Fist.R").part, Part::Arm);
+        assert_eq!(label_of("Back").part, Part::Spine);
+        assert_eq!(
+            label_on_rig("quaternius_farm_cow.glb", "Back").part,
+            Part::Tail
+        );
     }
 }

@@ -115,6 +115,161 @@ pub fn correspondence_accuracy(
     })
 }
 
+/// One take of a rig the engine was not built around (`shared/data/rigs` and the MANN
+/// dog's takes): (name, file under the data folder, animation, time range).
+pub const RIG_TAKES: [(&str, &str, Option<&str>, Option<&str>); 8] = [
+    (
+        "MANN dog walk",
+        "mocap/quadruped/dog_mann_D1_007_KAN01_001_walk.bvh",
+        None,
+        Some(DOG_WALK_RANGE),
+    ),
+    (
+        "MANN dog trot",
+        "mocap/quadruped/dog_mann_D1_009_KAN01_002_trot.bvh",
+        None,
+        None,
+    ),
+    (
+        "MANN dog canter",
+        "mocap/quadruped/dog_mann_D1_010_KAN01_004_canter.bvh",
+        None,
+        None,
+    ),
+    (
+        "Quaternius wolf",
+        "rigs/quadruped/quaternius_wolf.glb",
+        Some("Walk"),
+        None,
+    ),
+    (
+        "Quaternius cow",
+        "rigs/quadruped/quaternius_farm_cow.glb",
+        Some("Armature|Armature|Walk"),
+        None,
+    ),
+    (
+        "Quaternius rat",
+        "rigs/quadruped/quaternius_rat.glb",
+        Some("Rat_Walk"),
+        None,
+    ),
+    (
+        "Quaternius casual man",
+        "rigs/humanoid/quaternius_casual_male.glb",
+        Some("Walk"),
+        None,
+    ),
+    (
+        "Xia normal",
+        "rigs/humanoid/xia_normal_walk.bvh",
+        None,
+        None,
+    ),
+];
+
+/// The structural correspondence from the Bandai normal walk onto one rig take.
+#[derive(Clone, Debug, Serialize)]
+pub struct RigRow {
+    pub rig: String,
+    /// Display only: the method never reads names.
+    pub body_root: String,
+    pub body_dofs: usize,
+    pub markers: usize,
+    /// Markers moving enough to be matched (ALGORITHM.md §4).
+    pub eligible: usize,
+    pub matched: usize,
+    pub accuracy: f64,
+    pub accuracy_ignoring_sides: f64,
+    /// Why the take could not be analysed, if it could not.
+    pub error: Option<String>,
+}
+
+fn rig_row(source: &Clip, data: &Path, take: (&str, &str, Option<&str>, Option<&str>)) -> RigRow {
+    let (name, file, animation, range) = take;
+    let failed = |e: String| RigRow {
+        rig: name.into(),
+        body_root: String::new(),
+        body_dofs: 0,
+        markers: 0,
+        eligible: 0,
+        matched: 0,
+        accuracy: 0.0,
+        accuracy_ignoring_sides: 0.0,
+        error: Some(e),
+    };
+    let path = data.join(file);
+    let target = match load(
+        &path,
+        animation.map(Into::into),
+        range.map(Into::into),
+        None,
+    ) {
+        Ok(c) => c,
+        Err(e) => return failed(format!("{e:#}")),
+    };
+    let file_name = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    match rig_correspondence(source, &target, &file_name) {
+        Ok(mut row) => {
+            row.rig = name.into();
+            row
+        }
+        Err(e) => failed(format!("{e:#}")),
+    }
+}
+
+/// Structural correspondence accuracy on a rig, with its labels' overrides.
+pub fn rig_correspondence(source: &Clip, target: &Clip, file_name: &str) -> Result<RigRow> {
+    let settings = PipelineSettings::default();
+    let (ca, aa) = Character::from_example(source, settings.fps)?;
+    let (cb, ab) = Character::from_example(target, settings.fps)?;
+    let c = pipeline::correspond(&ca, &aa, &cb, Some(&ab), &[], &settings.correspondence);
+    let matches = match c {
+        Ok(c) => c.matches,
+        Err(pipeline::PipelineError::NoMatches { .. }) => Vec::new(),
+        Err(e) => return Err(e.into()),
+    };
+    let la = labels::marker_labels(&ca);
+    let lb = labels::marker_labels_on_rig(&cb, file_name);
+    let correct = matches
+        .iter()
+        .filter(|m| la[m.source_marker] == lb[m.target_marker])
+        .count();
+    let part_correct = matches
+        .iter()
+        .filter(|m| la[m.source_marker].part == lb[m.target_marker].part)
+        .count();
+    let centred = crate::core::correspondence::MotionSide {
+        character: &cb,
+        markers: &ab.markers,
+        fps: ab.fps,
+    }
+    .centred();
+    let energy = crate::core::correspondence::marker_energy(&centred);
+    let eligible = crate::core::correspondence::moving_markers(
+        &energy,
+        settings.correspondence.min_energy_fraction,
+    )
+    .iter()
+    .filter(|&&m| m)
+    .count();
+    let n = matches.len().max(1) as f64;
+    Ok(RigRow {
+        rig: target.name.clone(),
+        body_root: cb.skeleton.joints[cb.body_root].name.clone(),
+        body_dofs: cb.dof_count(),
+        markers: cb.markers.len(),
+        eligible,
+        matched: matches.len(),
+        accuracy: correct as f64 / n,
+        accuracy_ignoring_sides: part_correct as f64 / n,
+        error: None,
+    })
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct TransferRow {
     pub style: String,
@@ -270,13 +425,16 @@ pub fn human_to_dog_skate(
 #[derive(Clone, Debug, Serialize)]
 pub struct Evaluation {
     pub correspondence: Vec<CorrespondenceRow>,
+    pub rigs: Vec<RigRow>,
     pub transfer: Vec<TransferRow>,
     pub foot_skate: Vec<SkateRow>,
 }
 
+/// All tables; `correspondence_only` skips the transfers (a quick look at the rigs).
 pub fn evaluate(
     dir: &Path,
     settings: &PipelineSettings,
+    correspondence_only: bool,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Evaluation> {
     let normal = bandai(dir, "normal")?;
@@ -305,20 +463,33 @@ pub fn evaluate(
             correspondence.push(correspondence_accuracy(&normal, target, mode, name)?);
         }
     }
+    let data = dir.parent().unwrap_or(dir);
+    let mut rigs = Vec::new();
+    for take in RIG_TAKES {
+        progress(&format!("correspondence on {} (structural)", take.0));
+        rigs.push(rig_row(&normal, data, take));
+    }
     let mut transfer = Vec::new();
-    for style in STYLES {
+    let styles: &[&str] = if correspondence_only { &[] } else { &STYLES };
+    for &style in styles {
         progress(&format!(
             "transfer normal → {style} onto the edited skeleton"
         ));
         transfer.push(transfer_against_truth(dir, style, settings)?);
     }
     let mut skate = Vec::new();
-    for style in ["old", "tired", "proud"] {
+    let styles: &[&str] = if correspondence_only {
+        &[]
+    } else {
+        &["old", "tired", "proud"]
+    };
+    for &style in styles {
         progress(&format!("human → dog, {style}"));
         skate.push(human_to_dog_skate(dir, style, settings)?);
     }
     Ok(Evaluation {
         correspondence,
+        rigs,
         transfer,
         foot_skate: skate,
     })
@@ -337,6 +508,27 @@ pub fn print_tables(e: &Evaluation) {
             100.0 * r.accuracy,
             100.0 * r.accuracy_ignoring_sides
         );
+    }
+    println!("\nStructural correspondence on other rigs and takes (A = Bandai normal walk)");
+    println!("| rig | body root | body DOFs | markers | matched / eligible | accuracy | ignoring sides |\n|---|---|---|---|---|---|---|");
+    for r in &e.rigs {
+        match &r.error {
+            Some(err) => println!("| {} | error: {} | | | | | |", r.rig, err.replace('|', "/")),
+            None => println!(
+                "| {} | {} | {} | {} | {}/{} | {:.1} % | {:.1} % |",
+                r.rig,
+                r.body_root,
+                r.body_dofs,
+                r.markers,
+                r.matched,
+                r.eligible,
+                100.0 * r.accuracy,
+                100.0 * r.accuracy_ignoring_sides
+            ),
+        }
+    }
+    if e.transfer.is_empty() && e.foot_skate.is_empty() {
+        return;
     }
     println!("\nTransfer against ground truth (B = edited Bandai skeleton; errors in h after DTW)");
     println!("| A' style | transfer | do nothing | copy by name | mean pose | amplitude | cadence | iterations | solve s |\n|---|---|---|---|---|---|---|---|---|");
@@ -389,8 +581,9 @@ pub fn reference_settings() -> PipelineSettings {
 }
 
 pub fn command(raw: &[String]) -> Result<i32> {
-    let mut a = crate::cli::args::Args::parse(raw, &["json", "reference"])?;
+    let mut a = crate::cli::args::Args::parse(raw, &["json", "reference", "correspondence-only"])?;
     let json = a.flag("json");
+    let correspondence_only = a.flag("correspondence-only");
     let dir = data_dir(a.value("data"))?;
     let mut settings = PipelineSettings::default();
     if let Some(m) = a.value("mode") {
@@ -401,7 +594,9 @@ pub fn command(raw: &[String]) -> Result<i32> {
         settings = reference_settings();
     }
     a.finish()?;
-    let e = evaluate(&dir, &settings, &mut |s| eprintln!("evaluating: {s}"))?;
+    let e = evaluate(&dir, &settings, correspondence_only, &mut |s| {
+        eprintln!("evaluating: {s}");
+    })?;
     if json {
         println!("{}", serde_json::to_string_pretty(&e)?);
     } else {
