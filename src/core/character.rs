@@ -29,7 +29,8 @@ pub enum DofKind {
 #[derive(Clone, Debug)]
 pub struct Character {
     pub skeleton: Skeleton,
-    /// The topmost joint whose translation varies over the example clip.
+    /// The root of the deforming body, below static, armature, up-axis and control
+    /// joints (see `body_root.rs`).
     pub body_root: usize,
     /// R_ref per joint: mean local rotation over the example (the body root's is the
     /// mean heading-free rotation); rest rotation without an example.
@@ -136,32 +137,12 @@ pub fn body_scale(worlds: &[Vec<WorldTransform>], root: usize) -> (f64, f64) {
     (mean_root - ground, ground)
 }
 
-fn find_body_root(skeleton: &Skeleton, example: Option<&Clip>) -> usize {
-    if let Some(clip) = example {
-        for j in 0..skeleton.len() {
-            let first = clip.poses[0].translations[j];
-            let varies = clip
-                .poses
-                .iter()
-                .any(|p| (p.translations[j] - first).length() > 1e-6 * (1.0 + first.length()));
-            if varies {
-                return j;
-            }
-        }
-    }
-    skeleton
-        .joints
-        .iter()
-        .position(|j| j.has_position_channels() && !j.end_site)
-        .unwrap_or(0)
-}
-
 impl Character {
     /// Builds the DOF model from the skeleton and its example clip (`None` for a
     /// character with no example motion, like the spider).
     pub fn new(skeleton: Skeleton, example: Option<&Clip>) -> Character {
         let n = skeleton.len();
-        let body_root = find_body_root(&skeleton, example);
+        let body_root = crate::core::body_root::find_body_root(&skeleton, example);
         let orders: Vec<EulerOrder> = skeleton
             .joints
             .iter()

@@ -257,6 +257,9 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
     let l = s
         .components
         .unwrap_or_else(|| s.correspondence.components.count(&dof_pca_full))
+        // No more components than either side has DOFs: F is d_B × L with orthogonal
+        // columns, so L > d_B cannot be honoured.
+        .min(target.dof_count())
         .clamp(1, dof_pca_full.variances.len());
     let source_new_dof_pca = dof_pca_full.truncated(l);
     let pca_done = Instant::now();

@@ -90,10 +90,14 @@ pub fn label_of(name: &str) -> Label {
 }
 
 /// Joints whose part the naming rules get wrong on one rig, by name: `(rig file name,
-/// joint, part)`. On the Quaternius cow and rat `Back` is the root of the tail alone.
+/// joint, part)`. On the Quaternius cow and rat `Back` is the root of the tail alone and
+/// `Shoulders` the front of the body, from which the neck grows (the legs hang from
+/// `Body`).
 pub const OVERRIDES: &[(&str, &str, Part)] = &[
     ("quaternius_farm_cow.glb", "Back", Part::Tail),
     ("quaternius_rat.glb", "Back", Part::Tail),
+    ("quaternius_farm_cow.glb", "Shoulders", Part::Spine),
+    ("quaternius_rat.glb", "Shoulders", Part::Spine),
 ];
 
 /// `label_of` with the overrides of rig `file` (a file name).

@@ -1,15 +1,24 @@
 //! Structural correspondence, the default mode. The eigenvector modes confuse limbs
 //! and sides (ALGORITHM.md §8: 18 % right from one human skeleton to another, 25 % to
 //! the dog) because a walk's leading component swings every limb. Here the body parts
-//! come first, from topology and travel-frame geometry only (never from names):
+//! come first, from topology and the rest pose (never from names), with the motion only
+//! orienting the rest pose and breaking ties, so that every take of one rig gets the
+//! same parts (a canter's lopsided mean pose must not turn a front leg into the spine):
 //!
-//! 1. From the body root, follow the *spine*: at each joint, children whose subtrees sit
-//!    mirrored left and right of the travel direction form a *limb pair*; of the
-//!    remaining (central) children the largest subtree continues the spine, the others
-//!    are *appendages* (a tail). Branches shorter than 0.15 h belong to the spine.
+//! 0. The rest pose is placed as the body sits on average in the clip's travel frame:
+//!    rooted at the body root's mean marker, turned by its mean heading-free rotation,
+//!    then by the one yaw that best fits the clip's mean marker positions.
+//! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
+//!    alike (joint counts within one, rest lengths within 20 %) and sit mirrored left
+//!    and right of the travel direction form a *limb pair*; of the remaining (central)
+//!    children the one leading to more limb pairs continues the spine (then the one
+//!    reaching furthest forward and up, then the largest), the others are *appendages*
+//!    (a tail). Branches shorter than 0.15 h, and pairs less than half as long as the
+//!    longest pair (ears, eyes), belong to the spine.
 //! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
-//!    then arms at the chest; a dog's hind legs, then front legs). B's k-th pair is
-//!    matched to A's k-th pair, side to side (same sign of lateral position).
+//!    then arms at the chest; a dog's hind legs, then front legs), then from back to
+//!    front. B's k-th pair is matched to A's k-th pair, side to side (same sign of
+//!    lateral position).
 //! 3. Each marker gets an arc coordinate along its chain (the spine is measured
 //!    piecewise between limb attachments, so necks match necks); a B marker takes the
 //!    moving A marker of the matched chain nearest in arc coordinate.
@@ -27,6 +36,13 @@ use nalgebra::{DMatrix, Matrix3};
 
 /// Branches shorter than this (in h) are part of the spine (eyes, small fingers).
 pub const MIN_LIMB_LENGTH_H: f64 = 0.15;
+/// Two branches are alike when their rest lengths differ by at most this share.
+pub const PAIR_LENGTH_TOLERANCE: f64 = 0.2;
+/// A mirrored pair's asymmetry (lateral offset of its midpoint, fore-aft and height
+/// differences) must stay below this share of its lateral separation.
+pub const MAX_PAIR_ASYMMETRY: f64 = 1.0;
+/// Pairs shorter than this share of the longest pair are part of the spine (ears).
+pub const MIN_PAIR_SHARE: f64 = 0.5;
 
 /// Which chain a marker belongs to and where along it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,13 +85,17 @@ struct Tree {
     children: Vec<Vec<usize>>,
     position: Vec<DVec3>,
     size: Vec<usize>,
-    lateral: Vec<f64>,
+    /// Longest rest-pose path from each joint down to a leaf, in h.
     reach: Vec<f64>,
+    /// Rest-pose length of each joint's bone from its parent, in h.
+    length: Vec<f64>,
+    /// Highest forward + up coordinate over each subtree.
+    front: Vec<f64>,
 }
 
-fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
-    let sk = &character.skeleton;
-    let n = sk.len();
+/// Mean travel-frame position (in h) of every joint with a joint or end-site marker.
+fn mean_positions(character: &Character, markers: &DMatrix<f64>) -> (Vec<DVec3>, Vec<bool>) {
+    let n = character.skeleton.len();
     let mean = markers.column_mean();
     let mut position = vec![DVec3::ZERO; n];
     let mut known = vec![false; n];
@@ -85,6 +105,34 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             known[m.joint] = true;
         }
     }
+    (position, known)
+}
+
+/// Rest-pose length of every joint's bone from its parent, in h: take-invariant, unlike
+/// mean positions (a swinging limb's mean joints sit closer together than its bones).
+/// `None` when the rest pose is degenerate (all offsets zero, the clip's translations
+/// carrying the shape).
+fn rest_lengths(character: &Character, mean: &[DVec3], known: &[bool]) -> Option<Vec<f64>> {
+    let sk = &character.skeleton;
+    let world = sk.world_transforms(&sk.rest_pose());
+    let h = character.example_scale;
+    let bone = |p: &[DVec3], j: usize| sk.joints[j].parent.map_or(0.0, |q| (p[j] - p[q]).length());
+    let rest: Vec<DVec3> = world.iter().map(|w| w.position / h).collect();
+    let body: Vec<usize> = (0..sk.len())
+        .filter(|&j| {
+            known[j] && j != character.body_root && sk.is_descendant(j, character.body_root)
+        })
+        .collect();
+    let rest_total: f64 = body.iter().map(|&j| bone(&rest, j)).sum();
+    let mean_total: f64 = body.iter().map(|&j| bone(mean, j)).sum();
+    (rest_total.is_finite() && rest_total >= 0.1 * mean_total)
+        .then(|| (0..sk.len()).map(|j| bone(&rest, j)).collect())
+}
+
+fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
+    let sk = &character.skeleton;
+    let n = sk.len();
+    let (mut position, known) = mean_positions(character, markers);
     for j in 0..n {
         if !known[j] {
             if let Some(p) = sk.joints[j].parent {
@@ -92,6 +140,15 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             }
         }
     }
+    let length = rest_lengths(character, &position, &known).unwrap_or_else(|| {
+        (0..n)
+            .map(|j| {
+                sk.joints[j]
+                    .parent
+                    .map_or(0.0, |p| (position[j] - position[p]).length())
+            })
+            .collect()
+    });
     let in_body = |j: usize| sk.is_descendant(j, character.body_root);
     let mut children = vec![Vec::new(); n];
     for (j, joint) in sk.joints.iter().enumerate() {
@@ -102,48 +159,81 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         }
     }
     let mut size = vec![1usize; n];
-    let mut lateral_sum: Vec<f64> = position.iter().map(|p| p.x).collect();
     let mut reach = vec![0.0f64; n];
+    let mut front: Vec<f64> = position.iter().map(|p| p.y + p.z).collect();
     for j in (0..n).rev() {
         for &c in &children[j] {
             size[j] += size[c];
-            lateral_sum[j] += lateral_sum[c];
-            reach[j] = reach[j].max(reach[c] + (position[c] - position[j]).length());
+            reach[j] = reach[j].max(reach[c] + length[c]);
+            front[j] = front[j].max(front[c]);
         }
     }
-    let lateral = (0..n).map(|j| lateral_sum[j] / size[j] as f64).collect();
     Tree {
         children,
         position,
         size,
-        lateral,
         reach,
+        length,
+        front,
     }
 }
 
-/// Mirrored pairs among `kids`: opposite lateral sides, similar size, near-symmetric.
-fn find_pairs(t: &Tree, kids: &[usize]) -> Vec<[usize; 2]> {
-    let mut used = vec![false; kids.len()];
-    let mut pairs = Vec::new();
+/// Length of the branch from `parent` through `child` to its farthest leaf.
+fn branch_length(t: &Tree, child: usize) -> f64 {
+    t.length[child] + t.reach[child]
+}
+
+/// Mean position of a subtree.
+fn centroid(t: &Tree, root: usize) -> DVec3 {
+    let joints = subtree(t, root);
+    joints.iter().map(|&j| t.position[j]).sum::<DVec3>() / joints.len() as f64
+}
+
+/// Mirrored pairs among the children `kids` of `parent`: alike subtrees (the rest
+/// pose and topology decide which can pair) sitting mirrored left and right, the most
+/// symmetric first (the placement in the travel frame breaks ties, e.g. among the
+/// eight alike legs of a spider).
+fn find_pairs(t: &Tree, parent: usize, kids: &[usize]) -> Vec<[usize; 2]> {
+    let mut candidates = Vec::new();
     for a in 0..kids.len() {
         for b in a + 1..kids.len() {
-            if used[a] || used[b] {
-                continue;
-            }
-            let (xa, xb) = (t.lateral[kids[a]], t.lateral[kids[b]]);
-            let similar_size = t.size[kids[a]].abs_diff(t.size[kids[b]]) <= 1;
-            if similar_size && xa * xb < 0.0 && (xa + xb).abs() < 0.5 * (xa - xb).abs() {
-                used[a] = true;
-                used[b] = true;
-                pairs.push(if xa < 0.0 {
-                    [kids[a], kids[b]]
-                } else {
-                    [kids[b], kids[a]]
-                });
+            let (ka, kb) = (kids[a], kids[b]);
+            let (la, lb) = (branch_length(t, ka), branch_length(t, kb));
+            let alike = t.size[ka].abs_diff(t.size[kb]) <= 1
+                && (la - lb).abs() <= PAIR_LENGTH_TOLERANCE * la.max(lb);
+            let (ca, cb) = (centroid(t, ka), centroid(t, kb));
+            let separation = (ca.x - cb.x).abs();
+            let asymmetry = (ca.x + cb.x - 2.0 * t.position[parent].x).abs()
+                + (ca.y - cb.y).abs()
+                + (ca.z - cb.z).abs();
+            if alike && separation > 1e-9 && asymmetry < MAX_PAIR_ASYMMETRY * separation {
+                let pair = if ca.x < cb.x { [ka, kb] } else { [kb, ka] };
+                candidates.push((asymmetry / separation, pair));
             }
         }
     }
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut used: Vec<usize> = Vec::new();
+    let mut pairs = Vec::new();
+    for (_, pair) in candidates {
+        if !used.contains(&pair[0]) && !used.contains(&pair[1]) {
+            used.extend(pair);
+            pairs.push(pair);
+        }
+    }
     pairs
+}
+
+/// Limb pairs anywhere below each joint (for choosing the spine's continuation).
+fn pairs_below(t: &Tree, n: usize) -> Vec<usize> {
+    let mut below = vec![0usize; n];
+    for j in (0..n).rev() {
+        below[j] += find_pairs(t, j, &t.children[j]).len();
+        for &c in &t.children[j] {
+            below[j] += below[c];
+        }
+    }
+    below
 }
 
 fn subtree(t: &Tree, root: usize) -> Vec<usize> {
@@ -156,17 +246,16 @@ fn subtree(t: &Tree, root: usize) -> Vec<usize> {
     out
 }
 
-/// Arc coordinate of every joint of a branch hanging off `attach`, in [0, 1].
+/// Arc coordinate of every joint of the branch starting at `first`, in [0, 1].
 fn branch_arcs(
     t: &Tree,
-    attach: usize,
     first: usize,
     arcs: &mut [Option<f64>],
     make: impl Fn(f64) -> Part,
     parts: &mut [Option<Part>],
 ) {
-    let total = (t.position[first] - t.position[attach]).length() + t.reach[first];
-    let mut stack = vec![(first, (t.position[first] - t.position[attach]).length())];
+    let total = branch_length(t, first);
+    let mut stack = vec![(first, t.length[first])];
     while let Some((j, d)) = stack.pop() {
         let s = if total > 1e-12 {
             (d / total).min(1.0)
@@ -176,7 +265,7 @@ fn branch_arcs(
         arcs[j] = Some(s);
         parts[j] = Some(make(s));
         for &c in &t.children[j] {
-            stack.push((c, d + (t.position[c] - t.position[j]).length()));
+            stack.push((c, d + t.length[c]));
         }
     }
 }
@@ -185,6 +274,7 @@ impl BodyStructure {
     pub fn new(character: &Character, markers: &DMatrix<f64>) -> BodyStructure {
         let t = tree(character, markers);
         let n = character.skeleton.len();
+        let below = pairs_below(&t, n);
         let mut spine = vec![character.body_root];
         let mut pairs: Vec<(usize, [usize; 2])> = Vec::new();
         let mut appendages = Vec::new();
@@ -193,10 +283,9 @@ impl BodyStructure {
             let cur = *spine.last().unwrap();
             let idx = spine.len() - 1;
             let kids = &t.children[cur];
-            let found = find_pairs(&t, kids);
-            let length = |c: usize| (t.position[c] - t.position[cur]).length() + t.reach[c];
+            let found = find_pairs(&t, cur, kids);
             for p in &found {
-                if length(p[0]).max(length(p[1])) >= MIN_LIMB_LENGTH_H {
+                if branch_length(&t, p[0]).max(branch_length(&t, p[1])) >= MIN_LIMB_LENGTH_H {
                     pairs.push((idx, *p));
                 } else {
                     small.extend(p.iter().map(|&c| (c, idx)));
@@ -207,12 +296,14 @@ impl BodyStructure {
                 .copied()
                 .filter(|c| !found.iter().any(|p| p.contains(c)))
                 .collect();
-            let next = central
-                .iter()
-                .copied()
-                .max_by_key(|&c| (t.size[c], (t.reach[c] * 1e6) as i64));
+            let next = central.iter().copied().max_by(|&a, &b| {
+                below[a]
+                    .cmp(&below[b])
+                    .then(t.front[a].total_cmp(&t.front[b]))
+                    .then(t.size[a].cmp(&t.size[b]))
+            });
             for &c in central.iter().filter(|&&c| Some(c) != next) {
-                if length(c) >= MIN_LIMB_LENGTH_H {
+                if branch_length(&t, c) >= MIN_LIMB_LENGTH_H {
                     appendages.push((idx, c));
                 } else {
                     small.push((c, idx));
@@ -222,6 +313,18 @@ impl BodyStructure {
                 Some(c) => spine.push(c),
                 None => break,
             }
+        }
+        // Pairs much shorter than the longest (ears beside the head) are spine detail.
+        let longest = pairs
+            .iter()
+            .map(|(_, p)| pair_length(&t, *p))
+            .fold(0.0, f64::max);
+        let (major, minor): (Vec<_>, Vec<_>) = pairs
+            .into_iter()
+            .partition(|(_, p)| pair_length(&t, *p) >= MIN_PAIR_SHARE * longest);
+        let mut pairs = major;
+        for (idx, p) in minor {
+            small.extend(p.iter().map(|&c| (c, idx)));
         }
         pairs.sort_by(|a, b| {
             a.0.cmp(&b.0)
@@ -234,12 +337,11 @@ impl BodyStructure {
             parts[j] = Some(Part::Spine { s: spine_s[k] });
             arcs[j] = Some(spine_s[k]);
         }
-        for (pair, (idx, joints)) in pairs.iter().enumerate() {
+        for (pair, (_, joints)) in pairs.iter().enumerate() {
             for (side_k, &first) in joints.iter().enumerate() {
                 let side = if side_k == 0 { -1 } else { 1 };
                 branch_arcs(
                     &t,
-                    spine[*idx],
                     first,
                     &mut arcs,
                     |s| Part::Limb { pair, side, s },
@@ -247,10 +349,9 @@ impl BodyStructure {
                 );
             }
         }
-        for (index, &(idx, first)) in appendages.iter().enumerate() {
+        for (index, &(_, first)) in appendages.iter().enumerate() {
             branch_arcs(
                 &t,
-                spine[idx],
                 first,
                 &mut arcs,
                 |s| Part::Appendage { index, s },
@@ -276,11 +377,15 @@ fn forward(t: &Tree, pair: [usize; 2]) -> f64 {
     0.5 * (t.position[pair[0]].z + t.position[pair[1]].z)
 }
 
+fn pair_length(t: &Tree, pair: [usize; 2]) -> f64 {
+    branch_length(t, pair[0]).max(branch_length(t, pair[1]))
+}
+
 /// Spine arc coordinates, piecewise linear between limb attachments, in [0, 1].
 fn spine_arcs(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> Vec<f64> {
     let mut cumulative = vec![0.0];
     for w in spine.windows(2) {
-        let d = (t.position[w[1]] - t.position[w[0]]).length();
+        let d = t.length[w[1]];
         cumulative.push(cumulative.last().unwrap() + d);
     }
     let last = spine.len() - 1;

@@ -127,11 +127,17 @@ pub fn orthogonalized(mut x: Coordinations, orthogonal: bool) -> Coordinations {
     let gram = unit.transpose() * &unit;
     let eig = nalgebra::SymmetricEigen::new(gram);
     if eig.eigenvalues.iter().any(|&e| e <= 1e-12) {
-        // Linearly dependent columns: fall back to Gram–Schmidt via QR.
+        // Linearly dependent columns: fall back to Gram–Schmidt via QR. With more
+        // columns than DOFs (L > d) only d can be orthogonal and non-zero: the rest
+        // become zero (the pipeline caps L by d; this keeps a hand-built problem safe).
         let qr = unit.qr();
         let q = qr.q();
         for (k, &c) in live.iter().enumerate() {
-            x.coordinations.set_column(c, &(q.column(k) * norms[c]));
+            if k < q.ncols() {
+                x.coordinations.set_column(c, &(q.column(k) * norms[c]));
+            } else {
+                x.coordinations.column_mut(c).fill(0.0);
+            }
         }
         return x;
     }
