@@ -12,9 +12,10 @@
 //! 2. Start at the root of the tree holding most deforming joints.
 //! 3. Descend to the child holding most deforming joints while the current joint is not
 //!    the body but something above it: its other children are only *controls* (they
-//!    deform nothing, like pole targets, or are translation-driven leaf-ish subtrees of
-//!    at most a fifth of the heavy child's deforming joints, like IK foot targets
-//!    parented to the armature; a leg is rotation-driven) and the joint itself either
+//!    deform nothing, like pole targets, or are leaf-ish subtrees of at most a fifth of
+//!    the heavy child's deforming joints, like IK foot targets parented to the
+//!    armature; beside a deforming joint they must also be translation-driven, since a
+//!    leg hanging from a pelvis is rotation-driven) and the joint itself either
 //!    deforms nothing (an armature or control root), never moves over the clip (BVH's
 //!    static `joint_Root` above the moving `Hips`), or sits on the ground under a body
 //!    that rises above it (an up-axis node at the origin).
@@ -146,10 +147,12 @@ pub fn find_body_root(skeleton: &Skeleton, example: Option<&Clip>) -> usize {
         if weight[heavy] == 0 {
             break;
         }
+        // Beside a joint that deforms nothing (an armature or control root) any small
+        // subtree is a control, whatever this take does with it; beside a deforming
+        // joint only one that translates is (a leg hanging from a pelvis rotates).
         let controls_only = children[cur].iter().all(|&c| {
-            c == heavy
-                || weight[c] == 0
-                || (translating[c] && (weight[c] as f64) <= CONTROL_SHARE * weight[heavy] as f64)
+            let small = (weight[c] as f64) <= CONTROL_SHARE * weight[heavy] as f64;
+            c == heavy || weight[c] == 0 || (small && (!deforming[cur] || translating[c]))
         });
         let grounded = heights[cur] <= ground + GROUND_SHARE * range
             && top[heavy] >= heights[cur] + RISE_SHARE * range

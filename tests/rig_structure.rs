@@ -1,0 +1,170 @@
+//! Body root and body parts on rigs the engine was not built around (issue 9): the same
+//! on every take of a rig, never a foot control, blind to names, and right on the three
+//! MANN dog takes (labels from names are the ground truth of the evaluation only).
+
+mod common;
+
+use motion_analogies::core::character::Character;
+use motion_analogies::core::clip::Clip;
+use motion_analogies::core::correspondence::Match;
+use motion_analogies::core::import::{load_clip, load_clip_with_animations, ImportOptions};
+use motion_analogies::core::pipeline::{self, PipelineSettings};
+use motion_analogies::evaluate::rig_correspondence;
+use std::path::Path;
+
+fn load(path: &Path, animation: Option<&str>) -> Clip {
+    let options = ImportOptions {
+        animation: animation.map(Into::into),
+        metres_per_unit: None,
+    };
+    load_clip(path, &options).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn bandai_normal(mocap: &Path) -> Clip {
+    load(&mocap.join("human/bandai1_walk_normal_001.bvh"), None)
+}
+
+#[test]
+fn the_three_dog_takes_get_their_body_parts_right() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let human = bandai_normal(&mocap);
+    let dir = mocap.join("quadruped");
+    let takes = [
+        (
+            "dog_mann_D1_007_KAN01_001_walk.bvh",
+            load(&dir.join("dog_mann_D1_007_KAN01_001_walk.bvh"), None).trimmed_secs(1.6, 9.4),
+        ),
+        (
+            "dog_mann_D1_009_KAN01_002_trot.bvh",
+            load(&dir.join("dog_mann_D1_009_KAN01_002_trot.bvh"), None),
+        ),
+        (
+            "dog_mann_D1_010_KAN01_004_canter.bvh",
+            load(&dir.join("dog_mann_D1_010_KAN01_004_canter.bvh"), None),
+        ),
+    ];
+    for (file, dog) in &takes {
+        let row = rig_correspondence(&human, dog, file).unwrap();
+        println!(
+            "{file}: {}/{} matched, accuracy {:.3}",
+            row.matched, row.eligible, row.accuracy
+        );
+        assert!(
+            row.accuracy >= 0.95,
+            "{file}: label accuracy {:.3} < 0.95",
+            row.accuracy
+        );
+        // Four legs, spine, neck and head: most moving markers find a partner.
+        assert!(
+            row.matched as f64 >= 0.8 * row.eligible as f64,
+            "{file}: only {}/{} matched",
+            row.matched,
+            row.eligible
+        );
+    }
+}
+
+fn rigs(mocap: &Path) -> Vec<std::path::PathBuf> {
+    [
+        "quadruped/quaternius_farm_cow.glb",
+        "quadruped/quaternius_rat.glb",
+        "quadruped/quaternius_wolf.glb",
+        "humanoid/quaternius_casual_male.glb",
+    ]
+    .iter()
+    .map(|f| mocap.join("../rigs").join(f))
+    .collect()
+}
+
+#[test]
+fn every_take_of_a_rig_has_the_same_body_root_and_it_holds_the_body() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    for path in rigs(&mocap) {
+        let (_, animations) = load_clip_with_animations(&path, &ImportOptions::default()).unwrap();
+        assert!(animations.len() >= 4, "{}", path.display());
+        let mut roots = Vec::new();
+        for animation in &animations {
+            let clip = load(&path, Some(animation)).resampled(30.0);
+            let character = Character::new(clip.skeleton.clone(), Some(&clip));
+            character
+                .analyze(&clip)
+                .unwrap_or_else(|e| panic!("{} {animation}: {e}", path.display()));
+            // The body, not a foot control: at least half of the skeleton below it.
+            let below = (0..clip.skeleton.len())
+                .filter(|&j| clip.skeleton.is_descendant(j, character.body_root))
+                .count();
+            assert!(
+                2 * below >= clip.skeleton.len(),
+                "{} {animation}: only {below} of {} joints below the body root",
+                path.display(),
+                clip.skeleton.len()
+            );
+            roots.push(character.body_root);
+        }
+        assert!(
+            roots.iter().all(|&r| r == roots[0]),
+            "{}: body roots {roots:?} over {animations:?}",
+            path.display()
+        );
+    }
+}
+
+/// Every joint renamed to a UUID-like string (deterministic).
+fn renamed(mut clip: Clip, seed: u64) -> Clip {
+    let mut state = seed | 1;
+    for j in &mut clip.skeleton.joints {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        j.name = format!("{:016x}-{:08x}", state, state.rotate_left(17) as u32);
+    }
+    clip
+}
+
+fn matches(source: &Clip, target: &Clip) -> (usize, Vec<Match>) {
+    let settings = PipelineSettings::default();
+    let (ca, aa) = Character::from_example(source, settings.fps).unwrap();
+    let (cb, ab) = Character::from_example(target, settings.fps).unwrap();
+    let c = pipeline::correspond(&ca, &aa, &cb, Some(&ab), &[], &settings.correspondence).unwrap();
+    (cb.body_root, c.matches)
+}
+
+#[test]
+fn names_never_matter() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let human = bandai_normal(&mocap).trimmed_secs(0.0, 3.0);
+    let mut targets: Vec<(String, Clip)> = rigs(&mocap)
+        .iter()
+        .map(|p| {
+            let (_, animations) = load_clip_with_animations(p, &ImportOptions::default()).unwrap();
+            let walk = animations.iter().find(|a| a.ends_with("Walk")).unwrap();
+            (format!("{} {walk}", p.display()), load(p, Some(walk)))
+        })
+        .collect();
+    let canter = mocap.join("quadruped/dog_mann_D1_010_KAN01_004_canter.bvh");
+    targets.push((canter.display().to_string(), load(&canter, None)));
+    assert!(
+        targets.len() >= 3,
+        "{:?}",
+        targets.iter().map(|t| &t.0).collect::<Vec<_>>()
+    );
+    for (k, (name, target)) in targets.iter().enumerate() {
+        let (root, expected) = matches(&human, target);
+        let (root2, got) = matches(
+            &renamed(human.clone(), 7 + k as u64),
+            &renamed(target.clone(), 1000 + k as u64),
+        );
+        assert_eq!(root, root2, "{name}: body root changed with the names");
+        assert!(!expected.is_empty(), "{name}: nothing matched");
+        assert_eq!(
+            expected, got,
+            "{name}: correspondence changed with the names"
+        );
+    }
+}
