@@ -305,7 +305,10 @@ impl Character {
         if h.is_nan() || h <= 1e-9 || !h.is_finite() {
             return Err(AnalysisError::Degenerate {
                 clip: clip.name.clone(),
-                message: format!("its body root never rises above the ground (body scale {h:.3e}); check the up axis"),
+                message: format!(
+                    "its body root '{}' never rises above the ground (body scale {h:.3e}); check the up axis",
+                    self.skeleton.joints[root].name
+                ),
             });
         }
         let root_ground: Vec<[f64; 2]> = worlds

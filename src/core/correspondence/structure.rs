@@ -1,13 +1,11 @@
 //! Structural correspondence, the default mode. The eigenvector modes confuse limbs
 //! and sides (ALGORITHM.md §8: 18 % right from one human skeleton to another, 25 % to
 //! the dog) because a walk's leading component swings every limb. Here the body parts
-//! come first, from topology and the rest pose (never from names), with the motion only
-//! orienting the rest pose and breaking ties, so that every take of one rig gets the
-//! same parts (a canter's lopsided mean pose must not turn a front leg into the spine):
+//! come first, from topology and rest-pose bone lengths (never from names); the clip's
+//! mean pose in the travel frame only says which side is left, which end is forward,
+//! and breaks ties, so that every take of one rig gets the same parts (a canter's
+//! lopsided mean pose must not turn a front leg into the spine, nor a tail into a leg):
 //!
-//! 0. The rest pose is placed as the body sits on average in the clip's travel frame:
-//!    rooted at the body root's mean marker, turned by its mean heading-free rotation,
-//!    then by the one yaw that best fits the clip's mean marker positions.
 //! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
 //!    alike (joint counts within one, rest lengths within 20 %) and sit mirrored left
 //!    and right of the travel direction form a *limb pair*; of the remaining (central)
@@ -19,8 +17,9 @@
 //!    then arms at the chest; a dog's hind legs, then front legs), then from back to
 //!    front. B's k-th pair is matched to A's k-th pair, side to side (same sign of
 //!    lateral position).
-//! 3. Each marker gets an arc coordinate along its chain (the spine is measured
-//!    piecewise between limb attachments, so necks match necks); a B marker takes the
+//! 3. Each marker gets an arc coordinate along its chain, between mean positions (the
+//!    spine is measured piecewise between limb attachments, so necks match necks; arcs
+//!    only choose among markers of chains already matched); a B marker takes the
 //!    moving A marker of the matched chain nearest in arc coordinate.
 //! 4. The score is how alike the two markers move: the cosine similarity of their 3×3
 //!    displacement covariances (1 = same directions and proportions). The sign is +1:
@@ -89,6 +88,10 @@ struct Tree {
     reach: Vec<f64>,
     /// Rest-pose length of each joint's bone from its parent, in h.
     length: Vec<f64>,
+    /// Each joint's parent (itself for a root).
+    parent: Vec<usize>,
+    /// Longest path down to a leaf between mean positions, for arc coordinates.
+    mean_reach: Vec<f64>,
     /// Highest forward + up coordinate over each subtree.
     front: Vec<f64>,
 }
@@ -161,10 +164,13 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
     let mut size = vec![1usize; n];
     let mut reach = vec![0.0f64; n];
     let mut front: Vec<f64> = position.iter().map(|p| p.y + p.z).collect();
+    let mut mean_reach = vec![0.0f64; n];
+    let parent: Vec<usize> = (0..n).map(|j| sk.joints[j].parent.unwrap_or(j)).collect();
     for j in (0..n).rev() {
         for &c in &children[j] {
             size[j] += size[c];
             reach[j] = reach[j].max(reach[c] + length[c]);
+            mean_reach[j] = mean_reach[j].max(mean_reach[c] + (position[c] - position[j]).length());
             front[j] = front[j].max(front[c]);
         }
     }
@@ -174,11 +180,13 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         size,
         reach,
         length,
+        parent,
+        mean_reach,
         front,
     }
 }
 
-/// Length of the branch from `parent` through `child` to its farthest leaf.
+/// Rest length of the branch from `child`'s parent through `child` to its farthest leaf.
 fn branch_length(t: &Tree, child: usize) -> f64 {
     t.length[child] + t.reach[child]
 }
@@ -246,7 +254,9 @@ fn subtree(t: &Tree, root: usize) -> Vec<usize> {
     out
 }
 
-/// Arc coordinate of every joint of the branch starting at `first`, in [0, 1].
+/// Arc coordinate of every joint of the branch starting at `first`, in [0, 1], along
+/// mean positions (measured: rest-pose arcs pick other A markers along the same chains
+/// and raised the ground-truth transfer error from 0.0332 to 0.0350 h).
 fn branch_arcs(
     t: &Tree,
     first: usize,
@@ -254,8 +264,9 @@ fn branch_arcs(
     make: impl Fn(f64) -> Part,
     parts: &mut [Option<Part>],
 ) {
-    let total = branch_length(t, first);
-    let mut stack = vec![(first, t.length[first])];
+    let bone = |j: usize| (t.position[j] - t.position[t.parent[j]]).length();
+    let total = bone(first) + t.mean_reach[first];
+    let mut stack = vec![(first, bone(first))];
     while let Some((j, d)) = stack.pop() {
         let s = if total > 1e-12 {
             (d / total).min(1.0)
@@ -265,7 +276,7 @@ fn branch_arcs(
         arcs[j] = Some(s);
         parts[j] = Some(make(s));
         for &c in &t.children[j] {
-            stack.push((c, d + t.length[c]));
+            stack.push((c, d + bone(c)));
         }
     }
 }
@@ -385,7 +396,7 @@ fn pair_length(t: &Tree, pair: [usize; 2]) -> f64 {
 fn spine_arcs(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> Vec<f64> {
     let mut cumulative = vec![0.0];
     for w in spine.windows(2) {
-        let d = t.length[w[1]];
+        let d = (t.position[w[1]] - t.position[w[0]]).length();
         cumulative.push(cumulative.last().unwrap() + d);
     }
     let last = spine.len() - 1;
