@@ -530,3 +530,43 @@ fn the_solver_survives_more_components_than_dofs() {
         }
     }
 }
+
+/// The body parts of the generated rigs come from their topology and rest pose, not
+/// from their (here deliberately unnatural, unmirrored) motion: the biped's legs pair at
+/// the hips and its arms at the chest however it is turned, scaled, named or rooted;
+/// the star's eight legs make four pairs.
+#[test]
+fn odd_rigs_get_their_limb_pairs() {
+    use motion_analogies::core::character::Character;
+    use motion_analogies::core::correspondence::structure::BodyStructure;
+    let biped_clip = biped().clip("biped");
+    let bipeds = [
+        ("biped", biped_clip.clone(), 0),
+        (
+            "every joint translating",
+            biped().all_translating().clip("t"),
+            0,
+        ),
+        ("Z-up, turned Y-up", z_up(&biped_clip).z_up_to_y_up(), 0),
+        ("metres", in_metres(biped_clip.clone()), 0),
+        ("UUID-like names", uuid_names(biped_clip.clone()), 0),
+        ("up-axis node", up_axis_node_all_translating(), 1),
+    ];
+    for (name, clip, hips) in bipeds {
+        let (c, a) = Character::from_example(&clip, FPS).unwrap();
+        assert_eq!(c.body_root, hips, "{name}: body root");
+        let s = BodyStructure::new(&c, &a.markers);
+        let pairs: Vec<(usize, usize)> = s
+            .limb_pairs
+            .iter()
+            .map(|(idx, p)| (s.spine[*idx] - hips, p[0] - hips))
+            .collect();
+        // Legs at the hips, arms at the chest; the right ones (hip 19, shoulder 10,
+        // at −x as the biped walks along +Z) on side −1.
+        assert_eq!(pairs, vec![(0, 19), (2, 10)], "{name}: {:?}", s.limb_pairs);
+    }
+    let (c, a) = Character::from_example(&star_of_eight_legs().clip("star"), FPS).unwrap();
+    let s = BodyStructure::new(&c, &a.markers);
+    assert_eq!(s.limb_pairs.len(), 4, "{:?}", s.limb_pairs);
+    assert!(s.appendages.is_empty(), "{:?}", s.appendages);
+}

@@ -7,8 +7,10 @@
 //! lopsided mean pose must not turn a front leg into the spine, nor a tail into a leg):
 //!
 //! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
-//!    alike (joint counts within one, rest lengths within 20 %) and sit mirrored left
-//!    and right of the travel direction form a *limb pair*; of the remaining (central)
+//!    alike (joint counts within one, rest lengths within 20 %) and mirror images in the
+//!    rest pose (or sit mirrored left and right of the travel direction in the mean
+//!    pose) form a *limb pair*, the most symmetric in the mean pose first and the one
+//!    left of the travel direction on side −1; of the remaining (central)
 //!    children the one leading to more limb pairs continues the spine (then the one
 //!    reaching furthest forward and up, then the largest), the others are *appendages*
 //!    (a tail). Branches shorter than 0.15 h, and pairs less than half as long as the
@@ -40,6 +42,9 @@ pub const PAIR_LENGTH_TOLERANCE: f64 = 0.2;
 /// A mirrored pair's asymmetry (lateral offset of its midpoint, fore-aft and height
 /// differences) must stay below this share of its lateral separation.
 pub const MAX_PAIR_ASYMMETRY: f64 = 1.0;
+/// Two subtrees are rest-pose mirror images when reflecting one lands within this
+/// share of the branch length of the other.
+pub const MAX_MIRROR_ERROR: f64 = 0.15;
 /// Pairs shorter than this share of the longest pair are part of the spine (ears).
 pub const MIN_PAIR_SHARE: f64 = 0.5;
 
@@ -94,6 +99,8 @@ struct Tree {
     mean_reach: Vec<f64>,
     /// Highest forward + up coordinate over each subtree.
     front: Vec<f64>,
+    /// Rest-pose positions in h, when the rest pose is not degenerate.
+    rest: Option<Vec<DVec3>>,
 }
 
 /// Mean travel-frame position (in h) of every joint with a joint or end-site marker.
@@ -111,11 +118,11 @@ fn mean_positions(character: &Character, markers: &DMatrix<f64>) -> (Vec<DVec3>,
     (position, known)
 }
 
-/// Rest-pose length of every joint's bone from its parent, in h: take-invariant, unlike
-/// mean positions (a swinging limb's mean joints sit closer together than its bones).
-/// `None` when the rest pose is degenerate (all offsets zero, the clip's translations
-/// carrying the shape).
-fn rest_lengths(character: &Character, mean: &[DVec3], known: &[bool]) -> Option<Vec<f64>> {
+/// Rest-pose joint positions in h (world frame of the rest pose): take-invariant,
+/// unlike mean positions (a swinging limb's mean joints sit closer together than its
+/// bones). `None` when the rest pose is degenerate (all offsets zero, the clip's
+/// translations carrying the shape).
+fn rest_positions(character: &Character, mean: &[DVec3], known: &[bool]) -> Option<Vec<DVec3>> {
     let sk = &character.skeleton;
     let world = sk.world_transforms(&sk.rest_pose());
     let h = character.example_scale;
@@ -128,8 +135,7 @@ fn rest_lengths(character: &Character, mean: &[DVec3], known: &[bool]) -> Option
         .collect();
     let rest_total: f64 = body.iter().map(|&j| bone(&rest, j)).sum();
     let mean_total: f64 = body.iter().map(|&j| bone(mean, j)).sum();
-    (rest_total.is_finite() && rest_total >= 0.1 * mean_total)
-        .then(|| (0..sk.len()).map(|j| bone(&rest, j)).collect())
+    (rest_total.is_finite() && rest_total >= 0.1 * mean_total).then_some(rest)
 }
 
 fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
@@ -143,15 +149,15 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             }
         }
     }
-    let length = rest_lengths(character, &position, &known).unwrap_or_else(|| {
-        (0..n)
-            .map(|j| {
-                sk.joints[j]
-                    .parent
-                    .map_or(0.0, |p| (position[j] - position[p]).length())
-            })
-            .collect()
-    });
+    let rest = rest_positions(character, &position, &known);
+    let shape = rest.as_ref().unwrap_or(&position);
+    let length: Vec<f64> = (0..n)
+        .map(|j| {
+            sk.joints[j]
+                .parent
+                .map_or(0.0, |p| (shape[j] - shape[p]).length())
+        })
+        .collect();
     let in_body = |j: usize| sk.is_descendant(j, character.body_root);
     let mut children = vec![Vec::new(); n];
     for (j, joint) in sk.joints.iter().enumerate() {
@@ -183,6 +189,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         parent,
         mean_reach,
         front,
+        rest,
     }
 }
 
@@ -197,10 +204,40 @@ fn centroid(t: &Tree, root: usize) -> DVec3 {
     joints.iter().map(|&j| t.position[j]).sum::<DVec3>() / joints.len() as f64
 }
 
+/// Whether two subtrees of the same topology are mirror images in the rest pose: one
+/// reflected across the plane bisecting their centroids lands on the other, joint by
+/// joint, within `MAX_MIRROR_ERROR` of the branch length.
+fn rest_mirror(t: &Tree, a: usize, b: usize) -> bool {
+    let Some(rest) = &t.rest else {
+        return false;
+    };
+    let (ja, jb) = (subtree(t, a), subtree(t, b));
+    if ja.len() != jb.len() {
+        return false;
+    }
+    let centroid = |js: &[usize]| js.iter().map(|&j| rest[j]).sum::<DVec3>() / js.len() as f64;
+    let (ca, cb) = (centroid(&ja), centroid(&jb));
+    let Some(normal) = (ca - cb).try_normalize() else {
+        return false;
+    };
+    let mid = 0.5 * (ca + cb);
+    let error = ja
+        .iter()
+        .zip(&jb)
+        .map(|(&x, &y)| {
+            let p = rest[x];
+            let mirrored = p - 2.0 * (p - mid).dot(normal) * normal;
+            (mirrored - rest[y]).length()
+        })
+        .fold(0.0, f64::max);
+    error <= MAX_MIRROR_ERROR * branch_length(t, a).max(branch_length(t, b))
+}
+
 /// Mirrored pairs among the children `kids` of `parent`: alike subtrees (the rest
-/// pose and topology decide which can pair) sitting mirrored left and right, the most
-/// symmetric first (the placement in the travel frame breaks ties, e.g. among the
-/// eight alike legs of a spider).
+/// pose and topology decide which can pair) that are mirror images in the rest pose or
+/// sit mirrored left and right in the clip's mean pose; the most symmetric in the mean
+/// pose first (the motion breaks ties, e.g. among the eight alike legs of a spider, and
+/// says which is left).
 fn find_pairs(t: &Tree, parent: usize, kids: &[usize]) -> Vec<[usize; 2]> {
     let mut candidates = Vec::new();
     for a in 0..kids.len() {
@@ -214,7 +251,8 @@ fn find_pairs(t: &Tree, parent: usize, kids: &[usize]) -> Vec<[usize; 2]> {
             let asymmetry = (ca.x + cb.x - 2.0 * t.position[parent].x).abs()
                 + (ca.y - cb.y).abs()
                 + (ca.z - cb.z).abs();
-            if alike && separation > 1e-9 && asymmetry < MAX_PAIR_ASYMMETRY * separation {
+            let mirrored = || asymmetry < MAX_PAIR_ASYMMETRY * separation || rest_mirror(t, ka, kb);
+            if alike && separation > 1e-9 && mirrored() {
                 let pair = if ca.x < cb.x { [ka, kb] } else { [kb, ka] };
                 candidates.push((asymmetry / separation, pair));
             }
