@@ -104,6 +104,20 @@ fn every_take_of_a_rig_has_the_same_body_root_and_it_holds_the_body() {
                 clip.skeleton.len()
             );
             roots.push(character.body_root);
+            // Without its mesh every joint counts as deforming; the IK targets and
+            // poles are still recognised as controls (the wolf's unweighted root bone
+            // `Body`, which moves in most takes, then passes for the body: not checked).
+            if !path.ends_with("quaternius_wolf.glb") {
+                let mut bare = clip.clone();
+                bare.mesh = None;
+                let without = Character::new(bare.skeleton.clone(), Some(&bare));
+                assert_eq!(
+                    without.body_root,
+                    character.body_root,
+                    "{} {animation}: without its mesh",
+                    path.display()
+                );
+            }
         }
         assert!(
             roots.iter().all(|&r| r == roots[0]),

@@ -15,7 +15,8 @@
 //!    deform nothing, like pole targets, or are leaf-ish subtrees of at most a fifth of
 //!    the heavy child's deforming joints, like IK foot targets parented to the
 //!    armature; beside a deforming joint they must also be translation-driven, since a
-//!    leg hanging from a pelvis is rotation-driven) and the joint itself either
+//!    leg hanging from a pelvis is rotation-driven, or hold at most a tenth) and the
+//!    joint itself either
 //!    deforms nothing (an armature or control root), never moves over the clip (BVH's
 //!    static `joint_Root` above the moving `Hips`), or sits on the ground under a body
 //!    that rises above it (an up-axis node at the origin).
@@ -29,6 +30,9 @@ use crate::core::skeleton::Skeleton;
 /// Another child of a pass-through joint is a control when it holds at most this share
 /// of the heavy child's deforming joints.
 pub const CONTROL_SHARE: f64 = 0.2;
+/// ... and whatever it does when it holds at most this share (a rig without its mesh,
+/// whose IK targets and poles count as deforming).
+pub const TINY_CONTROL_SHARE: f64 = 0.1;
 /// A joint is on the ground when its mean height is within this share of the
 /// character's height range above the ground.
 pub const GROUND_SHARE: f64 = 0.05;
@@ -149,10 +153,14 @@ pub fn find_body_root(skeleton: &Skeleton, example: Option<&Clip>) -> usize {
         }
         // Beside a joint that deforms nothing (an armature or control root) any small
         // subtree is a control, whatever this take does with it; beside a deforming
-        // joint only one that translates is (a leg hanging from a pelvis rotates).
+        // joint a small one that translates is (a leg hanging from a pelvis rotates), and
+        // a tiny one whatever it does (IK targets and poles of a rig without its mesh).
         let controls_only = children[cur].iter().all(|&c| {
-            let small = (weight[c] as f64) <= CONTROL_SHARE * weight[heavy] as f64;
-            c == heavy || weight[c] == 0 || (small && (!deforming[cur] || translating[c]))
+            let share = weight[c] as f64 / weight[heavy] as f64;
+            c == heavy
+                || weight[c] == 0
+                || share <= TINY_CONTROL_SHARE
+                || (share <= CONTROL_SHARE && (!deforming[cur] || translating[c]))
         });
         let grounded = heights[cur] <= ground + GROUND_SHARE * range
             && top[heavy] >= heights[cur] + RISE_SHARE * range
