@@ -182,3 +182,62 @@ fn names_never_matter() {
         );
     }
 }
+
+/// Spine, limb pairs (in order, each as a set: sides follow the travel direction) and
+/// appendages, by joint index.
+type Parts = (Vec<usize>, Vec<(usize, [usize; 2])>, Vec<(usize, usize)>);
+
+fn parts(clip: &Clip) -> Parts {
+    use motion_analogies::core::correspondence::structure::BodyStructure;
+    let (c, a) = Character::from_example(clip, 30.0).unwrap();
+    let s = BodyStructure::new(&c, &a.markers);
+    let pairs = s
+        .limb_pairs
+        .iter()
+        .map(|&(idx, [x, y])| (s.spine[idx], [x.min(y), x.max(y)]))
+        .collect();
+    let appendages = s
+        .appendages
+        .iter()
+        .map(|&(idx, j)| (s.spine[idx], j))
+        .collect();
+    (s.spine, pairs, appendages)
+}
+
+#[test]
+fn every_take_of_a_rig_has_the_same_body_parts() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let mut rigs: Vec<(String, Vec<Clip>)> = rigs(&mocap)
+        .iter()
+        .map(|path| {
+            let (_, animations) =
+                load_clip_with_animations(path, &ImportOptions::default()).unwrap();
+            let clips = animations.iter().map(|a| load(path, Some(a))).collect();
+            (path.display().to_string(), clips)
+        })
+        .collect();
+    let dog = |f: &str| load(&mocap.join("quadruped").join(f), None);
+    rigs.push((
+        "MANN dog".into(),
+        vec![
+            dog("dog_mann_D1_007_KAN01_001_walk.bvh").trimmed_secs(1.6, 9.4),
+            dog("dog_mann_D1_009_KAN01_002_trot.bvh"),
+            dog("dog_mann_D1_010_KAN01_004_canter.bvh"),
+        ],
+    ));
+    for (name, clips) in &rigs {
+        let first = parts(&clips[0]);
+        assert!(first.1.len() >= 2, "{name}: {first:?}");
+        for clip in &clips[1..] {
+            assert_eq!(
+                parts(clip),
+                first,
+                "{name}: {} vs {}",
+                clip.name,
+                clips[0].name
+            );
+        }
+    }
+}

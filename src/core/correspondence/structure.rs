@@ -17,8 +17,8 @@
 //!    longest pair (ears, eyes), belong to the spine.
 //! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
 //!    then arms at the chest; a dog's hind legs, then front legs), then from back to
-//!    front. B's k-th pair is matched to A's k-th pair, side to side (same sign of
-//!    lateral position).
+//!    front along the rest-pose spine (a cow's four legs hang from one joint). B's k-th
+//!    pair is matched to A's k-th pair, side to side (same sign of lateral position).
 //! 3. Each marker gets an arc coordinate along its chain, between mean positions (the
 //!    spine is measured piecewise between limb attachments, so necks match necks; arcs
 //!    only choose among markers of chains already matched); a B marker takes the
@@ -45,6 +45,13 @@ pub const MAX_PAIR_ASYMMETRY: f64 = 1.0;
 /// Two subtrees are rest-pose mirror images when reflecting one lands within this
 /// share of the branch length of the other.
 pub const MAX_MIRROR_ERROR: f64 = 0.15;
+/// Weight of the mean-pose asymmetry (capped at 1) against the rest-pose mirror error
+/// when ranking candidate pairs: a tie-break (measured on the Quaternius cow: left and
+/// right legs mirror to 1e-7, a front and a hind leg to 0.04).
+pub const MIRROR_TIE: f64 = 0.01;
+/// Central branches whose far ends' rest heights differ by less than this (in h) are
+/// ranked by the mean pose instead.
+pub const SPINE_HEIGHT_TIE_H: f64 = 0.1;
 /// Pairs shorter than this share of the longest pair are part of the spine (ears).
 pub const MIN_PAIR_SHARE: f64 = 0.5;
 
@@ -101,6 +108,11 @@ struct Tree {
     front: Vec<f64>,
     /// Rest-pose positions in h, when the rest pose is not degenerate.
     rest: Option<Vec<DVec3>>,
+    /// Rest position (mean position without a rest pose) of the end of each subtree's
+    /// longest rest path.
+    end: Vec<DVec3>,
+    /// Rest position (mean position without a rest pose) of each joint.
+    own: Vec<DVec3>,
 }
 
 /// Mean travel-frame position (in h) of every joint with a joint or end-site marker.
@@ -169,13 +181,18 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
     }
     let mut size = vec![1usize; n];
     let mut reach = vec![0.0f64; n];
+    let mut end: Vec<DVec3> = shape.clone();
+    let own = shape.clone();
     let mut front: Vec<f64> = position.iter().map(|p| p.y + p.z).collect();
     let mut mean_reach = vec![0.0f64; n];
     let parent: Vec<usize> = (0..n).map(|j| sk.joints[j].parent.unwrap_or(j)).collect();
     for j in (0..n).rev() {
         for &c in &children[j] {
             size[j] += size[c];
-            reach[j] = reach[j].max(reach[c] + length[c]);
+            if reach[c] + length[c] > reach[j] {
+                reach[j] = reach[c] + length[c];
+                end[j] = end[c];
+            }
             mean_reach[j] = mean_reach[j].max(mean_reach[c] + (position[c] - position[j]).length());
             front[j] = front[j].max(front[c]);
         }
@@ -190,6 +207,8 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         mean_reach,
         front,
         rest,
+        end,
+        own,
     }
 }
 
@@ -198,28 +217,24 @@ fn branch_length(t: &Tree, child: usize) -> f64 {
     t.length[child] + t.reach[child]
 }
 
-/// Mean position of a subtree.
+/// Mean position of a subtree in the mean pose.
 fn centroid(t: &Tree, root: usize) -> DVec3 {
-    let joints = subtree(t, root);
-    joints.iter().map(|&j| t.position[j]).sum::<DVec3>() / joints.len() as f64
+    centroid_of(&t.position, t, root)
 }
 
-/// Whether two subtrees of the same topology are mirror images in the rest pose: one
-/// reflected across the plane bisecting their centroids lands on the other, joint by
-/// joint, within `MAX_MIRROR_ERROR` of the branch length.
-fn rest_mirror(t: &Tree, a: usize, b: usize) -> bool {
-    let Some(rest) = &t.rest else {
-        return false;
-    };
+/// How far two subtrees of the same topology are from mirror images in the rest pose:
+/// the largest distance, as a share of the branch length, between a joint of one
+/// reflected across the plane bisecting their centroids and its counterpart in the
+/// other (`None` without a rest pose or with different topologies).
+fn rest_mirror_error(t: &Tree, a: usize, b: usize) -> Option<f64> {
+    let rest = t.rest.as_ref()?;
     let (ja, jb) = (subtree(t, a), subtree(t, b));
     if ja.len() != jb.len() {
-        return false;
+        return None;
     }
     let centroid = |js: &[usize]| js.iter().map(|&j| rest[j]).sum::<DVec3>() / js.len() as f64;
     let (ca, cb) = (centroid(&ja), centroid(&jb));
-    let Some(normal) = (ca - cb).try_normalize() else {
-        return false;
-    };
+    let normal = (ca - cb).try_normalize()?;
     let mid = 0.5 * (ca + cb);
     let error = ja
         .iter()
@@ -230,7 +245,8 @@ fn rest_mirror(t: &Tree, a: usize, b: usize) -> bool {
             (mirrored - rest[y]).length()
         })
         .fold(0.0, f64::max);
-    error <= MAX_MIRROR_ERROR * branch_length(t, a).max(branch_length(t, b))
+    let length = branch_length(t, a).max(branch_length(t, b));
+    (length > 1e-12).then(|| error / length)
 }
 
 /// Mirrored pairs among the children `kids` of `parent`: alike subtrees (the rest
@@ -251,10 +267,18 @@ fn find_pairs(t: &Tree, parent: usize, kids: &[usize]) -> Vec<[usize; 2]> {
             let asymmetry = (ca.x + cb.x - 2.0 * t.position[parent].x).abs()
                 + (ca.y - cb.y).abs()
                 + (ca.z - cb.z).abs();
-            let mirrored = || asymmetry < MAX_PAIR_ASYMMETRY * separation || rest_mirror(t, ka, kb);
-            if alike && separation > 1e-9 && mirrored() {
+            if !alike || separation <= 1e-9 {
+                continue;
+            }
+            let cost = asymmetry / separation;
+            let mirror = rest_mirror_error(t, ka, kb).filter(|&e| e <= MAX_MIRROR_ERROR);
+            if cost < MAX_PAIR_ASYMMETRY || mirror.is_some() {
                 let pair = if ca.x < cb.x { [ka, kb] } else { [kb, ka] };
-                candidates.push((asymmetry / separation, pair));
+                // The rest pose ranks first: left and right limbs are exact mirrors, a
+                // front and a hind leg only nearly; the mean pose breaks the ties (a
+                // star's legs) and ranks pairs without a rest pose.
+                let rank = mirror.unwrap_or(MAX_MIRROR_ERROR) + MIRROR_TIE * cost.min(1.0);
+                candidates.push((rank, pair));
             }
         }
     }
@@ -319,6 +343,34 @@ fn branch_arcs(
     }
 }
 
+/// Which central child of `cur` continues the spine: the one leading to more limb
+/// pairs; among those, of the ones whose far ends sit highest in the rest pose (within
+/// `SPINE_HEIGHT_TIE_H`: a head above a tail), the one whose far end lies furthest from
+/// `cur` (a head beyond a belly bone); then the one reaching furthest forward and up in
+/// the mean pose; then the largest.
+fn spine_continuation(t: &Tree, cur: usize, central: &[usize], below: &[usize]) -> Option<usize> {
+    let most = central.iter().map(|&c| below[c]).max()?;
+    let leading: Vec<usize> = central
+        .iter()
+        .copied()
+        .filter(|&c| below[c] == most)
+        .collect();
+    let highest = leading
+        .iter()
+        .map(|&c| t.end[c].y)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let distance = |c: usize| (t.end[c] - t.own[cur]).length();
+    leading
+        .into_iter()
+        .filter(|&c| t.end[c].y >= highest - SPINE_HEIGHT_TIE_H)
+        .max_by(|&a, &b| {
+            distance(a)
+                .total_cmp(&distance(b))
+                .then(t.front[a].total_cmp(&t.front[b]))
+                .then(t.size[a].cmp(&t.size[b]))
+        })
+}
+
 impl BodyStructure {
     pub fn new(character: &Character, markers: &DMatrix<f64>) -> BodyStructure {
         let t = tree(character, markers);
@@ -345,12 +397,7 @@ impl BodyStructure {
                 .copied()
                 .filter(|c| !found.iter().any(|p| p.contains(c)))
                 .collect();
-            let next = central.iter().copied().max_by(|&a, &b| {
-                below[a]
-                    .cmp(&below[b])
-                    .then(t.front[a].total_cmp(&t.front[b]))
-                    .then(t.size[a].cmp(&t.size[b]))
-            });
+            let next = spine_continuation(&t, cur, &central, &below);
             for &c in central.iter().filter(|&&c| Some(c) != next) {
                 if branch_length(&t, c) >= MIN_LIMB_LENGTH_H {
                     appendages.push((idx, c));
@@ -375,9 +422,13 @@ impl BodyStructure {
         for (idx, p) in minor {
             small.extend(p.iter().map(|&c| (c, idx)));
         }
+        let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
-            a.0.cmp(&b.0)
-                .then(forward(&t, a.1).total_cmp(&forward(&t, b.1)))
+            let (fa, fb) = (
+                forward(&t, spine[a.0], a.1, head),
+                forward(&t, spine[b.0], b.1, head),
+            );
+            a.0.cmp(&b.0).then(fa.total_cmp(&fb))
         });
         let mut parts: Vec<Option<Part>> = vec![None; n];
         let mut arcs: Vec<Option<f64>> = vec![None; n];
@@ -422,8 +473,32 @@ impl BodyStructure {
     }
 }
 
-fn forward(t: &Tree, pair: [usize; 2]) -> f64 {
-    0.5 * (t.position[pair[0]].z + t.position[pair[1]].z)
+/// The rest-pose direction from the body root to the spine's end (towards the head),
+/// when the spine has more than its root.
+fn spine_direction(t: &Tree, spine: &[usize]) -> Option<DVec3> {
+    let (&first, &last) = (spine.first()?, spine.last()?);
+    (first != last)
+        .then(|| (t.own[last] - t.own[first]).try_normalize())
+        .flatten()
+}
+
+/// How far forward a pair attached at `attach` sits: along the rest-pose direction of
+/// the spine towards the head (pairs attached at one joint, like a cow's four legs,
+/// keep their order whatever the take), else along the travel direction of the mean
+/// pose.
+fn forward(t: &Tree, attach: usize, pair: [usize; 2], head: Option<DVec3>) -> f64 {
+    match head {
+        Some(direction) => {
+            let centre = 0.5 * (centroid_of(&t.own, t, pair[0]) + centroid_of(&t.own, t, pair[1]));
+            (centre - t.own[attach]).dot(direction)
+        }
+        None => 0.5 * (t.position[pair[0]].z + t.position[pair[1]].z),
+    }
+}
+
+fn centroid_of(positions: &[DVec3], t: &Tree, root: usize) -> DVec3 {
+    let joints = subtree(t, root);
+    joints.iter().map(|&j| positions[j]).sum::<DVec3>() / joints.len() as f64
 }
 
 fn pair_length(t: &Tree, pair: [usize; 2]) -> f64 {
