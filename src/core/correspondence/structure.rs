@@ -9,12 +9,15 @@
 //! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
 //!    alike (joint counts within one, rest lengths within 20 %) and mirror images in the
 //!    rest pose (or sit mirrored left and right of the travel direction in the mean
-//!    pose) form a *limb pair*, the most symmetric in the mean pose first and the one
-//!    left of the travel direction on side −1; of the remaining (central)
-//!    children the one leading to more limb pairs continues the spine (then the one
-//!    reaching furthest forward and up, then the largest), the others are *appendages*
-//!    (a tail). Branches shorter than 0.15 h, and pairs less than half as long as the
-//!    longest pair (ears, eyes), belong to the spine.
+//!    pose) form a *limb pair*, the closest rest-pose mirrors first (left and right
+//!    legs before a front and a hind one), the mean pose's symmetry breaking ties, and
+//!    the one left of the travel direction on side −1 (sides follow the travel
+//!    direction); of the remaining (central) children the one leading to more limb
+//!    pairs continues the spine, then the one whose far end sits highest in the rest
+//!    pose (a head above a tail), then furthest (a head beyond a belly bone), then
+//!    the one reaching furthest forward and up in the mean pose, then the largest; the
+//!    others are *appendages* (a tail). Branches shorter than 0.15 h, and pairs less
+//!    than half as long as the longest pair (ears, eyes), belong to the spine.
 //! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
 //!    then arms at the chest; a dog's hind legs, then front legs), then from back to
 //!    front along the rest-pose spine (a cow's four legs hang from one joint). B's k-th
