@@ -1,17 +1,30 @@
 //! Structural correspondence, the default mode. The eigenvector modes confuse limbs
 //! and sides (ALGORITHM.md §8: 18 % right from one human skeleton to another, 25 % to
 //! the dog) because a walk's leading component swings every limb. Here the body parts
-//! come first, from topology and travel-frame geometry only (never from names):
+//! come first, from topology and rest-pose bone lengths (never from names); the clip's
+//! mean pose in the travel frame only says which side is left, which end is forward,
+//! and breaks ties, so that every take of one rig gets the same parts (a canter's
+//! lopsided mean pose must not turn a front leg into the spine, nor a tail into a leg):
 //!
-//! 1. From the body root, follow the *spine*: at each joint, children whose subtrees sit
-//!    mirrored left and right of the travel direction form a *limb pair*; of the
-//!    remaining (central) children the largest subtree continues the spine, the others
-//!    are *appendages* (a tail). Branches shorter than 0.15 h belong to the spine.
+//! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
+//!    alike (joint counts within one, rest lengths within 20 %) and mirror images in the
+//!    rest pose (or sit mirrored left and right of the travel direction in the mean
+//!    pose) form a *limb pair*, the closest rest-pose mirrors first (left and right
+//!    legs before a front and a hind one), the mean pose's symmetry breaking ties, and
+//!    the one left of the travel direction on side −1 (sides follow the travel
+//!    direction); of the remaining (central) children the one leading to more limb
+//!    pairs continues the spine, then the one whose far end sits highest in the rest
+//!    pose (a head above a tail), then furthest (a head beyond a belly bone), then
+//!    the one reaching furthest forward and up in the mean pose, then the largest; the
+//!    others are *appendages* (a tail). Branches shorter than 0.15 h, and pairs less
+//!    than half as long as the longest pair (ears, eyes), belong to the spine.
 //! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
-//!    then arms at the chest; a dog's hind legs, then front legs). B's k-th pair is
-//!    matched to A's k-th pair, side to side (same sign of lateral position).
-//! 3. Each marker gets an arc coordinate along its chain (the spine is measured
-//!    piecewise between limb attachments, so necks match necks); a B marker takes the
+//!    then arms at the chest; a dog's hind legs, then front legs), then from back to
+//!    front along the rest-pose spine (a cow's four legs hang from one joint). B's k-th
+//!    pair is matched to A's k-th pair, side to side (same sign of lateral position).
+//! 3. Each marker gets an arc coordinate along its chain, between mean positions (the
+//!    spine is measured piecewise between limb attachments, so necks match necks; arcs
+//!    only choose among markers of chains already matched); a B marker takes the
 //!    moving A marker of the matched chain nearest in arc coordinate.
 //! 4. The score is how alike the two markers move: the cosine similarity of their 3×3
 //!    displacement covariances (1 = same directions and proportions). The sign is +1:
@@ -27,6 +40,23 @@ use nalgebra::{DMatrix, Matrix3};
 
 /// Branches shorter than this (in h) are part of the spine (eyes, small fingers).
 pub const MIN_LIMB_LENGTH_H: f64 = 0.15;
+/// Two branches are alike when their rest lengths differ by at most this share.
+pub const PAIR_LENGTH_TOLERANCE: f64 = 0.2;
+/// A mirrored pair's asymmetry (lateral offset of its midpoint, fore-aft and height
+/// differences) must stay below this share of its lateral separation.
+pub const MAX_PAIR_ASYMMETRY: f64 = 1.0;
+/// Two subtrees are rest-pose mirror images when reflecting one lands within this
+/// share of the branch length of the other.
+pub const MAX_MIRROR_ERROR: f64 = 0.15;
+/// Weight of the mean-pose asymmetry (capped at 1) against the rest-pose mirror error
+/// when ranking candidate pairs: a tie-break (measured on the Quaternius cow: left and
+/// right legs mirror to 1e-7, a front and a hind leg to 0.04).
+pub const MIRROR_TIE: f64 = 0.01;
+/// Central branches whose far ends' rest heights differ by less than this (in h) are
+/// ranked by the mean pose instead.
+pub const SPINE_HEIGHT_TIE_H: f64 = 0.1;
+/// Pairs shorter than this share of the longest pair are part of the spine (ears).
+pub const MIN_PAIR_SHARE: f64 = 0.5;
 
 /// Which chain a marker belongs to and where along it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,13 +99,28 @@ struct Tree {
     children: Vec<Vec<usize>>,
     position: Vec<DVec3>,
     size: Vec<usize>,
-    lateral: Vec<f64>,
+    /// Longest rest-pose path from each joint down to a leaf, in h.
     reach: Vec<f64>,
+    /// Rest-pose length of each joint's bone from its parent, in h.
+    length: Vec<f64>,
+    /// Each joint's parent (itself for a root).
+    parent: Vec<usize>,
+    /// Longest path down to a leaf between mean positions, for arc coordinates.
+    mean_reach: Vec<f64>,
+    /// Highest forward + up coordinate over each subtree.
+    front: Vec<f64>,
+    /// Rest-pose positions in h, when the rest pose is not degenerate.
+    rest: Option<Vec<DVec3>>,
+    /// Rest position (mean position without a rest pose) of the end of each subtree's
+    /// longest rest path.
+    end: Vec<DVec3>,
+    /// Rest position (mean position without a rest pose) of each joint.
+    own: Vec<DVec3>,
 }
 
-fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
-    let sk = &character.skeleton;
-    let n = sk.len();
+/// Mean travel-frame position (in h) of every joint with a joint or end-site marker.
+fn mean_positions(character: &Character, markers: &DMatrix<f64>) -> (Vec<DVec3>, Vec<bool>) {
+    let n = character.skeleton.len();
     let mean = markers.column_mean();
     let mut position = vec![DVec3::ZERO; n];
     let mut known = vec![false; n];
@@ -85,6 +130,33 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             known[m.joint] = true;
         }
     }
+    (position, known)
+}
+
+/// Rest-pose joint positions in h (world frame of the rest pose): take-invariant,
+/// unlike mean positions (a swinging limb's mean joints sit closer together than its
+/// bones). `None` when the rest pose is degenerate (all offsets zero, the clip's
+/// translations carrying the shape).
+fn rest_positions(character: &Character, mean: &[DVec3], known: &[bool]) -> Option<Vec<DVec3>> {
+    let sk = &character.skeleton;
+    let world = sk.world_transforms(&sk.rest_pose());
+    let h = character.example_scale;
+    let bone = |p: &[DVec3], j: usize| sk.joints[j].parent.map_or(0.0, |q| (p[j] - p[q]).length());
+    let rest: Vec<DVec3> = world.iter().map(|w| w.position / h).collect();
+    let body: Vec<usize> = (0..sk.len())
+        .filter(|&j| {
+            known[j] && j != character.body_root && sk.is_descendant(j, character.body_root)
+        })
+        .collect();
+    let rest_total: f64 = body.iter().map(|&j| bone(&rest, j)).sum();
+    let mean_total: f64 = body.iter().map(|&j| bone(mean, j)).sum();
+    (rest_total.is_finite() && rest_total >= 0.1 * mean_total).then_some(rest)
+}
+
+fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
+    let sk = &character.skeleton;
+    let n = sk.len();
+    let (mut position, known) = mean_positions(character, markers);
     for j in 0..n {
         if !known[j] {
             if let Some(p) = sk.joints[j].parent {
@@ -92,6 +164,15 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             }
         }
     }
+    let rest = rest_positions(character, &position, &known);
+    let shape = rest.as_ref().unwrap_or(&position);
+    let length: Vec<f64> = (0..n)
+        .map(|j| {
+            sk.joints[j]
+                .parent
+                .map_or(0.0, |p| (shape[j] - shape[p]).length())
+        })
+        .collect();
     let in_body = |j: usize| sk.is_descendant(j, character.body_root);
     let mut children = vec![Vec::new(); n];
     for (j, joint) in sk.joints.iter().enumerate() {
@@ -102,48 +183,130 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         }
     }
     let mut size = vec![1usize; n];
-    let mut lateral_sum: Vec<f64> = position.iter().map(|p| p.x).collect();
     let mut reach = vec![0.0f64; n];
+    let mut end: Vec<DVec3> = shape.clone();
+    let own = shape.clone();
+    let mut front: Vec<f64> = position.iter().map(|p| p.y + p.z).collect();
+    let mut mean_reach = vec![0.0f64; n];
+    let parent: Vec<usize> = (0..n).map(|j| sk.joints[j].parent.unwrap_or(j)).collect();
     for j in (0..n).rev() {
         for &c in &children[j] {
             size[j] += size[c];
-            lateral_sum[j] += lateral_sum[c];
-            reach[j] = reach[j].max(reach[c] + (position[c] - position[j]).length());
+            if reach[c] + length[c] > reach[j] {
+                reach[j] = reach[c] + length[c];
+                end[j] = end[c];
+            }
+            mean_reach[j] = mean_reach[j].max(mean_reach[c] + (position[c] - position[j]).length());
+            front[j] = front[j].max(front[c]);
         }
     }
-    let lateral = (0..n).map(|j| lateral_sum[j] / size[j] as f64).collect();
     Tree {
         children,
         position,
         size,
-        lateral,
         reach,
+        length,
+        parent,
+        mean_reach,
+        front,
+        rest,
+        end,
+        own,
     }
 }
 
-/// Mirrored pairs among `kids`: opposite lateral sides, similar size, near-symmetric.
-fn find_pairs(t: &Tree, kids: &[usize]) -> Vec<[usize; 2]> {
-    let mut used = vec![false; kids.len()];
-    let mut pairs = Vec::new();
+/// Rest length of the branch from `child`'s parent through `child` to its farthest leaf.
+fn branch_length(t: &Tree, child: usize) -> f64 {
+    t.length[child] + t.reach[child]
+}
+
+/// Mean position of a subtree in the mean pose.
+fn centroid(t: &Tree, root: usize) -> DVec3 {
+    centroid_of(&t.position, t, root)
+}
+
+/// How far two subtrees of the same topology are from mirror images in the rest pose:
+/// the largest distance, as a share of the branch length, between a joint of one
+/// reflected across the plane bisecting their centroids and its counterpart in the
+/// other (`None` without a rest pose or with different topologies).
+fn rest_mirror_error(t: &Tree, a: usize, b: usize) -> Option<f64> {
+    let rest = t.rest.as_ref()?;
+    let (ja, jb) = (subtree(t, a), subtree(t, b));
+    if ja.len() != jb.len() {
+        return None;
+    }
+    let centroid = |js: &[usize]| js.iter().map(|&j| rest[j]).sum::<DVec3>() / js.len() as f64;
+    let (ca, cb) = (centroid(&ja), centroid(&jb));
+    let normal = (ca - cb).try_normalize()?;
+    let mid = 0.5 * (ca + cb);
+    let error = ja
+        .iter()
+        .zip(&jb)
+        .map(|(&x, &y)| {
+            let p = rest[x];
+            let mirrored = p - 2.0 * (p - mid).dot(normal) * normal;
+            (mirrored - rest[y]).length()
+        })
+        .fold(0.0, f64::max);
+    let length = branch_length(t, a).max(branch_length(t, b));
+    (length > 1e-12).then(|| error / length)
+}
+
+/// Mirrored pairs among the children `kids` of `parent`: alike subtrees (the rest
+/// pose and topology decide which can pair) that are mirror images in the rest pose or
+/// sit mirrored left and right in the clip's mean pose; the most symmetric in the mean
+/// pose first (the motion breaks ties, e.g. among the eight alike legs of a spider, and
+/// says which is left).
+fn find_pairs(t: &Tree, parent: usize, kids: &[usize]) -> Vec<[usize; 2]> {
+    let mut candidates = Vec::new();
     for a in 0..kids.len() {
         for b in a + 1..kids.len() {
-            if used[a] || used[b] {
+            let (ka, kb) = (kids[a], kids[b]);
+            let (la, lb) = (branch_length(t, ka), branch_length(t, kb));
+            let alike = t.size[ka].abs_diff(t.size[kb]) <= 1
+                && (la - lb).abs() <= PAIR_LENGTH_TOLERANCE * la.max(lb);
+            let (ca, cb) = (centroid(t, ka), centroid(t, kb));
+            let separation = (ca.x - cb.x).abs();
+            let asymmetry = (ca.x + cb.x - 2.0 * t.position[parent].x).abs()
+                + (ca.y - cb.y).abs()
+                + (ca.z - cb.z).abs();
+            if !alike || separation <= 1e-9 {
                 continue;
             }
-            let (xa, xb) = (t.lateral[kids[a]], t.lateral[kids[b]]);
-            let similar_size = t.size[kids[a]].abs_diff(t.size[kids[b]]) <= 1;
-            if similar_size && xa * xb < 0.0 && (xa + xb).abs() < 0.5 * (xa - xb).abs() {
-                used[a] = true;
-                used[b] = true;
-                pairs.push(if xa < 0.0 {
-                    [kids[a], kids[b]]
-                } else {
-                    [kids[b], kids[a]]
-                });
+            let cost = asymmetry / separation;
+            let mirror = rest_mirror_error(t, ka, kb).filter(|&e| e <= MAX_MIRROR_ERROR);
+            if cost < MAX_PAIR_ASYMMETRY || mirror.is_some() {
+                let pair = if ca.x < cb.x { [ka, kb] } else { [kb, ka] };
+                // The rest pose ranks first: left and right limbs are exact mirrors, a
+                // front and a hind leg only nearly; the mean pose breaks the ties (a
+                // star's legs) and ranks pairs without a rest pose.
+                let rank = mirror.unwrap_or(MAX_MIRROR_ERROR) + MIRROR_TIE * cost.min(1.0);
+                candidates.push((rank, pair));
             }
         }
     }
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut used: Vec<usize> = Vec::new();
+    let mut pairs = Vec::new();
+    for (_, pair) in candidates {
+        if !used.contains(&pair[0]) && !used.contains(&pair[1]) {
+            used.extend(pair);
+            pairs.push(pair);
+        }
+    }
     pairs
+}
+
+/// Limb pairs anywhere below each joint (for choosing the spine's continuation).
+fn pairs_below(t: &Tree, n: usize) -> Vec<usize> {
+    let mut below = vec![0usize; n];
+    for j in (0..n).rev() {
+        below[j] += find_pairs(t, j, &t.children[j]).len();
+        for &c in &t.children[j] {
+            below[j] += below[c];
+        }
+    }
+    below
 }
 
 fn subtree(t: &Tree, root: usize) -> Vec<usize> {
@@ -156,17 +319,19 @@ fn subtree(t: &Tree, root: usize) -> Vec<usize> {
     out
 }
 
-/// Arc coordinate of every joint of a branch hanging off `attach`, in [0, 1].
+/// Arc coordinate of every joint of the branch starting at `first`, in [0, 1], along
+/// mean positions (measured: rest-pose arcs pick other A markers along the same chains
+/// and raised the ground-truth transfer error from 0.0332 to 0.0350 h).
 fn branch_arcs(
     t: &Tree,
-    attach: usize,
     first: usize,
     arcs: &mut [Option<f64>],
     make: impl Fn(f64) -> Part,
     parts: &mut [Option<Part>],
 ) {
-    let total = (t.position[first] - t.position[attach]).length() + t.reach[first];
-    let mut stack = vec![(first, (t.position[first] - t.position[attach]).length())];
+    let bone = |j: usize| (t.position[j] - t.position[t.parent[j]]).length();
+    let total = bone(first) + t.mean_reach[first];
+    let mut stack = vec![(first, bone(first))];
     while let Some((j, d)) = stack.pop() {
         let s = if total > 1e-12 {
             (d / total).min(1.0)
@@ -176,15 +341,44 @@ fn branch_arcs(
         arcs[j] = Some(s);
         parts[j] = Some(make(s));
         for &c in &t.children[j] {
-            stack.push((c, d + (t.position[c] - t.position[j]).length()));
+            stack.push((c, d + bone(c)));
         }
     }
+}
+
+/// Which central child of `cur` continues the spine: the one leading to more limb
+/// pairs; among those, of the ones whose far ends sit highest in the rest pose (within
+/// `SPINE_HEIGHT_TIE_H`: a head above a tail), the one whose far end lies furthest from
+/// `cur` (a head beyond a belly bone); then the one reaching furthest forward and up in
+/// the mean pose; then the largest.
+fn spine_continuation(t: &Tree, cur: usize, central: &[usize], below: &[usize]) -> Option<usize> {
+    let most = central.iter().map(|&c| below[c]).max()?;
+    let leading: Vec<usize> = central
+        .iter()
+        .copied()
+        .filter(|&c| below[c] == most)
+        .collect();
+    let highest = leading
+        .iter()
+        .map(|&c| t.end[c].y)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let distance = |c: usize| (t.end[c] - t.own[cur]).length();
+    leading
+        .into_iter()
+        .filter(|&c| t.end[c].y >= highest - SPINE_HEIGHT_TIE_H)
+        .max_by(|&a, &b| {
+            distance(a)
+                .total_cmp(&distance(b))
+                .then(t.front[a].total_cmp(&t.front[b]))
+                .then(t.size[a].cmp(&t.size[b]))
+        })
 }
 
 impl BodyStructure {
     pub fn new(character: &Character, markers: &DMatrix<f64>) -> BodyStructure {
         let t = tree(character, markers);
         let n = character.skeleton.len();
+        let below = pairs_below(&t, n);
         let mut spine = vec![character.body_root];
         let mut pairs: Vec<(usize, [usize; 2])> = Vec::new();
         let mut appendages = Vec::new();
@@ -193,10 +387,9 @@ impl BodyStructure {
             let cur = *spine.last().unwrap();
             let idx = spine.len() - 1;
             let kids = &t.children[cur];
-            let found = find_pairs(&t, kids);
-            let length = |c: usize| (t.position[c] - t.position[cur]).length() + t.reach[c];
+            let found = find_pairs(&t, cur, kids);
             for p in &found {
-                if length(p[0]).max(length(p[1])) >= MIN_LIMB_LENGTH_H {
+                if branch_length(&t, p[0]).max(branch_length(&t, p[1])) >= MIN_LIMB_LENGTH_H {
                     pairs.push((idx, *p));
                 } else {
                     small.extend(p.iter().map(|&c| (c, idx)));
@@ -207,12 +400,9 @@ impl BodyStructure {
                 .copied()
                 .filter(|c| !found.iter().any(|p| p.contains(c)))
                 .collect();
-            let next = central
-                .iter()
-                .copied()
-                .max_by_key(|&c| (t.size[c], (t.reach[c] * 1e6) as i64));
+            let next = spine_continuation(&t, cur, &central, &below);
             for &c in central.iter().filter(|&&c| Some(c) != next) {
-                if length(c) >= MIN_LIMB_LENGTH_H {
+                if branch_length(&t, c) >= MIN_LIMB_LENGTH_H {
                     appendages.push((idx, c));
                 } else {
                     small.push((c, idx));
@@ -223,9 +413,25 @@ impl BodyStructure {
                 None => break,
             }
         }
+        // Pairs much shorter than the longest (ears beside the head) are spine detail.
+        let longest = pairs
+            .iter()
+            .map(|(_, p)| pair_length(&t, *p))
+            .fold(0.0, f64::max);
+        let (major, minor): (Vec<_>, Vec<_>) = pairs
+            .into_iter()
+            .partition(|(_, p)| pair_length(&t, *p) >= MIN_PAIR_SHARE * longest);
+        let mut pairs = major;
+        for (idx, p) in minor {
+            small.extend(p.iter().map(|&c| (c, idx)));
+        }
+        let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
-            a.0.cmp(&b.0)
-                .then(forward(&t, a.1).total_cmp(&forward(&t, b.1)))
+            let (fa, fb) = (
+                forward(&t, spine[a.0], a.1, head),
+                forward(&t, spine[b.0], b.1, head),
+            );
+            a.0.cmp(&b.0).then(fa.total_cmp(&fb))
         });
         let mut parts: Vec<Option<Part>> = vec![None; n];
         let mut arcs: Vec<Option<f64>> = vec![None; n];
@@ -234,12 +440,11 @@ impl BodyStructure {
             parts[j] = Some(Part::Spine { s: spine_s[k] });
             arcs[j] = Some(spine_s[k]);
         }
-        for (pair, (idx, joints)) in pairs.iter().enumerate() {
+        for (pair, (_, joints)) in pairs.iter().enumerate() {
             for (side_k, &first) in joints.iter().enumerate() {
                 let side = if side_k == 0 { -1 } else { 1 };
                 branch_arcs(
                     &t,
-                    spine[*idx],
                     first,
                     &mut arcs,
                     |s| Part::Limb { pair, side, s },
@@ -247,10 +452,9 @@ impl BodyStructure {
                 );
             }
         }
-        for (index, &(idx, first)) in appendages.iter().enumerate() {
+        for (index, &(_, first)) in appendages.iter().enumerate() {
             branch_arcs(
                 &t,
-                spine[idx],
                 first,
                 &mut arcs,
                 |s| Part::Appendage { index, s },
@@ -272,8 +476,36 @@ impl BodyStructure {
     }
 }
 
-fn forward(t: &Tree, pair: [usize; 2]) -> f64 {
-    0.5 * (t.position[pair[0]].z + t.position[pair[1]].z)
+/// The rest-pose direction from the body root to the spine's end (towards the head),
+/// when the spine has more than its root.
+fn spine_direction(t: &Tree, spine: &[usize]) -> Option<DVec3> {
+    let (&first, &last) = (spine.first()?, spine.last()?);
+    (first != last)
+        .then(|| (t.own[last] - t.own[first]).try_normalize())
+        .flatten()
+}
+
+/// How far forward a pair attached at `attach` sits: along the rest-pose direction of
+/// the spine towards the head (pairs attached at one joint, like a cow's four legs,
+/// keep their order whatever the take), else along the travel direction of the mean
+/// pose.
+fn forward(t: &Tree, attach: usize, pair: [usize; 2], head: Option<DVec3>) -> f64 {
+    match head {
+        Some(direction) => {
+            let centre = 0.5 * (centroid_of(&t.own, t, pair[0]) + centroid_of(&t.own, t, pair[1]));
+            (centre - t.own[attach]).dot(direction)
+        }
+        None => 0.5 * (t.position[pair[0]].z + t.position[pair[1]].z),
+    }
+}
+
+fn centroid_of(positions: &[DVec3], t: &Tree, root: usize) -> DVec3 {
+    let joints = subtree(t, root);
+    joints.iter().map(|&j| positions[j]).sum::<DVec3>() / joints.len() as f64
+}
+
+fn pair_length(t: &Tree, pair: [usize; 2]) -> f64 {
+    branch_length(t, pair[0]).max(branch_length(t, pair[1]))
 }
 
 /// Spine arc coordinates, piecewise linear between limb attachments, in [0, 1].
