@@ -18,8 +18,12 @@ impl Drop for Killed {
     }
 }
 
+/// Each test of this file gets a display of its own (they run in parallel).
+static DISPLAYS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+
 fn xvfb() -> Option<(Killed, String)> {
-    let display = format!(":{}", 40 + std::process::id() % 40);
+    let n = DISPLAYS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let display = format!(":{}", 40 + (std::process::id() % 20) * 2 + n);
     let child = Command::new("Xvfb")
         .args([display.as_str(), "-screen", "0", "1400x900x24"])
         .stdout(Stdio::null())

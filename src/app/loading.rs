@@ -18,6 +18,8 @@ pub struct LoadedClip {
     /// Body scale in metres (for the slot card and viewport spacing).
     pub body_scale_m: f64,
     pub dofs: usize,
+    /// What unit the file was read in, and why.
+    pub units: String,
     /// How the clip walks (speed, stride period), for the card.
     pub gait: Option<crate::core::locomotion::gait::Gait>,
 }
@@ -34,7 +36,14 @@ impl LoadedClip {
             );
             crate::core::locomotion::gait::measure(&a, &character.markers, &feet)
         });
+        let units = match &source.origin {
+            super::session::ClipOrigin::File { path } => {
+                crate::core::import::describe_units(path, &clip, source.metres_per_unit)
+            }
+            _ => "centimetres (the demo's own characters)".into(),
+        };
         LoadedClip {
+            units,
             gait,
             body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
             dofs: character.dof_count(),

@@ -587,7 +587,13 @@ impl App {
 impl eframe::App for App {
     fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
         if TERMINATE.load(std::sync::atomic::Ordering::SeqCst) {
-            eprintln!("app: closing on a termination signal");
+            if !CLOSING.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                eprintln!("app: closing on a termination signal");
+                // Ended here, not only in `on_exit`: no frame after this one may write
+                // an autosave that would then be offered as lost.
+                self.shutdown();
+                self.autosave = None;
+            }
             ui.ctx()
                 .send_viewport_cmd(eframe::egui::ViewportCommand::Close);
         }
@@ -603,6 +609,7 @@ impl eframe::App for App {
 /// Set by SIGTERM or SIGINT: the window closes as if the user closed it, so the run
 /// ends cleanly and leaves no autosave to be offered as lost.
 static TERMINATE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static CLOSING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 static REPAINT: std::sync::OnceLock<eframe::egui::Context> = std::sync::OnceLock::new();
 
 pub fn run_native(options: AppOptions) -> anyhow::Result<()> {

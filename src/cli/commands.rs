@@ -121,6 +121,8 @@ struct Inspection {
     body_scale: f64,
     body_scale_m: f64,
     mean_speed_h_per_sec: f64,
+    /// What the file's unit was taken to be, and why.
+    units: String,
     has_mesh: bool,
     animations: Vec<String>,
 }
@@ -163,6 +165,7 @@ fn inspect(raw: &[String]) -> Result<i32> {
         mean_speed_h_per_sec: analysis.as_ref().map_or(0.0, |x| x.mean_speed_h_per_sec()),
         has_mesh: clip.mesh.is_some(),
         animations,
+        units: crate::core::import::describe_units(&path, &clip, units),
     };
     if json {
         println!("{}", serde_json::to_string_pretty(&info)?);
@@ -186,6 +189,7 @@ fn inspect(raw: &[String]) -> Result<i32> {
         if info.has_mesh {
             println!("  skinned mesh: yes");
         }
+        println!("  units: {}", info.units);
     }
     Ok(0)
 }

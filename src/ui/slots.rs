@@ -72,7 +72,8 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
                 c.fps,
                 c.duration_secs(),
                 l.body_scale_m
-            ));
+            ))
+            .on_hover_text(format!("Units: {}", l.units));
             if let Some(g) = &l.gait {
                 let speed_m = g.speed_h_per_sec.value.map(|v| v * l.body_scale_m);
                 ui.small(format!(
