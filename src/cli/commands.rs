@@ -401,7 +401,13 @@ fn show(m: &crate::core::locomotion::gait::Measure) -> String {
 fn transfer(raw: &[String]) -> Result<i32> {
     let mut a = Args::parse(
         raw,
-        &["no-orthogonal", "quiet", "reference", "no-foot-planting"],
+        &[
+            "no-orthogonal",
+            "quiet",
+            "reference",
+            "no-foot-planting",
+            "no-joint-limits",
+        ],
     )?;
     let started = Instant::now();
     // The reference is a preset: flags given with it override it.
@@ -434,6 +440,9 @@ fn transfer(raw: &[String]) -> Result<i32> {
     }
     if a.flag("no-foot-planting") {
         settings.foot_planting = false;
+    }
+    if a.flag("no-joint-limits") {
+        settings.joint_limits = false;
     }
     if let Some(w) = a.number("mean-shift")? {
         settings.transfer.w_mean_shift = w;

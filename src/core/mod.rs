@@ -8,6 +8,7 @@ pub mod correspondence;
 pub mod demo_assets;
 pub mod export;
 pub mod import;
+pub mod limits;
 pub mod locomotion;
 pub mod markers;
 pub mod math;

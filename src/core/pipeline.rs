@@ -10,6 +10,7 @@ use crate::core::correspondence::{
     automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
     ManualPair, MotionSide,
 };
+use crate::core::limits::JointLimits;
 use crate::core::locomotion::gait::FOOT_HEIGHT_H;
 use crate::core::locomotion::planting::{plant_feet, Path};
 use crate::core::locomotion::retime::Retiming;
@@ -41,6 +42,14 @@ pub struct PipelineSettings {
     /// Where B' goes: walking speeds in analogy (the default) or §6's rule.
     #[serde(default)]
     pub travel: Travel,
+    /// Hold each rotational DOF of B' within B's own range plus a margin
+    /// (`core::limits`); off in the reference.
+    #[serde(default = "yes")]
+    pub joint_limits: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for PipelineSettings {
@@ -53,6 +62,7 @@ impl Default for PipelineSettings {
             foot_planting: true,
             retiming: Retiming::default(),
             travel: Travel::default(),
+            joint_limits: true,
         }
     }
 }
@@ -70,6 +80,7 @@ impl PipelineSettings {
         s.foot_planting = false;
         s.retiming = Retiming::FrameByFrame;
         s.travel = Travel::Reference;
+        s.joint_limits = false;
         s
     }
 }
@@ -142,6 +153,8 @@ pub struct Prepared {
     pub foot_planting: bool,
     /// When B' steps and where it goes.
     pub locomotion: LocomotionPlan,
+    /// B's joint ranges, when B has an example and the setting is on.
+    pub limits: Option<JointLimits>,
     pub timings: Timings,
 }
 
@@ -347,6 +360,14 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         constraints,
         settings: s.transfer.clone(),
     };
+    let limits = target_analysis
+        .as_ref()
+        .filter(|_| s.joint_limits)
+        .map(|b| {
+            let mut l = JointLimits::learn(&target, &b.body_dofs);
+            l.admit(&problem.constraints);
+            l
+        });
     let timings = Timings {
         pca: (pca_done - started).as_secs_f64(),
         correspondence: (correspondence_done - pca_done).as_secs_f64(),
@@ -365,6 +386,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         source_new_name: request.source_new.name.clone(),
         correspondence_mode: s.correspondence.mode.name(),
         foot_planting: s.foot_planting,
+        limits,
         locomotion,
         timings,
     })
@@ -388,7 +410,10 @@ pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
 
 /// `synthesize`, planting the feet or not (a quick preview of an iterate).
 pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
-    let q = x.motion(&p.problem.eigenmotion);
+    let mut q = x.motion(&p.problem.eigenmotion);
+    if let Some(limits) = &p.limits {
+        limits.clamp(&mut q);
+    }
     let h_b = p.target_scale();
     let fps = p.source_new_analysis.fps;
     let path = p.locomotion.root_path(h_b, fps, p.target_travel_angle());
@@ -406,6 +431,7 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
             &p.locomotion.stepping,
             &feet_path,
             &p.problem.constraints,
+            p.limits.as_ref(),
         )
     } else {
         q

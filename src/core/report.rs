@@ -74,6 +74,10 @@ pub struct TransferReport {
     pub pose_constraint_residuals_rad: Vec<f64>,
     pub foot_skate_h_per_sec: FootSkate,
     pub locomotion: LocomotionReport,
+    /// Joints of v + F n beyond B's own range plus a margin before they were held
+    /// (ALGORITHM.md has no limits; `core::limits`), the worst first; empty when
+    /// every joint stays within or B has no example.
+    pub joint_limit_violations: Vec<crate::core::limits::LimitViolation>,
     pub frames: usize,
     pub fps: f64,
     pub target_dofs: usize,
@@ -212,6 +216,9 @@ pub fn build(p: &Prepared, result: &SolveResult, clip: &Clip, timings: Timings) 
         pose_constraint_residuals_rad: pose_constraint_residuals(p, result),
         foot_skate_h_per_sec: foot_skate(p, &gait),
         locomotion: locomotion_report(p, &gait, clip),
+        joint_limit_violations: p.limits.as_ref().map_or_else(Vec::new, |l| {
+            l.violations(&p.target, &result.solution.motion(&p.problem.eigenmotion))
+        }),
         frames: clip.frame_count(),
         fps: clip.fps,
         target_dofs: p.target.dof_count(),

@@ -7,6 +7,7 @@
 //! a jump. A damped least-squares IK on the last joints of each leg reaches the
 //! targets; pose-constrained DOFs are left alone. Nothing here knows names.
 
+use crate::core::limits::JointLimits;
 use crate::core::measures::CONTACT_HEIGHT_H;
 use crate::core::transfer::kinematics::{BodyKinematics, FrameKinematics};
 use crate::core::transfer::problem::DofConstraint;
@@ -241,6 +242,7 @@ pub fn plant_feet(
     steps: &Stepping,
     path: &Path,
     constraints: &[DofConstraint],
+    limits: Option<&JointLimits>,
 ) -> DMatrix<f64> {
     let k = q.ncols();
     if feet.is_empty() || k < 2 {
@@ -281,7 +283,17 @@ pub fn plant_feet(
         let offsets: Vec<Vec<Option<DVec3>>> = (0..feet.len())
             .map(|fi| plan.offsets(fi, &spans[fi]))
             .collect();
-        let (planted, errors) = track(kin, q, &original, &offsets, floor, feet, &legs, constraints);
+        let (planted, errors) = track(
+            kin,
+            q,
+            &original,
+            &offsets,
+            floor,
+            feet,
+            &legs,
+            constraints,
+            limits,
+        );
         out = planted;
         // Where a leg cannot reach its anchor, the stance is shorter: its ends are
         // given to the swings around it, and the anchors are placed again.
@@ -372,6 +384,7 @@ fn track(
     feet: &[usize],
     legs: &[Vec<usize>],
     constraints: &[DofConstraint],
+    limits: Option<&JointLimits>,
 ) -> (DMatrix<f64>, Vec<Vec<f64>>) {
     let k = q.ncols();
     let mut out = q.clone();
@@ -400,15 +413,11 @@ fn track(
             .flat_map(|c| c.values.iter().map(|v| v.0))
             .collect();
         let solved = column.clone_owned();
-        let planted = leg_ik(
-            kin,
-            &solved,
-            &(&solved + &correction),
-            &targets,
-            feet,
-            legs,
-            &held,
-        );
+        let mut start = &solved + &correction;
+        for &d in &held {
+            start[d] = solved[d];
+        }
+        let planted = leg_ik(kin, &solved, &start, &targets, feet, legs, &held, limits);
         kin.forward(planted.as_slice(), &mut fk);
         for &(fi, x) in &targets {
             errors[fi][t] = (fk.markers[feet[fi]] - x).length();
@@ -515,6 +524,7 @@ fn leg_ik(
     feet: &[usize],
     legs: &[Vec<usize>],
     held: &[usize],
+    limits: Option<&JointLimits>,
 ) -> DVector<f64> {
     let mut q = start.clone();
     let mut fk = FrameKinematics::default();
@@ -570,6 +580,9 @@ fn leg_ik(
         }
         for (c, &d) in dofs.iter().enumerate() {
             q[d] -= step[c];
+            if let Some(l) = limits {
+                q[d] = l.clamp_dof(d, q[d]);
+            }
         }
     }
     q
