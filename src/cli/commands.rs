@@ -406,7 +406,7 @@ fn transfer(raw: &[String]) -> Result<i32> {
             "quiet",
             "reference",
             "no-foot-planting",
-            "no-joint-limits",
+            "joint-limits",
         ],
     )?;
     let started = Instant::now();
@@ -441,8 +441,8 @@ fn transfer(raw: &[String]) -> Result<i32> {
     if a.flag("no-foot-planting") {
         settings.foot_planting = false;
     }
-    if a.flag("no-joint-limits") {
-        settings.joint_limits = false;
+    if a.flag("joint-limits") {
+        settings.joint_limits = true;
     }
     if let Some(w) = a.number("mean-shift")? {
         settings.transfer.w_mean_shift = w;

@@ -43,13 +43,12 @@ pub struct PipelineSettings {
     #[serde(default)]
     pub travel: Travel,
     /// Hold each rotational DOF of B' within B's own range plus a margin
-    /// (`core::limits`); off in the reference.
-    #[serde(default = "yes")]
+    /// (`core::limits`). Off by default: measured on the evaluation it raised the
+    /// ground-truth error 0.0332 → 0.0345 h and paw skate (old / proud / tired) 0.092 /
+    /// 0.132 / 0.148 → 0.105 / 0.231 / 0.197 h/s, while lowering the largest joint
+    /// turn 50 → 36°. The violations are reported either way.
+    #[serde(default)]
     pub joint_limits: bool,
-}
-
-fn yes() -> bool {
-    true
 }
 
 impl Default for PipelineSettings {
@@ -62,7 +61,7 @@ impl Default for PipelineSettings {
             foot_planting: true,
             retiming: Retiming::default(),
             travel: Travel::default(),
-            joint_limits: true,
+            joint_limits: false,
         }
     }
 }
@@ -153,8 +152,10 @@ pub struct Prepared {
     pub foot_planting: bool,
     /// When B' steps and where it goes.
     pub locomotion: LocomotionPlan,
-    /// B's joint ranges, when B has an example and the setting is on.
+    /// B's joint ranges (when B has an example): reported against, and held to when
+    /// `apply_limits`.
     pub limits: Option<JointLimits>,
+    pub apply_limits: bool,
     pub timings: Timings,
 }
 
@@ -360,14 +361,11 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         constraints,
         settings: s.transfer.clone(),
     };
-    let limits = target_analysis
-        .as_ref()
-        .filter(|_| s.joint_limits)
-        .map(|b| {
-            let mut l = JointLimits::learn(&target, &b.body_dofs);
-            l.admit(&problem.constraints);
-            l
-        });
+    let limits = target_analysis.as_ref().map(|b| {
+        let mut l = JointLimits::learn(&target, &b.body_dofs);
+        l.admit(&problem.constraints);
+        l
+    });
     let timings = Timings {
         pca: (pca_done - started).as_secs_f64(),
         correspondence: (correspondence_done - pca_done).as_secs_f64(),
@@ -387,6 +385,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         correspondence_mode: s.correspondence.mode.name(),
         foot_planting: s.foot_planting,
         limits,
+        apply_limits: s.joint_limits,
         locomotion,
         timings,
     })
@@ -411,7 +410,8 @@ pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
 /// `synthesize`, planting the feet or not (a quick preview of an iterate).
 pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
     let mut q = x.motion(&p.problem.eigenmotion);
-    if let Some(limits) = &p.limits {
+    let limits = p.limits.as_ref().filter(|_| p.apply_limits);
+    if let Some(limits) = limits {
         limits.clamp(&mut q);
     }
     let h_b = p.target_scale();
@@ -431,7 +431,7 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
             &p.locomotion.stepping,
             &feet_path,
             &p.problem.constraints,
-            p.limits.as_ref(),
+            limits,
         )
     } else {
         q
