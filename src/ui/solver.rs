@@ -190,6 +190,9 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
     objective_plot_ui(ui, &app.objective_history);
 }
 
+/// Feet sliding slower than this (h/s, 4 cm/s on a 40 cm dog) do not show.
+const VISIBLE_SKATE_H_PER_SEC: f64 = 0.1;
+
 fn retiming_label(r: Retiming) -> &'static str {
     match r {
         Retiming::FrameByFrame => "A''s timing (paper)",
@@ -237,11 +240,13 @@ fn locomotion_ui(ui: &mut Ui, l: &LocomotionReport) {
         ),
     );
     let own = l.target.as_ref().map(|b| &b.foot_skate_h_per_sec);
+    // Off when above B's own by a fifth and above what shows at all (a synthetic B's
+    // own skate can be nil).
     let skate_off = match (
         l.result.foot_skate_h_per_sec.value,
         own.and_then(|o| o.value),
     ) {
-        (Some(s), Some(o)) => s > 1.2 * o,
+        (Some(s), Some(o)) => s > (1.2 * o).max(VISIBLE_SKATE_H_PER_SEC),
         _ => false,
     };
     line(
