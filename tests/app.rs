@@ -3,6 +3,8 @@
 //! found by their accessibility labels, and what the viewport draws is compared with
 //! committed PNG snapshots.
 
+mod common;
+
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
 use motion_analogies::app::scene::{Figure, PickKind};
@@ -389,7 +391,10 @@ fn mocap(rel: &str) -> Option<PathBuf> {
     if p.is_file() {
         Some(p)
     } else {
-        println!("skipping: {} is absent", p.display());
+        common::missing(
+            &format!("the shared clip {}", p.display()),
+            "check out the project beside its shared/ folder",
+        );
         None
     }
 }

@@ -1,6 +1,8 @@
 //! Killing the real app (SIGKILL) during a solve and starting it again offers the
 //! autosaved session with nothing lost. Runs the binary in a real window under Xvfb;
-//! skips (with a message) where Xvfb is not installed.
+//! fails (or skips, with MOTION_ANALOGIES_ALLOW_SKIP=1) where Xvfb is not installed.
+
+mod common;
 
 use motion_analogies::app::session::{Autosave, ClipSource, Session};
 use motion_analogies::core::constraints::PoseConstraint;
@@ -84,7 +86,8 @@ fn autosaves(state: &std::path::Path) -> Vec<std::path::PathBuf> {
 #[test]
 fn sigterm_ends_cleanly_and_the_next_start_offers_nothing() {
     let Some((_x, display)) = xvfb() else {
-        panic!("Xvfb is not installed: apt-get install xvfb");
+        common::missing("Xvfb", "apt-get install xvfb");
+        return;
     };
     let dir = tempfile::tempdir().unwrap();
     let state = dir.path().join("state");
@@ -143,7 +146,7 @@ fn sigterm_ends_cleanly_and_the_next_start_offers_nothing() {
 #[test]
 fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
     let Some((_x, display)) = xvfb() else {
-        println!("skipping: Xvfb is not installed");
+        common::missing("Xvfb", "apt-get install xvfb");
         return;
     };
     let dir = tempfile::tempdir().unwrap();

@@ -42,9 +42,9 @@ fn blender_python() -> Option<PathBuf> {
     if python.exists() {
         Some(python)
     } else {
-        println!(
-            "skipping the Blender checks: {} is absent (`.ci/run` installs bpy 5.0.1 there)",
-            python.display()
+        common::missing(
+            &format!("Blender as a Python module ({})", python.display()),
+            "python3.11 -m venv .venv-blender && .venv-blender/bin/pip install bpy==5.0.1",
         );
         None
     }

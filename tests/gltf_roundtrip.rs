@@ -63,7 +63,10 @@ fn data_dir() -> Option<PathBuf> {
     ];
     let found = candidates.into_iter().find(|p| p.is_dir());
     if found.is_none() {
-        println!("skipping: ../shared/data is absent");
+        common::missing(
+            "the shared data set ../shared/data",
+            "check out the project beside its shared/ folder",
+        );
     }
     found
 }

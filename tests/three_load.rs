@@ -4,7 +4,8 @@
 //! a node; played to its end by an AnimationMixer, the clip puts every bone where our
 //! last frame puts its joint (within 0.1 mm). On the demo assets, a two-root skeleton (exported under an added common root
 //! node, which is not a joint and so not a Bone) and Q_B' of the dog-march demo case.
-//! Skips (with a message) when node or tests/validator/node_modules/three is absent
+//! Fails (or, with MOTION_ANALOGIES_ALLOW_SKIP=1, skips) when node or
+//! tests/validator/node_modules/three is absent
 //! (`npm ci` in tests/validator installs it).
 
 mod common;
@@ -29,11 +30,14 @@ const POSITION_TOLERANCE_M: f64 = 1e-4;
 /// Whether three.js and node are installed; prints why not when they are not.
 fn three_available() -> bool {
     if !validator_dir().join("node_modules/three").is_dir() {
-        println!("skipping the three.js load: run `npm ci` in tests/validator to enable it");
+        common::missing(
+            "three.js (tests/validator/node_modules/three)",
+            "run `npm ci` in tests/validator",
+        );
         return false;
     }
     if Command::new("node").arg("--version").output().is_err() {
-        println!("skipping the three.js load: node is not installed");
+        common::missing("node", "apt-get install nodejs npm");
         return false;
     }
     true

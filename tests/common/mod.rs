@@ -4,13 +4,38 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// `../shared/data/mocap`, or `None` (and a message) when the data set is absent.
+/// A check needs something this machine lacks. It fails, saying how to install it,
+/// unless `MOTION_ANALOGIES_ALLOW_SKIP=1` is set: then it is skipped, and the skip is
+/// recorded in `target/skipped-checks.txt` so that `scripts/test` can count it.
+pub fn missing(what: &str, install: &str) {
+    if std::env::var("MOTION_ANALOGIES_ALLOW_SKIP").as_deref() != Ok("1") {
+        panic!(
+            "{what} is missing: {install} (`scripts/test` installs everything; or set \
+             MOTION_ANALOGIES_ALLOW_SKIP=1 to skip this check)"
+        );
+    }
+    println!("skipping: {what} is missing ({install})");
+    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/skipped-checks.txt");
+    if let Ok(mut f) = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+    {
+        use std::io::Write;
+        let _ = writeln!(f, "{what}");
+    }
+}
+
+/// `../shared/data/mocap`, or `None` when the data set is absent (see `missing`).
 pub fn mocap_dir() -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/mocap");
     if dir.is_dir() {
         Some(dir)
     } else {
-        eprintln!("skipping: {} is absent", dir.display());
+        missing(
+            &format!("the shared data set {}", dir.display()),
+            "check out the project beside its shared/ folder",
+        );
         None
     }
 }
@@ -24,7 +49,10 @@ pub fn validator_dir() -> PathBuf {
 pub fn validate_gltf(files: &[PathBuf]) {
     let dir = validator_dir();
     if !dir.join("node_modules").is_dir() {
-        println!("skipping validation: run `npm ci` in tests/validator to enable it");
+        missing(
+            "Khronos's glTF validator (tests/validator/node_modules)",
+            "run `npm ci` in tests/validator",
+        );
         return;
     }
     let output = Command::new("node")
