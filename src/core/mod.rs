@@ -4,6 +4,7 @@ pub mod body_root;
 pub mod character;
 pub mod clip;
 pub mod constraints;
+pub mod controls;
 pub mod correspondence;
 pub mod demo_assets;
 pub mod export;

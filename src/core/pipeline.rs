@@ -6,6 +6,7 @@
 use crate::core::character::{AnalysisError, Character, ClipAnalysis};
 use crate::core::clip::Clip;
 use crate::core::constraints::{to_dof_constraints, ConstraintError, PoseConstraint};
+use crate::core::controls::Followers;
 use crate::core::correspondence::{
     automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
     ManualPair, MotionSide,
@@ -156,6 +157,9 @@ pub struct Prepared {
     /// `apply_limits`.
     pub limits: Option<JointLimits>,
     pub apply_limits: bool,
+    /// Joints outside B's body that follow a body joint in B's example (IK targets,
+    /// foot controls); B' keeps them with their leaders.
+    pub followers: Followers,
     pub timings: Timings,
 }
 
@@ -366,6 +370,11 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         l.admit(&problem.constraints);
         l
     });
+    let followers = target_analysis
+        .as_ref()
+        .map_or_else(Followers::default, |b| {
+            Followers::learn(&target, &target_clip, b.h)
+        });
     let timings = Timings {
         pca: (pca_done - started).as_secs_f64(),
         correspondence: (correspondence_done - pca_done).as_secs_f64(),
@@ -386,6 +395,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         foot_planting: s.foot_planting,
         limits,
         apply_limits: s.joint_limits,
+        followers,
         locomotion,
         timings,
     })
@@ -439,8 +449,11 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
     let poses = (0..q.ncols())
         .map(|t| {
             let col: Vec<f64> = q.column(t).iter().copied().collect();
-            p.target
-                .pose_from_body_dofs(&col, path.heading[t], path.ground[t], h_b, 0.0)
+            let mut pose =
+                p.target
+                    .pose_from_body_dofs(&col, path.heading[t], path.ground[t], h_b, 0.0);
+            p.followers.apply(&p.target.skeleton, &mut pose);
+            pose
         })
         .collect();
     Clip {
