@@ -361,20 +361,7 @@ fn in_metres(mut clip: Clip) -> Clip {
 
 /// The same clip as a Z-up file would hold it (the reverse of `z_up_to_y_up`).
 fn z_up(clip: &Clip) -> Clip {
-    let turn = DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
-    let mut clip = clip.clone();
-    for j in 0..clip.skeleton.len() {
-        if clip.skeleton.joints[j].parent.is_none() {
-            let joint = &mut clip.skeleton.joints[j];
-            joint.offset = turn * joint.offset;
-            joint.rest_rotation = turn * joint.rest_rotation;
-            for pose in &mut clip.poses {
-                pose.translations[j] = turn * pose.translations[j];
-                pose.rotations[j] = turn * pose.rotations[j];
-            }
-        }
-    }
-    clip
+    clip.turned_about_x(std::f64::consts::FRAC_PI_2)
 }
 
 /// A Z-up body under an up-axis node at the origin that turns it Y-up, every joint

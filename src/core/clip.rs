@@ -107,7 +107,12 @@ impl Clip {
     /// The clip of a Z-up file turned to the core's Y-up world (a −90° turn about X
     /// applied to every root joint; the mesh follows its joints).
     pub fn z_up_to_y_up(&self) -> Clip {
-        let turn = glam::DQuat::from_rotation_x(-std::f64::consts::FRAC_PI_2);
+        self.turned_about_x(-std::f64::consts::FRAC_PI_2)
+    }
+
+    /// The clip with every root joint turned about the world X axis by `angle`.
+    pub fn turned_about_x(&self, angle: f64) -> Clip {
+        let turn = glam::DQuat::from_rotation_x(angle);
         let mut clip = self.clone();
         let roots: Vec<usize> = (0..clip.skeleton.len())
             .filter(|&j| clip.skeleton.joints[j].parent.is_none())

@@ -122,22 +122,7 @@ pub fn pose_constraint_residuals(p: &Prepared, result: &SolveResult) -> Vec<f64>
 pub fn result_gait(p: &Prepared, clip: &Clip) -> Gait {
     let mut g = match p.target.analyze(clip) {
         Ok(a) => gait::measure(&a, &p.target.markers, &p.locomotion.feet),
-        Err(e) => {
-            let why = format!("Q_B' cannot be analysed: {e}");
-            return Gait {
-                period_secs: Measure::none(why.clone()),
-                cadence_hz: Measure::none(why.clone()),
-                root_speed_h_per_sec: 0.0,
-                stance_sweep_h_per_sec: Measure::none(why.clone()),
-                in_place: true,
-                speed_h_per_sec: Measure::none(why.clone()),
-                stride_length_h: Measure::none(why.clone()),
-                feet: Vec::new(),
-                foot_skate_h_per_sec: Measure::none(why.clone()),
-                feet_in_contact: 0,
-                lowest_foot_h: Measure::none(why),
-            };
-        }
+        Err(e) => return Gait::unmeasured(&format!("Q_B' cannot be analysed: {e}")),
     };
     if p.locomotion.in_place {
         g.foot_skate_h_per_sec = Measure::none(

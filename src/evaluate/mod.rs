@@ -77,6 +77,21 @@ pub struct CorrespondenceRow {
     pub accuracy_ignoring_sides: f64,
 }
 
+/// How many matches join markers of the same label, and of the same body part.
+fn label_agreement(
+    matches: &[crate::core::correspondence::Match],
+    la: &[labels::Label],
+    lb: &[labels::Label],
+) -> (usize, usize) {
+    let same = |f: &dyn Fn(&labels::Label, &labels::Label) -> bool| {
+        matches
+            .iter()
+            .filter(|m| f(&la[m.source_marker], &lb[m.target_marker]))
+            .count()
+    };
+    (same(&|a, b| a == b), same(&|a, b| a.part == b.part))
+}
+
 /// Share of matched B markers whose A marker has B's label.
 pub fn correspondence_accuracy(
     source: &Clip,
@@ -95,14 +110,7 @@ pub fn correspondence_accuracy(
         Err(e) => return Err(e.into()),
     };
     let (la, lb) = (labels::marker_labels(&ca), labels::marker_labels(&cb));
-    let correct = matches
-        .iter()
-        .filter(|m| la[m.source_marker] == lb[m.target_marker])
-        .count();
-    let part_correct = matches
-        .iter()
-        .filter(|m| la[m.source_marker].part == lb[m.target_marker].part)
-        .count();
+    let (correct, part_correct) = label_agreement(&matches, &la, &lb);
     let n = matches.len().max(1) as f64;
     Ok(CorrespondenceRow {
         target: name.into(),
@@ -233,14 +241,7 @@ pub fn rig_correspondence(source: &Clip, target: &Clip, file_name: &str) -> Resu
     };
     let la = labels::marker_labels(&ca);
     let lb = labels::marker_labels_on_rig(&cb, file_name);
-    let correct = matches
-        .iter()
-        .filter(|m| la[m.source_marker] == lb[m.target_marker])
-        .count();
-    let part_correct = matches
-        .iter()
-        .filter(|m| la[m.source_marker].part == lb[m.target_marker].part)
-        .count();
+    let (correct, part_correct) = label_agreement(&matches, &la, &lb);
     let centred = crate::core::correspondence::MotionSide {
         character: &cb,
         markers: &ab.markers,
@@ -301,18 +302,6 @@ fn centred(x: &DMatrix<f64>) -> DMatrix<f64> {
     c
 }
 
-/// The gait of `clip` on `character`, with the feet found on the character's example.
-fn gait_of(character: &Character, example: &Clip, clip: &Clip) -> Result<Gait> {
-    let fps = pipeline::DEFAULT_FPS;
-    let feet = gait::find_feet(
-        &character.skeleton,
-        &character.markers,
-        &character.analyze(&example.resampled(fps))?.markers,
-    );
-    let a = character.analyze(&clip.resampled(fps))?;
-    Ok(gait::measure(&a, &character.markers, &feet))
-}
-
 /// Mean over markers of rms(B') / rms(truth), for markers that move in the truth.
 fn amplitude_ratio(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
     let (cr, ct) = (centred(result), centred(truth));
@@ -361,9 +350,19 @@ pub fn transfer_against_truth(
         target.skeleton.clone(),
         Some(&target.resampled(pipeline::DEFAULT_FPS)),
     );
-    let x_truth = markers_of(&evaluation_character, &truth)?;
-    let x_result = markers_of(&evaluation_character, &outcome.clip)?;
-    let x_nothing = markers_of(&evaluation_character, &target)?;
+    let analyse =
+        |clip: &Clip| evaluation_character.analyze(&clip.resampled(pipeline::DEFAULT_FPS));
+    let (a_truth, a_result, a_nothing) =
+        (analyse(&truth)?, analyse(&outcome.clip)?, analyse(&target)?);
+    // The same feet for both gaits: found on B's own walk.
+    let feet = gait::find_feet(
+        &evaluation_character.skeleton,
+        &evaluation_character.markers,
+        &a_nothing.markers,
+    );
+    let gait_truth = gait::measure(&a_truth, &evaluation_character.markers, &feet);
+    let gait_result = gait::measure(&a_result, &evaluation_character.markers, &feet);
+    let (x_truth, x_result, x_nothing) = (a_truth.markers, a_result.markers, a_nothing.markers);
     let height_ratio = {
         let ha = Character::new(normal.skeleton.clone(), Some(&normal)).example_scale;
         evaluation_character.example_scale / ha
@@ -373,8 +372,6 @@ pub fn transfer_against_truth(
         &edit.copy_by_name(&styled, height_ratio),
     )?;
     let error = |x: &DMatrix<f64>| mean_marker_error(x, &x_truth, &dtw_path(x, &x_truth));
-    let gait_truth = gait_of(&evaluation_character, &target, &truth)?;
-    let gait_result = gait_of(&evaluation_character, &target, &outcome.clip)?;
     Ok(TransferRow {
         style: style.into(),
         transfer_error_h: error(&x_result),

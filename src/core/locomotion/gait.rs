@@ -327,13 +327,7 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
             lowest_height_h: low,
         });
     }
-    let sweep = if sweep_n > 0 {
-        Measure::of(sweep_sum / sweep_n as f64)
-    } else if feet.is_empty() {
-        Measure::none("no feet found (no low leaf joint that reaches the ground)")
-    } else {
-        Measure::none("no foot is ever in contact")
-    };
+    let sweep = mean_over_feet(sweep_sum, sweep_n, feet, "no foot is ever in contact");
     let sweep_value = sweep.value.unwrap_or(0.0);
     let in_place = root_speed < IN_PLACE_SPEED_H_PER_SEC.max(IN_PLACE_SHARE_OF_SWEEP * sweep_value);
     let speed = if in_place {
@@ -345,13 +339,12 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
         (Some(s), Some(p)) => Measure::of(s * p),
         _ => Measure::none("needs both a speed and a stride period"),
     };
-    let foot_skate = if skate_n > 0 {
-        Measure::of(skate_sum / skate_n as f64)
-    } else if feet.is_empty() {
-        Measure::none("no feet found (no low leaf joint that reaches the ground)")
-    } else {
-        Measure::none("no foot comes below the contact height")
-    };
+    let foot_skate = mean_over_feet(
+        skate_sum,
+        skate_n,
+        feet,
+        "no foot comes below the contact height",
+    );
     Gait {
         cadence_hz: Measure::from_option(period_secs.value.map(|p| 1.0 / p), || {
             period_secs.reason.clone().unwrap_or_default()
@@ -370,6 +363,37 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
         } else {
             Measure::of(lowest)
         },
+    }
+}
+
+/// `sum / n`, or why there is nothing to average: no feet, or `none_touch`.
+fn mean_over_feet(sum: f64, n: usize, feet: &[usize], none_touch: &str) -> Measure {
+    if n > 0 {
+        Measure::of(sum / n as f64)
+    } else if feet.is_empty() {
+        Measure::none("no feet found (no low leaf joint that reaches the ground)")
+    } else {
+        Measure::none(none_touch)
+    }
+}
+
+impl Gait {
+    /// A gait with nothing measured, each measure saying `why`.
+    pub fn unmeasured(why: &str) -> Gait {
+        let none = || Measure::none(why);
+        Gait {
+            period_secs: none(),
+            cadence_hz: none(),
+            root_speed_h_per_sec: 0.0,
+            stance_sweep_h_per_sec: none(),
+            in_place: true,
+            speed_h_per_sec: none(),
+            stride_length_h: none(),
+            feet: Vec::new(),
+            foot_skate_h_per_sec: none(),
+            feet_in_contact: 0,
+            lowest_foot_h: none(),
+        }
     }
 }
 

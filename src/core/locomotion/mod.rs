@@ -17,7 +17,7 @@ pub mod retime;
 use crate::core::character::{rotate_ground, ClipAnalysis};
 use crate::core::markers::MarkerSet;
 use crate::core::skeleton::Skeleton;
-use gait::{find_feet, measure, stride_period_frames, Gait, Measure};
+use gait::{find_feet, measure, Gait, Measure};
 use nalgebra::DMatrix;
 use retime::{Retiming, TimeWarp};
 use serde::{Deserialize, Serialize};
@@ -120,12 +120,11 @@ impl LocomotionPlan {
         };
         let a2 = inputs.source_new;
         let fps = a2.fps;
+        let frames = |g: &Gait| g.period_secs.value.map(|p| p * fps);
         let periods = (
-            stride_period_frames(&inputs.source.markers, fps),
-            stride_period_frames(&a2.markers, fps),
-            inputs
-                .target
-                .and_then(|b| stride_period_frames(&b.markers, b.fps)),
+            frames(&source),
+            frames(&source_new),
+            target.as_ref().and_then(frames),
         );
         let (applied, warp) = match (retiming, periods) {
             (Retiming::FrameByFrame, _) => (Retiming::FrameByFrame, TimeWarp::identity(a2.frames)),
