@@ -9,6 +9,7 @@ use crate::core::import::{load_clip, load_clip_with_animations, ImportOptions};
 use crate::core::locomotion::retime::Retiming;
 use crate::core::locomotion::Travel;
 use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
+use crate::core::transfer::LinearSolver;
 use crate::core::{export, report};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
@@ -31,9 +32,11 @@ USAGE
                    [--pairs pairs.json] [--constraints constraints.json]
                    [--mode structural|paper|aligned] [--threshold S] [--components L]
                    [--no-orthogonal] [--no-foot-planting] [--mean-shift W] [--reference]
+                   [--linear-solver iterative|direct] [--hessian-frames N]
                    [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
   motion-analogies evaluate [--data DIR] [--json] [--reference] [--mode M] [--correspondence-only]
   motion-analogies bench [--data DIR] [--json] [--repeat N]
+  motion-analogies bench --scaling [--max-dofs N] [--max-frames N] [--repeat N] [--json]
   motion-analogies demo CASE --out DIR      (CASE: child-march, dog-march, dog-march-pose,
                                              dog-sneaky, spider-walk, spider-march, all)
 
@@ -440,6 +443,19 @@ fn transfer(raw: &[String]) -> Result<i32> {
     }
     if a.flag("no-foot-planting") {
         settings.foot_planting = false;
+    }
+    if let Some(l) = a.value("linear-solver") {
+        settings.transfer.linear_solver = match l.as_str() {
+            "direct" => LinearSolver::Direct,
+            "iterative" => LinearSolver::Iterative,
+            _ => bail!("unknown --linear-solver '{l}' (direct or iterative)"),
+        };
+    }
+    if let Some(n) = a.number("hessian-frames")? {
+        if n < 0.0 || n.fract() != 0.0 {
+            bail!("--hessian-frames expects a whole number ≥ 0 (0: every frame), found {n}");
+        }
+        settings.transfer.hessian_frames = n as usize;
     }
     if a.flag("joint-limits") {
         settings.joint_limits = true;

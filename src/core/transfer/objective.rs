@@ -165,6 +165,15 @@ fn terms_from(
     }
 }
 
+/// E at `x` and the per-marker means over frames its residuals are centred on.
+pub(super) fn terms_and_means(
+    problem: &TransferProblem,
+    x: &Coordinations,
+) -> (ObjectiveTerms, Vec<DVec3>) {
+    let frames = all_frames(problem, x, false);
+    (terms_from(problem, x, &frames), means(problem, &frames))
+}
+
 /// E at `x`.
 pub fn evaluate(problem: &TransferProblem, x: &Coordinations) -> ObjectiveTerms {
     let frames = all_frames(problem, x, false);

@@ -27,6 +27,38 @@ pub struct TransferSettings {
     pub gradient_tolerance: f64,
     /// Start from the linearised least-squares solution (default) or from F ≈ 0.
     pub linear_initial_guess: bool,
+    /// How each Levenberg–Marquardt step is solved.
+    #[serde(default)]
+    pub linear_solver: LinearSolver,
+    /// The iterative solver estimates the Hessian on a uniform subsample of the
+    /// frames, weighted to stand for all: every `hessian_stride`-th frame (on clips of
+    /// 100 frames or more), and at most `hessian_frames` frames (0: no cap). E and its
+    /// gradient always use every frame, so the minimum is the same.
+    #[serde(default = "default_hessian_frames")]
+    pub hessian_frames: usize,
+    #[serde(default = "default_hessian_stride")]
+    pub hessian_stride: usize,
+}
+
+fn default_hessian_frames() -> usize {
+    TransferSettings::default().hessian_frames
+}
+
+fn default_hessian_stride() -> usize {
+    TransferSettings::default().hessian_stride
+}
+
+/// The linear algebra of a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinearSolver {
+    /// Form the d(L+1)² normal matrix and factor it (Cholesky): exact steps, cubic in
+    /// the unknowns.
+    Direct,
+    /// Matrix-free projected conjugate gradients preconditioned by the diagonal blocks
+    /// (`operator`): linear in frames, near-quadratic in DOFs.
+    #[default]
+    Iterative,
 }
 
 impl Default for TransferSettings {
@@ -50,6 +82,13 @@ impl Default for TransferSettings {
             relative_decrease_tolerance: 1e-8,
             gradient_tolerance: 1e-8,
             linear_initial_guess: true,
+            linear_solver: LinearSolver::default(),
+            // Measured on the README case (285 frames): every 2nd frame 23 iterations
+            // and 1.05 s, every frame 23 and 1.74 s, every 3rd 50 iterations. With A'
+            // repeated 16 times, a cap of 150 frames (every 31st) did not converge in
+            // 200 iterations: the sample must cover the motion's phases.
+            hessian_frames: 1200,
+            hessian_stride: 2,
         }
     }
 }

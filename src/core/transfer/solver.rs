@@ -5,8 +5,9 @@
 //! Progress goes to a callback that sees every iterate and can cancel; the solver
 //! knows nothing of threads.
 
-use super::objective::{evaluate, ObjectiveTerms};
-use super::problem::{Coordinations, TransferProblem};
+use super::objective::{evaluate, NormalEquations, ObjectiveTerms};
+use super::operator::{self, OperatorModel, Preconditioner};
+use super::problem::{Coordinations, LinearSolver, TransferProblem};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::ops::ControlFlow;
@@ -184,17 +185,16 @@ fn project(g: &DVector<f64>, c: &DMatrix<f64>) -> DVector<f64> {
 /// Adds Σ_k μ_k ∇²c_k to H, the curvature of the orthogonality constraints weighted
 /// by their least-squares Lagrange multipliers μ = −(CCᵀ)⁻¹Cg, so that the step is a
 /// Newton step on the Lagrangian (quadratic convergence on the manifold).
-fn add_constraint_curvature(
-    h: &mut DMatrix<f64>,
+fn constraint_curvature(
     g: &DVector<f64>,
     c: &DMatrix<f64>,
     x: &Coordinations,
-) {
+) -> Vec<(usize, usize, f64)> {
     if c.nrows() == 0 {
-        return;
+        return Vec::new();
     }
     let Some(ch) = (c * c.transpose()).cholesky() else {
-        return;
+        return Vec::new();
     };
     let mu = -ch.solve(&(c * g));
     let f = &x.coordinations;
@@ -202,13 +202,118 @@ fn add_constraint_curvature(
     let pairs = (0..l)
         .flat_map(|a| (a + 1..l).map(move |b| (a, b)))
         .filter(|&(a, b)| f.column(a).norm() > 1e-10 && f.column(b).norm() > 1e-10);
+    let mut out = Vec::new();
     for (k, (a, b)) in pairs.enumerate() {
         for r in 0..d {
-            let (i, j) = (d * (a + 1) + r, d * (b + 1) + r);
-            h[(i, j)] += mu[k];
-            h[(j, i)] += mu[k];
+            out.push((d * (a + 1) + r, d * (b + 1) + r, mu[k]));
         }
     }
+    out
+}
+
+/// The model of one iteration: the dense normal matrix or the operator.
+enum Model {
+    Dense(NormalEquations),
+    Operator(Box<OperatorModel>),
+}
+
+impl Model {
+    fn new(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Model {
+        match problem.settings.linear_solver {
+            LinearSolver::Direct => Model::Dense(super::objective::model(problem, x, newton)),
+            LinearSolver::Iterative => {
+                Model::Operator(Box::new(operator::model(problem, x, newton)))
+            }
+        }
+    }
+
+    fn terms(&self) -> ObjectiveTerms {
+        match self {
+            Model::Dense(ne) => ne.terms,
+            Model::Operator(op) => op.terms,
+        }
+    }
+
+    fn gradient(&self) -> &DVector<f64> {
+        match self {
+            Model::Dense(ne) => &ne.gradient,
+            Model::Operator(op) => &op.gradient,
+        }
+    }
+
+    fn add_curvature(&mut self, entries: Vec<(usize, usize, f64)>) {
+        match self {
+            Model::Dense(ne) => {
+                for (i, j, mu) in entries {
+                    ne.hessian[(i, j)] += mu;
+                    ne.hessian[(j, i)] += mu;
+                }
+            }
+            Model::Operator(op) => op.add_curvature(entries),
+        }
+    }
+
+    fn step(&self, c: &DMatrix<f64>, lambda: f64, x: &Coordinations) -> Option<DVector<f64>> {
+        match self {
+            Model::Dense(ne) => damped_step(&ne.hessian, &ne.gradient, c, lambda, x),
+            Model::Operator(op) => operator_step(op, c, lambda, x),
+        }
+    }
+
+    /// δᵀHδ.
+    fn curvature_along(&self, delta: &DVector<f64>) -> f64 {
+        match self {
+            Model::Dense(ne) => delta.dot(&(&ne.hessian * delta)),
+            Model::Operator(op) => delta.dot(&op.apply(delta)),
+        }
+    }
+}
+
+/// CG's relative residual (M⁻¹ norm) at which a step is taken, and its iteration cap.
+const CG_TOLERANCE: f64 = 1e-3;
+const CG_MAX_ITERATIONS: usize = 300;
+
+fn cg_tolerance() -> f64 {
+    std::env::var("MOTION_ANALOGIES_CG_TOL")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(CG_TOLERANCE)
+}
+
+/// The operator's damped step: the same damping rule as `damped_step`, solved by
+/// projected CG, then the second-order correction of the constraints in the
+/// preconditioner's metric.
+fn operator_step(
+    op: &OperatorModel,
+    c: &DMatrix<f64>,
+    lambda: f64,
+    x: &Coordinations,
+) -> Option<DVector<f64>> {
+    let diag = op.diagonal();
+    let max_diag = diag
+        .iter()
+        .map(|v| v.abs())
+        .fold(0.0f64, f64::max)
+        .max(1e-12);
+    let damping = diag.map(|h| lambda * h.abs().max(0.1 * max_diag));
+    let pre = Preconditioner::new(op, &damping, c)?;
+    let (delta, outcome) =
+        operator::solve(op, &damping, c, &pre, cg_tolerance(), CG_MAX_ITERATIONS)?;
+    if std::env::var_os("MOTION_ANALOGIES_TRACE_CG").is_some() {
+        eprintln!(
+            "cg: λ {lambda:.1e}, {} iterations, residual {:.1e}, {}",
+            outcome.iterations,
+            outcome.relative_residual,
+            op.shape()
+        );
+    }
+    if c.nrows() == 0 {
+        return Some(delta);
+    }
+    let (d, l) = x.coordinations.shape();
+    let moved = Coordinations::from_vector(&(x.to_vector() + &delta), d, l);
+    let violation = constraint_values(x, &moved);
+    Some(delta - pre.correction(&violation)?)
 }
 
 /// Solves (H + λD) δ = −g subject to C δ = 0.
@@ -328,8 +433,8 @@ const MAX_DAMPING: f64 = 1e16;
 
 /// E's decrease predicted by the quadratic model for step δ (E = Σr², g and H are
 /// the half-gradient and half-Hessian): −2(gᵀδ + ½ δᵀHδ).
-fn predicted_decrease(h: &DMatrix<f64>, g: &DVector<f64>, delta: &DVector<f64>) -> f64 {
-    -2.0 * (g.dot(delta) + 0.5 * delta.dot(&(h * delta)))
+fn predicted_decrease(model: &Model, delta: &DVector<f64>) -> f64 {
+    -2.0 * (model.gradient().dot(delta) + 0.5 * model.curvature_along(delta))
 }
 
 /// Doubles the step while E keeps falling (at most 5 doublings).
@@ -390,28 +495,28 @@ pub fn solve_from(
     let mut iterations = 0;
     let mut projected_gradient_norm;
     let stop_reason = loop {
-        let ne = super::objective::model(problem, &x, newton);
-        terms = ne.terms;
+        let mut ne = Model::new(problem, &x, newton);
+        terms = ne.terms();
         let c = if settings.orthogonal {
             tangent_constraints(&x)
         } else {
             DMatrix::zeros(0, d * (l + 1))
         };
-        projected_gradient_norm = 2.0 * project(&ne.gradient, &c).norm();
+        projected_gradient_norm = 2.0 * project(ne.gradient(), &c).norm();
         if projected_gradient_norm < settings.gradient_tolerance * (1.0 + terms.total) {
             break StopReason::ProjectedGradient;
         }
         if iterations >= settings.max_iterations {
             break StopReason::IterationCap;
         }
-        let mut hessian = ne.hessian;
         if settings.orthogonal && newton && projected_gradient_norm < 0.01 * (1.0 + terms.total) {
-            add_constraint_curvature(&mut hessian, &ne.gradient, &c, &x);
+            let entries = constraint_curvature(ne.gradient(), &c, &x);
+            ne.add_curvature(entries);
         }
         let x_vec = x.to_vector();
         let mut accepted = None;
         while lambda <= MAX_DAMPING {
-            let Some(delta) = damped_step(&hessian, &ne.gradient, &c, lambda, &x) else {
+            let Some(delta) = ne.step(&c, lambda, &x) else {
                 if newton {
                     break; // not positive definite: redo this iteration with Gauss–Newton
                 }
@@ -419,7 +524,7 @@ pub fn solve_from(
                 nu *= 2.0;
                 continue;
             };
-            let predicted = predicted_decrease(&hessian, &ne.gradient, &delta);
+            let predicted = predicted_decrease(&ne, &delta);
             let raw = Coordinations::from_vector(&(&x_vec + &delta), d, l);
             let candidate = orthogonalized(raw, settings.orthogonal);
             let t = evaluate(problem, &candidate);

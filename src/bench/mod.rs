@@ -14,6 +14,8 @@ use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 
+pub mod scaling;
+
 /// The goals for the human-to-dog case; printed next to the figures, not asserted.
 pub const GOAL_SOLVE_SECS: f64 = 0.5;
 pub const GOAL_TOTAL_SECS: f64 = 1.0;
@@ -305,16 +307,33 @@ fn print_tables(b: &Bench) {
     }
 }
 
-/// `bench [--data DIR] [--json] [--repeat N]`.
+fn whole(a: &mut Args, name: &str, default: usize) -> Result<usize> {
+    match a.number(name)? {
+        None => Ok(default),
+        Some(n) if n >= 1.0 && n.fract() == 0.0 => Ok(n as usize),
+        Some(n) => bail!("--{name} expects a whole number ≥ 1, found {n}"),
+    }
+}
+
+/// `bench [--data DIR] [--json] [--repeat N]`, or
+/// `bench --scaling [--max-dofs N] [--max-frames N]` for the scaling table.
 pub fn command(raw: &[String]) -> Result<i32> {
-    let mut a = Args::parse(raw, &["json"])?;
+    let mut a = Args::parse(raw, &["json", "scaling"])?;
     let json = a.flag("json");
     let data = a.value("data");
-    let repeats = match a.number("repeat")? {
-        None => 3,
-        Some(n) if n >= 1.0 && n.fract() == 0.0 => n as usize,
-        Some(n) => bail!("--repeat expects a whole number ≥ 1, found {n}"),
-    };
+    let repeats = whole(&mut a, "repeat", 3)?;
+    if a.flag("scaling") {
+        let max_dofs = whole(&mut a, "max-dofs", 500)?;
+        let max_frames = whole(&mut a, "max-frames", 30_000)?;
+        a.finish()?;
+        let table = scaling::run(&evaluate::data_dir(data)?, repeats, max_dofs, max_frames)?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&table)?);
+        } else {
+            scaling::print(&table);
+        }
+        return Ok(0);
+    }
     a.finish()?;
     let (human_to_dog, skipped) = match evaluate::data_dir(data) {
         Ok(dir) => (Some(human_to_dog(&dir, repeats)?), None),
