@@ -9,7 +9,7 @@ use motion_analogies::core::clip::Clip;
 use motion_analogies::core::correspondence::Match;
 use motion_analogies::core::import::{load_clip, load_clip_with_animations, ImportOptions};
 use motion_analogies::core::pipeline::{self, PipelineSettings};
-use motion_analogies::evaluate::rig_correspondence;
+use motion_analogies::evaluate::{rig_correspondence, rig_row, RIG_TAKES};
 use std::path::Path;
 
 fn load(path: &Path, animation: Option<&str>) -> Clip {
@@ -56,9 +56,10 @@ fn the_three_dog_takes_get_their_body_parts_right() {
             "{file}: label accuracy {:.3} < 0.95",
             row.accuracy
         );
-        // Four legs, spine, neck and head: most moving markers find a partner.
+        // Four legs, spine, neck and head: moving markers with a counterpart on the human
+        // find a partner (the tail has none).
         assert!(
-            row.matched as f64 >= 0.8 * row.eligible as f64,
+            row.matched as f64 >= 0.9 * row.eligible as f64,
             "{file}: only {}/{} matched",
             row.matched,
             row.eligible
@@ -239,5 +240,46 @@ fn every_take_of_a_rig_has_the_same_body_parts() {
                 clips[0].name
             );
         }
+    }
+}
+
+/// Issue 9's goal on every rig of `RIG_TAKES`, not only on the mean: label accuracy
+/// ≥ 0.95 on humanoids and ≥ 0.90 on the others, and coverage (matched / eligible: moving
+/// markers whose labelled part has a counterpart on the human) ≥ 0.90. The farm cow's and
+/// the rat's torso bones, which run beside the spine, must be matched; tails need not be.
+#[test]
+fn every_rig_meets_the_coverage_and_accuracy_goals() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let human = bandai_normal(&mocap);
+    let data = mocap.parent().unwrap();
+    for take in RIG_TAKES {
+        let row = rig_row(&human, data, take);
+        assert!(row.error.is_none(), "{}: {:?}", row.rig, row.error);
+        let coverage = row.matched as f64 / row.eligible.max(1) as f64;
+        let goal = if take.1.contains("humanoid") {
+            0.95
+        } else {
+            0.90
+        };
+        println!(
+            "{}: {}/{} matched, accuracy {:.3}",
+            row.rig, row.matched, row.eligible, row.accuracy
+        );
+        assert!(row.eligible > 0, "{}: nothing eligible", row.rig);
+        assert!(
+            coverage >= 0.90,
+            "{}: coverage {}/{} < 0.90",
+            row.rig,
+            row.matched,
+            row.eligible
+        );
+        assert!(
+            row.accuracy >= goal,
+            "{}: label accuracy {:.3} < {goal}",
+            row.rig,
+            row.accuracy
+        );
     }
 }

@@ -183,7 +183,8 @@ pub struct RigRow {
     pub body_root: String,
     pub body_dofs: usize,
     pub markers: usize,
-    /// Markers moving enough to be matched (ALGORITHM.md §4).
+    /// Markers moving enough to be matched (ALGORITHM.md §4) whose labelled body part
+    /// has a counterpart on A (see `rig_correspondence`).
     pub eligible: usize,
     pub matched: usize,
     pub accuracy: f64,
@@ -192,7 +193,13 @@ pub struct RigRow {
     pub error: Option<String>,
 }
 
-fn rig_row(source: &Clip, data: &Path, take: (&str, &str, Option<&str>, Option<&str>)) -> RigRow {
+/// The structural correspondence from `source` onto one of `RIG_TAKES` under `data`
+/// (the folder holding mocap/ and rigs/).
+pub fn rig_row(
+    source: &Clip,
+    data: &Path,
+    take: (&str, &str, Option<&str>, Option<&str>),
+) -> RigRow {
     let (name, file, animation, range) = take;
     let failed = |e: String| RigRow {
         rig: name.into(),
@@ -242,20 +249,30 @@ pub fn rig_correspondence(source: &Clip, target: &Clip, file_name: &str) -> Resu
     let la = labels::marker_labels(&ca);
     let lb = labels::marker_labels_on_rig(&cb, file_name);
     let (correct, part_correct) = label_agreement(&matches, &la, &lb);
-    let centred = crate::core::correspondence::MotionSide {
-        character: &cb,
-        markers: &ab.markers,
-        fps: ab.fps,
-    }
-    .centred();
-    let energy = crate::core::correspondence::marker_energy(&centred);
-    let eligible = crate::core::correspondence::moving_markers(
-        &energy,
-        settings.correspondence.min_energy_fraction,
-    )
-    .iter()
-    .filter(|&&m| m)
-    .count();
+    let moving = |c: &Character, x: &DMatrix<f64>| {
+        let side = crate::core::correspondence::MotionSide {
+            character: c,
+            markers: x,
+            fps: settings.fps,
+        };
+        crate::core::correspondence::moving_markers(
+            &crate::core::correspondence::marker_energy(&side.centred()),
+            settings.correspondence.min_energy_fraction,
+        )
+    };
+    let (moving_a, moving_b) = (moving(&ca, &aa.markers), moving(&cb, &ab.markers));
+    // Eligible: a B marker that moves enough to be matched (ALGORITHM.md §4) and whose
+    // labelled body part has a counterpart on A, i.e. some moving A marker carries the
+    // same part (a dog's tail has none on a human: leaving it unmatched is right). The
+    // parts are the ground-truth labels, not the method's own, so that a limb the method
+    // fails to find still counts against coverage.
+    let parts_a: Vec<labels::Part> = (0..la.len())
+        .filter(|&j| moving_a[j])
+        .map(|j| la[j].part)
+        .collect();
+    let eligible = (0..lb.len())
+        .filter(|&i| moving_b[i] && parts_a.contains(&lb[i].part))
+        .count();
     let n = matches.len().max(1) as f64;
     Ok(RigRow {
         rig: target.name.clone(),

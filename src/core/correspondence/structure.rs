@@ -16,8 +16,10 @@
 //!    pairs continues the spine, then the one whose far end sits highest in the rest
 //!    pose (a head above a tail), then furthest (a head beyond a belly bone), then
 //!    the one reaching furthest forward and up in the mean pose, then the largest; the
-//!    others are *appendages* (a tail). Branches shorter than 0.15 h, and pairs less
-//!    than half as long as the longest pair (ears, eyes), belong to the spine.
+//!    others are *appendages* (a tail) unless they run along the trunk towards the head
+//!    (a quadruped's torso bone beside its spine). Branches shorter than 0.15 h, those
+//!    along the trunk, and pairs less than half as long as the longest pair (ears,
+//!    eyes), belong to the spine where they attach.
 //! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
 //!    then arms at the chest; a dog's hind legs, then front legs), then from back to
 //!    front along the rest-pose spine (a cow's four legs hang from one joint). B's k-th
@@ -114,6 +116,8 @@ struct Tree {
     /// Rest position (mean position without a rest pose) of the end of each subtree's
     /// longest rest path.
     end: Vec<DVec3>,
+    /// The joint at the end of each subtree's longest rest path.
+    end_joint: Vec<usize>,
     /// Rest position (mean position without a rest pose) of each joint.
     own: Vec<DVec3>,
 }
@@ -185,6 +189,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
     let mut size = vec![1usize; n];
     let mut reach = vec![0.0f64; n];
     let mut end: Vec<DVec3> = shape.clone();
+    let mut end_joint: Vec<usize> = (0..n).collect();
     let own = shape.clone();
     let mut front: Vec<f64> = position.iter().map(|p| p.y + p.z).collect();
     let mut mean_reach = vec![0.0f64; n];
@@ -195,6 +200,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             if reach[c] + length[c] > reach[j] {
                 reach[j] = reach[c] + length[c];
                 end[j] = end[c];
+                end_joint[j] = end_joint[c];
             }
             mean_reach[j] = mean_reach[j].max(mean_reach[c] + (position[c] - position[j]).length());
             front[j] = front[j].max(front[c]);
@@ -211,6 +217,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         front,
         rest,
         end,
+        end_joint,
         own,
     }
 }
@@ -381,7 +388,7 @@ impl BodyStructure {
         let below = pairs_below(&t, n);
         let mut spine = vec![character.body_root];
         let mut pairs: Vec<(usize, [usize; 2])> = Vec::new();
-        let mut appendages = Vec::new();
+        let mut branches: Vec<(usize, usize)> = Vec::new();
         let mut small: Vec<(usize, usize)> = Vec::new();
         loop {
             let cur = *spine.last().unwrap();
@@ -403,7 +410,7 @@ impl BodyStructure {
             let next = spine_continuation(&t, cur, &central, &below);
             for &c in central.iter().filter(|&&c| Some(c) != next) {
                 if branch_length(&t, c) >= MIN_LIMB_LENGTH_H {
-                    appendages.push((idx, c));
+                    branches.push((idx, c));
                 } else {
                     small.push((c, idx));
                 }
@@ -425,6 +432,13 @@ impl BodyStructure {
         for (idx, p) in minor {
             small.extend(p.iter().map(|&c| (c, idx)));
         }
+        // Central branches running along the trunk towards the head are spine detail; the
+        // others (tails) are appendages.
+        let head_end = *spine.last().unwrap();
+        let (trunk, appendages): (Vec<_>, Vec<_>) = branches
+            .into_iter()
+            .partition(|&(_, c)| along_trunk(&t, c, head_end));
+        small.extend(trunk.into_iter().map(|(idx, c)| (c, idx)));
         let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
             let (fa, fb) = (
@@ -474,6 +488,20 @@ impl BodyStructure {
             marker_parts,
         }
     }
+}
+
+/// Whether the central branch starting at `first` runs along the trunk: its far end lies
+/// nearer the spine's head end `head` than its first joint does, in the rest pose (when
+/// there is one) and in the mean pose alike. Such a branch lies inside the body beside the
+/// spine (the Quaternius cow's and rat's `Hips`–`Torso` chains, which run from the rump
+/// forward): its markers belong to the spine where it attaches, so that they move with the
+/// matched spine rather than not at all. A tail runs away from the head and stays an
+/// appendage; both poses must agree because a BVH rest pose need not be a body pose (the
+/// MANN dog's rest points its tail and legs forward).
+fn along_trunk(t: &Tree, first: usize, head: usize) -> bool {
+    let end = t.end_joint[first];
+    let towards = |p: &[DVec3]| (p[end] - p[head]).length() < (p[first] - p[head]).length();
+    towards(&t.position) && t.rest.as_ref().is_none_or(|rest| towards(rest))
 }
 
 /// The rest-pose direction from the body root to the spine's end (towards the head),
