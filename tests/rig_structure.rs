@@ -283,3 +283,74 @@ fn every_rig_meets_the_coverage_and_accuracy_goals() {
         );
     }
 }
+
+/// The take played backwards: the body walks backwards, facing where it faced.
+fn backwards(clip: &Clip) -> Clip {
+    let mut c = clip.clone();
+    c.poses.reverse();
+    c.name = format!("{} backwards", clip.name);
+    c
+}
+
+/// Limb pairs with their sides, by joint index.
+fn sided_pairs(clip: &Clip) -> Vec<(usize, [usize; 2])> {
+    use motion_analogies::core::correspondence::structure::BodyStructure;
+    let (c, a) = Character::from_example(clip, 30.0).unwrap();
+    BodyStructure::new(&c, &a.markers).limb_pairs
+}
+
+/// Left and right come from the body's own front (its head end, or where its feet
+/// point), not from the direction of travel: a take played backwards, and the MANN dog
+/// lying before its walk, keep the sides of the forward walk, and the correspondence onto
+/// a backward trot stays right. (The casual man's legs end at the knees, its feet being
+/// IK controls outside the body: its sides still follow the travel direction.)
+#[test]
+fn backward_and_lying_takes_keep_their_sides() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let rigs = mocap.join("../rigs");
+    let walk = load(
+        &mocap.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"),
+        None,
+    );
+    let takes = vec![
+        bandai_normal(&mocap),
+        walk.trimmed_secs(1.6, 9.4),
+        load(
+            &mocap.join("quadruped/dog_mann_D1_009_KAN01_002_trot.bvh"),
+            None,
+        ),
+        load(&rigs.join("humanoid/xia_normal_walk.bvh"), None),
+        load(&rigs.join("quadruped/quaternius_wolf.glb"), Some("Walk")),
+        load(
+            &rigs.join("quadruped/quaternius_farm_cow.glb"),
+            Some("Armature|Armature|Walk"),
+        ),
+        load(&rigs.join("quadruped/quaternius_rat.glb"), Some("Rat_Walk")),
+    ];
+    for clip in &takes {
+        let forward = sided_pairs(clip);
+        assert!(forward.len() >= 2, "{}: {forward:?}", clip.name);
+        assert_eq!(
+            sided_pairs(&backwards(clip)),
+            forward,
+            "{}: sides changed when walking backwards",
+            clip.name
+        );
+    }
+    let lying = walk.trimmed_secs(0.0, 1.6);
+    assert_eq!(
+        sided_pairs(&lying),
+        sided_pairs(&takes[1]),
+        "the dog lying has other sides than walking"
+    );
+    let human = &takes[0];
+    let trot = backwards(&takes[2]);
+    let row = rig_correspondence(human, &trot, "dog_mann_D1_009_KAN01_002_trot.bvh").unwrap();
+    assert!(
+        row.accuracy >= 0.95,
+        "backward trot: label accuracy {:.3}",
+        row.accuracy
+    );
+}

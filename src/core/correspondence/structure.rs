@@ -2,17 +2,19 @@
 //! and sides (ALGORITHM.md §8: 18 % right from one human skeleton to another, 25 % to
 //! the dog) because a walk's leading component swings every limb. Here the body parts
 //! come first, from topology and rest-pose bone lengths (never from names); the clip's
-//! mean pose in the travel frame only says which side is left, which end is forward,
-//! and breaks ties, so that every take of one rig gets the same parts (a canter's
-//! lopsided mean pose must not turn a front leg into the spine, nor a tail into a leg):
+//! mean pose says which end is forward and breaks ties, so that every take of one rig
+//! gets the same parts (a canter's lopsided mean pose must not turn a front leg into the
+//! spine, nor a tail into a leg), and the body's own front, not the direction of travel,
+//! says which side is left (a backward walk or a lying take keeps its sides):
 //!
 //! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
 //!    alike (joint counts within one, rest lengths within 20 %) and mirror images in the
 //!    rest pose (or sit mirrored left and right of the travel direction in the mean
 //!    pose) form a *limb pair*, the closest rest-pose mirrors first (left and right
 //!    legs before a front and a hind one), the mean pose's symmetry breaking ties, and
-//!    the one left of the travel direction on side −1 (sides follow the travel
-//!    direction); of the remaining (central) children the one leading to more limb
+//!    the one on the body's right on side −1 (right of the body's own front: towards the
+//!    head end of a flat spine, else where the feet point, the travel direction only when
+//!    neither tells); of the remaining (central) children the one leading to more limb
 //!    pairs continues the spine, then the one whose far end sits highest in the rest
 //!    pose (a head above a tail), then furthest (a head beyond a belly bone), then
 //!    the one reaching furthest forward and up in the mean pose, then the largest; the
@@ -439,6 +441,7 @@ impl BodyStructure {
             .into_iter()
             .partition(|&(_, c)| along_trunk(&t, c, head_end));
         small.extend(trunk.into_iter().map(|(idx, c)| (c, idx)));
+        orient_sides(&t, &spine, &mut pairs);
         let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
             let (fa, fb) = (
@@ -502,6 +505,65 @@ fn along_trunk(t: &Tree, first: usize, head: usize) -> bool {
     let end = t.end_joint[first];
     let towards = |p: &[DVec3]| (p[end] - p[head]).length() < (p[first] - p[head]).length();
     towards(&t.position) && t.rest.as_ref().is_none_or(|rest| towards(rest))
+}
+
+/// A direction says where the body's front is when at least this share of it is
+/// horizontal (across the body, for the feet).
+pub const FRONT_CUE_SHARE: f64 = 0.5;
+
+/// The body's own forward direction in the mean pose's frame (horizontal, unit), from the
+/// body rather than from where the take travels, so that a backward walk or a lying take
+/// keeps its sides: towards the spine's head end when the spine lies flat (a quadruped);
+/// else where the distal bones of the lowest limb pair point, across the body (a human's
+/// feet); the travel direction (+Z) only when neither tells (legs that end at the knee).
+fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> DVec3 {
+    let horizontal = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
+    let to_head = t.position[*spine.last().unwrap()] - t.position[spine[0]];
+    if horizontal(to_head).length() >= FRONT_CUE_SHARE * to_head.length() {
+        if let Some(f) = horizontal(to_head).try_normalize() {
+            return f;
+        }
+    }
+    let height = |p: &[usize; 2]| t.position[t.end_joint[p[0]]].y + t.position[t.end_joint[p[1]]].y;
+    let lowest = pairs
+        .iter()
+        .map(|(_, p)| p)
+        .min_by(|a, b| height(a).total_cmp(&height(b)));
+    if let Some(&pair) = lowest {
+        let across = horizontal(centroid(t, pair[0]) - centroid(t, pair[1])).try_normalize();
+        let mut sum = DVec3::ZERO;
+        let mut total = 0.0;
+        for first in pair {
+            // The last bone of non-zero length (end sites may sit on their joint).
+            let mut j = t.end_joint[first];
+            while j != first && (t.position[j] - t.position[t.parent[j]]).length() < 1e-6 {
+                j = t.parent[j];
+            }
+            let bone = t.position[j] - t.position[t.parent[j]];
+            let flat = horizontal(bone);
+            sum += across.map_or(flat, |a| flat - flat.dot(a) * a);
+            total += bone.length();
+        }
+        if total > 0.0 && sum.length() >= FRONT_CUE_SHARE * total {
+            if let Some(f) = sum.try_normalize() {
+                return f;
+            }
+        }
+    }
+    DVec3::Z
+}
+
+/// Puts each limb pair's member on the body's right (side −1) first: left is up × forward
+/// of the body's own forward (`body_forward`), so that sides do not depend on the direction
+/// of travel. With forward = +Z this is the smaller x first, as `find_pairs` orders them.
+fn orient_sides(t: &Tree, spine: &[usize], pairs: &mut [(usize, [usize; 2])]) {
+    let f = body_forward(t, spine, pairs);
+    let left = DVec3::Y.cross(f);
+    for (_, p) in pairs.iter_mut() {
+        if centroid(t, p[0]).dot(left) > centroid(t, p[1]).dot(left) {
+            p.swap(0, 1);
+        }
+    }
 }
 
 /// The rest-pose direction from the body root to the spine's end (towards the head),
