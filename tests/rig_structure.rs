@@ -9,7 +9,7 @@ use motion_analogies::core::clip::Clip;
 use motion_analogies::core::correspondence::Match;
 use motion_analogies::core::import::{load_clip, load_clip_with_animations, ImportOptions};
 use motion_analogies::core::pipeline::{self, PipelineSettings};
-use motion_analogies::evaluate::rig_correspondence;
+use motion_analogies::evaluate::{rig_correspondence, rig_row, RIG_TAKES};
 use std::path::Path;
 
 fn load(path: &Path, animation: Option<&str>) -> Clip {
@@ -56,9 +56,10 @@ fn the_three_dog_takes_get_their_body_parts_right() {
             "{file}: label accuracy {:.3} < 0.95",
             row.accuracy
         );
-        // Four legs, spine, neck and head: most moving markers find a partner.
+        // Four legs, spine, neck and head: moving markers with a counterpart on the human
+        // find a partner (the tail has none).
         assert!(
-            row.matched as f64 >= 0.8 * row.eligible as f64,
+            row.matched as f64 >= 0.9 * row.eligible as f64,
             "{file}: only {}/{} matched",
             row.matched,
             row.eligible
@@ -240,4 +241,116 @@ fn every_take_of_a_rig_has_the_same_body_parts() {
             );
         }
     }
+}
+
+/// Issue 9's goal on every rig of `RIG_TAKES`, not only on the mean: label accuracy
+/// ≥ 0.95 on humanoids and ≥ 0.90 on the others, and coverage (matched / eligible: moving
+/// markers whose labelled part has a counterpart on the human) ≥ 0.90. The farm cow's and
+/// the rat's torso bones, which run beside the spine, must be matched; tails need not be.
+#[test]
+fn every_rig_meets_the_coverage_and_accuracy_goals() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let human = bandai_normal(&mocap);
+    let data = mocap.parent().unwrap();
+    for take in RIG_TAKES {
+        let row = rig_row(&human, data, take);
+        assert!(row.error.is_none(), "{}: {:?}", row.rig, row.error);
+        let coverage = row.matched as f64 / row.eligible.max(1) as f64;
+        let goal = if take.1.contains("humanoid") {
+            0.95
+        } else {
+            0.90
+        };
+        println!(
+            "{}: {}/{} matched, accuracy {:.3}",
+            row.rig, row.matched, row.eligible, row.accuracy
+        );
+        assert!(row.eligible > 0, "{}: nothing eligible", row.rig);
+        assert!(
+            coverage >= 0.90,
+            "{}: coverage {}/{} < 0.90",
+            row.rig,
+            row.matched,
+            row.eligible
+        );
+        assert!(
+            row.accuracy >= goal,
+            "{}: label accuracy {:.3} < {goal}",
+            row.rig,
+            row.accuracy
+        );
+    }
+}
+
+/// The take played backwards: the body walks backwards, facing where it faced.
+fn backwards(clip: &Clip) -> Clip {
+    let mut c = clip.clone();
+    c.poses.reverse();
+    c.name = format!("{} backwards", clip.name);
+    c
+}
+
+/// Limb pairs with their sides, by joint index.
+fn sided_pairs(clip: &Clip) -> Vec<(usize, [usize; 2])> {
+    use motion_analogies::core::correspondence::structure::BodyStructure;
+    let (c, a) = Character::from_example(clip, 30.0).unwrap();
+    BodyStructure::new(&c, &a.markers).limb_pairs
+}
+
+/// Left and right come from the body's own front (its head end, or where its feet
+/// point), not from the direction of travel: a take played backwards, and the MANN dog
+/// lying before its walk, keep the sides of the forward walk, and the correspondence onto
+/// a backward trot stays right. (The casual man's legs end at the knees, its feet being
+/// IK controls outside the body: its sides still follow the travel direction.)
+#[test]
+fn backward_and_lying_takes_keep_their_sides() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let rigs = mocap.join("../rigs");
+    let walk = load(
+        &mocap.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"),
+        None,
+    );
+    let takes = vec![
+        bandai_normal(&mocap),
+        walk.trimmed_secs(1.6, 9.4),
+        load(
+            &mocap.join("quadruped/dog_mann_D1_009_KAN01_002_trot.bvh"),
+            None,
+        ),
+        load(&rigs.join("humanoid/xia_normal_walk.bvh"), None),
+        load(&rigs.join("quadruped/quaternius_wolf.glb"), Some("Walk")),
+        load(
+            &rigs.join("quadruped/quaternius_farm_cow.glb"),
+            Some("Armature|Armature|Walk"),
+        ),
+        load(&rigs.join("quadruped/quaternius_rat.glb"), Some("Rat_Walk")),
+    ];
+    for clip in &takes {
+        let forward = sided_pairs(clip);
+        assert!(forward.len() >= 2, "{}: {forward:?}", clip.name);
+        assert_eq!(
+            sided_pairs(&backwards(clip)),
+            forward,
+            "{}: sides changed when walking backwards",
+            clip.name
+        );
+    }
+    let lying = walk.trimmed_secs(0.0, 1.6);
+    assert_eq!(
+        sided_pairs(&lying),
+        sided_pairs(&takes[1]),
+        "the dog lying has other sides than walking"
+    );
+    let human = &takes[0];
+    let trot = backwards(&takes[2]);
+    let row = rig_correspondence(human, &trot, "dog_mann_D1_009_KAN01_002_trot.bvh").unwrap();
+    assert!(
+        row.accuracy >= 0.95,
+        "backward trot: label accuracy {:.3}",
+        row.accuracy
+    );
 }

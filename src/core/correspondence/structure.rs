@@ -2,22 +2,26 @@
 //! and sides (ALGORITHM.md §8: 18 % right from one human skeleton to another, 25 % to
 //! the dog) because a walk's leading component swings every limb. Here the body parts
 //! come first, from topology and rest-pose bone lengths (never from names); the clip's
-//! mean pose in the travel frame only says which side is left, which end is forward,
-//! and breaks ties, so that every take of one rig gets the same parts (a canter's
-//! lopsided mean pose must not turn a front leg into the spine, nor a tail into a leg):
+//! mean pose says which end is forward and breaks ties, so that every take of one rig
+//! gets the same parts (a canter's lopsided mean pose must not turn a front leg into the
+//! spine, nor a tail into a leg), and the body's own front, not the direction of travel,
+//! says which side is left (a backward walk or a lying take keeps its sides):
 //!
 //! 1. From the body root, follow the *spine*: at each joint, children whose subtrees are
 //!    alike (joint counts within one, rest lengths within 20 %) and mirror images in the
 //!    rest pose (or sit mirrored left and right of the travel direction in the mean
 //!    pose) form a *limb pair*, the closest rest-pose mirrors first (left and right
 //!    legs before a front and a hind one), the mean pose's symmetry breaking ties, and
-//!    the one left of the travel direction on side −1 (sides follow the travel
-//!    direction); of the remaining (central) children the one leading to more limb
+//!    the one on the body's right on side −1 (right of the body's own front: towards the
+//!    head end of a flat spine, else where the feet point, the travel direction only when
+//!    neither tells); of the remaining (central) children the one leading to more limb
 //!    pairs continues the spine, then the one whose far end sits highest in the rest
 //!    pose (a head above a tail), then furthest (a head beyond a belly bone), then
 //!    the one reaching furthest forward and up in the mean pose, then the largest; the
-//!    others are *appendages* (a tail). Branches shorter than 0.15 h, and pairs less
-//!    than half as long as the longest pair (ears, eyes), belong to the spine.
+//!    others are *appendages* (a tail) unless they run along the trunk towards the head
+//!    (a quadruped's torso bone beside its spine). Branches shorter than 0.15 h, those
+//!    along the trunk, and pairs less than half as long as the longest pair (ears,
+//!    eyes), belong to the spine where they attach.
 //! 2. Limb pairs are ordered by where they attach along the spine (legs at the hips,
 //!    then arms at the chest; a dog's hind legs, then front legs), then from back to
 //!    front along the rest-pose spine (a cow's four legs hang from one joint). B's k-th
@@ -114,6 +118,8 @@ struct Tree {
     /// Rest position (mean position without a rest pose) of the end of each subtree's
     /// longest rest path.
     end: Vec<DVec3>,
+    /// The joint at the end of each subtree's longest rest path.
+    end_joint: Vec<usize>,
     /// Rest position (mean position without a rest pose) of each joint.
     own: Vec<DVec3>,
 }
@@ -185,6 +191,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
     let mut size = vec![1usize; n];
     let mut reach = vec![0.0f64; n];
     let mut end: Vec<DVec3> = shape.clone();
+    let mut end_joint: Vec<usize> = (0..n).collect();
     let own = shape.clone();
     let mut front: Vec<f64> = position.iter().map(|p| p.y + p.z).collect();
     let mut mean_reach = vec![0.0f64; n];
@@ -195,6 +202,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
             if reach[c] + length[c] > reach[j] {
                 reach[j] = reach[c] + length[c];
                 end[j] = end[c];
+                end_joint[j] = end_joint[c];
             }
             mean_reach[j] = mean_reach[j].max(mean_reach[c] + (position[c] - position[j]).length());
             front[j] = front[j].max(front[c]);
@@ -211,6 +219,7 @@ fn tree(character: &Character, markers: &DMatrix<f64>) -> Tree {
         front,
         rest,
         end,
+        end_joint,
         own,
     }
 }
@@ -381,7 +390,7 @@ impl BodyStructure {
         let below = pairs_below(&t, n);
         let mut spine = vec![character.body_root];
         let mut pairs: Vec<(usize, [usize; 2])> = Vec::new();
-        let mut appendages = Vec::new();
+        let mut branches: Vec<(usize, usize)> = Vec::new();
         let mut small: Vec<(usize, usize)> = Vec::new();
         loop {
             let cur = *spine.last().unwrap();
@@ -403,7 +412,7 @@ impl BodyStructure {
             let next = spine_continuation(&t, cur, &central, &below);
             for &c in central.iter().filter(|&&c| Some(c) != next) {
                 if branch_length(&t, c) >= MIN_LIMB_LENGTH_H {
-                    appendages.push((idx, c));
+                    branches.push((idx, c));
                 } else {
                     small.push((c, idx));
                 }
@@ -425,6 +434,14 @@ impl BodyStructure {
         for (idx, p) in minor {
             small.extend(p.iter().map(|&c| (c, idx)));
         }
+        // Central branches running along the trunk towards the head are spine detail; the
+        // others (tails) are appendages.
+        let head_end = *spine.last().unwrap();
+        let (trunk, appendages): (Vec<_>, Vec<_>) = branches
+            .into_iter()
+            .partition(|&(_, c)| along_trunk(&t, c, head_end));
+        small.extend(trunk.into_iter().map(|(idx, c)| (c, idx)));
+        orient_sides(&t, &spine, &mut pairs);
         let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
             let (fa, fb) = (
@@ -472,6 +489,79 @@ impl BodyStructure {
             limb_pairs: pairs,
             appendages,
             marker_parts,
+        }
+    }
+}
+
+/// Whether the central branch starting at `first` runs along the trunk: its far end lies
+/// nearer the spine's head end `head` than its first joint does, in the rest pose (when
+/// there is one) and in the mean pose alike. Such a branch lies inside the body beside the
+/// spine (the Quaternius cow's and rat's `Hips`–`Torso` chains, which run from the rump
+/// forward): its markers belong to the spine where it attaches, so that they move with the
+/// matched spine rather than not at all. A tail runs away from the head and stays an
+/// appendage; both poses must agree because a BVH rest pose need not be a body pose (the
+/// MANN dog's rest points its tail and legs forward).
+fn along_trunk(t: &Tree, first: usize, head: usize) -> bool {
+    let end = t.end_joint[first];
+    let towards = |p: &[DVec3]| (p[end] - p[head]).length() < (p[first] - p[head]).length();
+    towards(&t.position) && t.rest.as_ref().is_none_or(|rest| towards(rest))
+}
+
+/// A direction says where the body's front is when at least this share of it is
+/// horizontal (across the body, for the feet).
+pub const FRONT_CUE_SHARE: f64 = 0.5;
+
+/// The body's own forward direction in the mean pose's frame (horizontal, unit), from the
+/// body rather than from where the take travels, so that a backward walk or a lying take
+/// keeps its sides: towards the spine's head end when the spine lies flat (a quadruped);
+/// else where the distal bones of the lowest limb pair point, across the body (a human's
+/// feet); the travel direction (+Z) only when neither tells (legs that end at the knee).
+fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> DVec3 {
+    let horizontal = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
+    let to_head = t.position[*spine.last().unwrap()] - t.position[spine[0]];
+    if horizontal(to_head).length() >= FRONT_CUE_SHARE * to_head.length() {
+        if let Some(f) = horizontal(to_head).try_normalize() {
+            return f;
+        }
+    }
+    let height = |p: &[usize; 2]| t.position[t.end_joint[p[0]]].y + t.position[t.end_joint[p[1]]].y;
+    let lowest = pairs
+        .iter()
+        .map(|(_, p)| p)
+        .min_by(|a, b| height(a).total_cmp(&height(b)));
+    if let Some(&pair) = lowest {
+        let across = horizontal(centroid(t, pair[0]) - centroid(t, pair[1])).try_normalize();
+        let mut sum = DVec3::ZERO;
+        let mut total = 0.0;
+        for first in pair {
+            // The last bone of non-zero length (end sites may sit on their joint).
+            let mut j = t.end_joint[first];
+            while j != first && (t.position[j] - t.position[t.parent[j]]).length() < 1e-6 {
+                j = t.parent[j];
+            }
+            let bone = t.position[j] - t.position[t.parent[j]];
+            let flat = horizontal(bone);
+            sum += across.map_or(flat, |a| flat - flat.dot(a) * a);
+            total += bone.length();
+        }
+        if total > 0.0 && sum.length() >= FRONT_CUE_SHARE * total {
+            if let Some(f) = sum.try_normalize() {
+                return f;
+            }
+        }
+    }
+    DVec3::Z
+}
+
+/// Puts each limb pair's member on the body's right (side −1) first: left is up × forward
+/// of the body's own forward (`body_forward`), so that sides do not depend on the direction
+/// of travel. With forward = +Z this is the smaller x first, as `find_pairs` orders them.
+fn orient_sides(t: &Tree, spine: &[usize], pairs: &mut [(usize, [usize; 2])]) {
+    let f = body_forward(t, spine, pairs);
+    let left = DVec3::Y.cross(f);
+    for (_, p) in pairs.iter_mut() {
+        if centroid(t, p[0]).dot(left) > centroid(t, p[1]).dot(left) {
+            p.swap(0, 1);
         }
     }
 }
