@@ -29,6 +29,8 @@ pub struct ScalingRow {
     pub frames: usize,
     pub unknowns: usize,
     pub iterations: usize,
+    /// Conjugate-gradient iterations in all (0 with the direct solver).
+    pub linear_iterations: usize,
     pub converged: bool,
     /// Median solve time over the repeats, and the fastest and slowest.
     pub solve_secs: f64,
@@ -185,6 +187,7 @@ fn run_case(
         frames: p.frames(),
         unknowns: p.unknowns(),
         iterations: result.iterations,
+        linear_iterations: result.linear_iterations,
         converged: result.converged,
         solve_secs: super::median(solves),
         solve_min_secs,
@@ -304,17 +307,18 @@ pub fn run(dir: &Path, repeats: usize, max_dofs: usize, max_frames: usize) -> Re
 
 pub fn print(s: &Scaling) {
     println!("Scaling (solve: median over repeats [fastest, slowest]; transfer = prepare + solve + synthesis)");
-    println!("| axis | case | DOFs | frames | unknowns | iters | conv | solve s | spread s | transfer s | E | peak MiB |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| axis | case | DOFs | frames | unknowns | iters | CG iters | conv | solve s | spread s | transfer s | E | peak MiB |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &s.rows {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3}–{:.3} | {:.3} | {:.6} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3}–{:.3} | {:.3} | {:.6} | {} |",
             r.axis,
             r.case,
             r.dofs,
             r.frames,
             r.unknowns,
             r.iterations,
+            r.linear_iterations,
             if r.converged { "yes" } else { "NO" },
             r.solve_secs,
             r.solve_min_secs,

@@ -38,6 +38,14 @@ pub struct TransferSettings {
     pub hessian_frames: usize,
     #[serde(default = "default_hessian_stride")]
     pub hessian_stride: usize,
+    /// A clip longer than this is solved first on a uniform subsample of this many
+    /// frames, then on every frame from that solution (0: always on every frame).
+    #[serde(default = "default_coarse_frames")]
+    pub coarse_frames: usize,
+}
+
+fn default_coarse_frames() -> usize {
+    TransferSettings::default().coarse_frames
 }
 
 fn default_hessian_frames() -> usize {
@@ -89,6 +97,7 @@ impl Default for TransferSettings {
             // 200 iterations: the sample must cover the motion's phases.
             hessian_frames: 1200,
             hessian_stride: 2,
+            coarse_frames: 2400,
         }
     }
 }

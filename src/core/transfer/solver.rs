@@ -46,6 +46,8 @@ pub struct SolveResult {
     pub stop_reason: StopReason,
     pub history: Vec<f64>,
     pub projected_gradient_norm: f64,
+    /// Conjugate-gradient iterations over all steps (0 for the direct solver).
+    pub linear_iterations: usize,
 }
 
 /// The initial guess of ALGORITHM.md §5: v = v_B and the least-squares F of the
@@ -253,10 +255,17 @@ impl Model {
         }
     }
 
-    fn step(&self, c: &DMatrix<f64>, lambda: f64, x: &Coordinations) -> Option<DVector<f64>> {
+    /// The damped step; CG iterations are added to `linear_iterations`.
+    fn step(
+        &self,
+        c: &DMatrix<f64>,
+        lambda: f64,
+        x: &Coordinations,
+        linear_iterations: &std::cell::Cell<usize>,
+    ) -> Option<DVector<f64>> {
         match self {
             Model::Dense(ne) => damped_step(&ne.hessian, &ne.gradient, c, lambda, x),
-            Model::Operator(op) => operator_step(op, c, lambda, x),
+            Model::Operator(op) => operator_step(op, c, lambda, x, linear_iterations),
         }
     }
 
@@ -273,13 +282,6 @@ impl Model {
 const CG_TOLERANCE: f64 = 1e-3;
 const CG_MAX_ITERATIONS: usize = 300;
 
-fn cg_tolerance() -> f64 {
-    std::env::var("MOTION_ANALOGIES_CG_TOL")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(CG_TOLERANCE)
-}
-
 /// The operator's damped step: the same damping rule as `damped_step`, solved by
 /// projected CG, then the second-order correction of the constraints in the
 /// preconditioner's metric.
@@ -288,6 +290,7 @@ fn operator_step(
     c: &DMatrix<f64>,
     lambda: f64,
     x: &Coordinations,
+    linear_iterations: &std::cell::Cell<usize>,
 ) -> Option<DVector<f64>> {
     let diag = op.diagonal();
     let max_diag = diag
@@ -297,16 +300,8 @@ fn operator_step(
         .max(1e-12);
     let damping = diag.map(|h| lambda * h.abs().max(0.1 * max_diag));
     let pre = Preconditioner::new(op, &damping, c)?;
-    let (delta, outcome) =
-        operator::solve(op, &damping, c, &pre, cg_tolerance(), CG_MAX_ITERATIONS)?;
-    if std::env::var_os("MOTION_ANALOGIES_TRACE_CG").is_some() {
-        eprintln!(
-            "cg: λ {lambda:.1e}, {} iterations, residual {:.1e}, {}",
-            outcome.iterations,
-            outcome.relative_residual,
-            op.shape()
-        );
-    }
+    let (delta, outcome) = operator::solve(op, &damping, c, &pre, CG_TOLERANCE, CG_MAX_ITERATIONS)?;
+    linear_iterations.set(linear_iterations.get() + outcome.iterations);
     if c.nrows() == 0 {
         return Some(delta);
     }
@@ -472,14 +467,93 @@ pub fn solve(
     solve_from(problem, initial_guess(problem), progress)
 }
 
+/// The problem on a uniform subsample of its frames (with every pose-constrained
+/// frame), tracking weights scaled by K / K_sub so that E keeps its balance with the
+/// priors, and the targets centred again on the frames kept.
+fn on_fewer_frames(problem: &TransferProblem, max_frames: usize) -> TransferProblem {
+    let k = problem.frames();
+    let stride = k.div_ceil(max_frames.max(1));
+    let mut keep: Vec<usize> = (0..k).step_by(stride).collect();
+    keep.extend(problem.constraints.iter().map(|c| c.frame));
+    keep.sort_unstable();
+    keep.dedup();
+    let scale = k as f64 / keep.len() as f64;
+    let l = problem.components();
+    let mut p = TransferProblem {
+        kinematics: problem.kinematics.clone(),
+        eigenmotion: DMatrix::from_fn(l, keep.len(), |r, c| problem.eigenmotion[(r, keep[c])]),
+        tracked: Vec::with_capacity(problem.tracked.len()),
+        mean_pose_b: problem.mean_pose_b.clone(),
+        constraints: problem.constraints.clone(),
+        settings: problem.settings.clone(),
+    };
+    for tm in &problem.tracked {
+        let mut target = DMatrix::from_fn(3, keep.len(), |r, c| tm.target[(r, keep[c])]);
+        for r in 0..3 {
+            let mean = target.row(r).mean();
+            target.row_mut(r).add_scalar_mut(-mean);
+        }
+        p.tracked.push(super::problem::TrackedMarker {
+            marker: tm.marker,
+            weight: tm.weight * scale,
+            target,
+            mean_target: tm.mean_target,
+        });
+    }
+    for c in &mut p.constraints {
+        c.frame = keep.binary_search(&c.frame).unwrap_or(0);
+    }
+    p.settings.coarse_frames = 0;
+    p
+}
+
 /// Minimises E from `start` (a warm start after an edit).
+///
+/// A clip longer than `TransferSettings::coarse_frames` is solved coarse to fine: first
+/// on a uniform subsample of its frames (v and F do not grow with the clip), then on
+/// every frame from there.
+pub fn solve_from(
+    problem: &TransferProblem,
+    start: Coordinations,
+    mut progress: impl FnMut(&Iterate) -> ControlFlow<()>,
+) -> SolveResult {
+    let coarse = problem.settings.coarse_frames;
+    if coarse == 0 || problem.frames() <= coarse {
+        return solve_on(problem, start, progress);
+    }
+    let reduced = on_fewer_frames(problem, coarse);
+    let first = solve_on(&reduced, start.clone(), &mut progress);
+    if first.stop_reason == StopReason::Cancelled {
+        let terms = evaluate(problem, &first.solution);
+        return SolveResult {
+            terms,
+            initial_terms: evaluate(problem, &orthogonalized(start, problem.settings.orthogonal)),
+            ..first
+        };
+    }
+    let done = first.iterations;
+    let mut fine = solve_on(problem, first.solution, |it| {
+        let mut it = it.clone();
+        it.iteration += done;
+        progress(&it)
+    });
+    fine.initial_terms = evaluate(problem, &orthogonalized(start, problem.settings.orthogonal));
+    fine.iterations += done;
+    fine.linear_iterations += first.linear_iterations;
+    let mut history = first.history;
+    history.extend(fine.history.iter().skip(1));
+    fine.history = history;
+    fine
+}
+
+/// Minimises E from `start` on all of the problem's frames.
 ///
 /// Levenberg–Marquardt with Nielsen's gain-ratio damping. Far from the minimum the
 /// model is Gauss–Newton (always positive semi-definite); once steps are trusted
 /// (gain ratio > 0.5 at small damping) it switches to the exact Newton Hessian with
 /// the constraint curvature, which converges quadratically, and falls back to
 /// Gauss–Newton whenever that Hessian is not positive definite or a step fails.
-pub fn solve_from(
+fn solve_on(
     problem: &TransferProblem,
     start: Coordinations,
     mut progress: impl FnMut(&Iterate) -> ControlFlow<()>,
@@ -493,6 +567,7 @@ pub fn solve_from(
     let (mut lambda, mut nu) = (1e-3, 2.0);
     let mut newton = false;
     let mut iterations = 0;
+    let linear_iterations = std::cell::Cell::new(0);
     let mut projected_gradient_norm;
     let stop_reason = loop {
         let mut ne = Model::new(problem, &x, newton);
@@ -516,7 +591,7 @@ pub fn solve_from(
         let x_vec = x.to_vector();
         let mut accepted = None;
         while lambda <= MAX_DAMPING {
-            let Some(delta) = ne.step(&c, lambda, &x) else {
+            let Some(delta) = ne.step(&c, lambda, &x, &linear_iterations) else {
                 if newton {
                     break; // not positive definite: redo this iteration with Gauss–Newton
                 }
@@ -597,6 +672,7 @@ pub fn solve_from(
         stop_reason,
         history,
         projected_gradient_norm,
+        linear_iterations: linear_iterations.get(),
     }
 }
 
@@ -619,5 +695,70 @@ mod tests {
         assert!((blocked.solve(&rhs) - reference.solve(&rhs)).abs().max() < 1e-8);
         spd[(200, 200)] = -1e6;
         assert!(blocked_cholesky(spd).is_none());
+    }
+}
+
+#[cfg(test)]
+mod solve_tests {
+    use super::*;
+    use crate::core::demo_assets;
+    use crate::core::pipeline::{prepare, PipelineSettings, TransferRequest};
+
+    fn problem(frames: usize, linear: LinearSolver) -> TransferProblem {
+        let request = TransferRequest {
+            source: demo_assets::human_walk(),
+            source_new: demo_assets::human_march().trimmed(0, frames),
+            target: demo_assets::dog_walk(),
+            target_has_example: true,
+            pairs: Vec::new(),
+            constraints: Vec::new(),
+            settings: PipelineSettings::default(),
+        };
+        let mut p = prepare(&request).unwrap().problem;
+        p.settings.linear_solver = linear;
+        p
+    }
+
+    #[test]
+    fn the_iterative_and_the_direct_solve_reach_the_same_minimum() {
+        let direct = solve(&problem(120, LinearSolver::Direct), |_| {
+            ControlFlow::Continue(())
+        });
+        let iterative = solve(&problem(120, LinearSolver::Iterative), |_| {
+            ControlFlow::Continue(())
+        });
+        assert!(direct.converged && iterative.converged);
+        assert!(iterative.linear_iterations > 0 && direct.linear_iterations == 0);
+        let rel = (direct.terms.total - iterative.terms.total).abs() / direct.terms.total;
+        assert!(
+            rel < 1e-6,
+            "E {} vs {}",
+            direct.terms.total,
+            iterative.terms.total
+        );
+        assert!(iterative.solution.max_abs_cos_between_columns() < 1e-6);
+    }
+
+    #[test]
+    fn coarse_to_fine_reaches_the_minimum_of_every_frame() {
+        let mut p = problem(160, LinearSolver::Iterative);
+        p.settings.coarse_frames = 0;
+        let full = solve(&p, |_| ControlFlow::Continue(()));
+        p.settings.coarse_frames = 50;
+        let mut seen = Vec::new();
+        let staged = solve(&p, |it| {
+            seen.push(it.iteration);
+            ControlFlow::Continue(())
+        });
+        assert!(full.converged && staged.converged);
+        let rel = (full.terms.total - staged.terms.total).abs() / full.terms.total;
+        assert!(
+            rel < 1e-6,
+            "E {} vs {}",
+            full.terms.total,
+            staged.terms.total
+        );
+        assert_eq!(seen, (1..=staged.iterations).collect::<Vec<_>>());
+        assert_eq!(staged.history.len(), staged.iterations + 1);
     }
 }
