@@ -339,6 +339,7 @@ fn run_case(case: &str, dir: &Path, spider_walk_written: bool) -> Result<(String
         report: Some(dir.join(format!("{case}.report.json"))),
         quiet: false,
         import_secs: started.elapsed().as_secs_f64(),
+        onto: None,
     };
     let r = run_job(&job)?;
     Ok((summary(case, &r, &target), r.converged))

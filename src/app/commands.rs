@@ -9,6 +9,27 @@ use crate::core::correspondence::ManualPair;
 use crate::worker::Task;
 use std::path::{Path, PathBuf};
 
+/// How File → Export B' writes a .glb or .gltf.
+#[derive(Clone, Debug)]
+pub struct ExportSettings {
+    /// Onto B's own file (when B came from a glTF file): B's character with B' added.
+    pub onto_b: bool,
+    /// The new animation's name; empty for the default (`Walk (old)`).
+    pub animation_name: String,
+    /// Keep B's own animations in the file.
+    pub keep_other_animations: bool,
+}
+
+impl Default for ExportSettings {
+    fn default() -> Self {
+        ExportSettings {
+            onto_b: true,
+            animation_name: String::new(),
+            keep_other_animations: true,
+        }
+    }
+}
+
 pub enum Command {
     /// Files dropped or opened: the first into `slot` (or the first empty slot).
     LoadFiles {
@@ -243,9 +264,62 @@ impl App {
         self.schedule_autosave();
     }
 
+    /// Export onto B's file, when asked for and B came from a glTF file: the options,
+    /// and whether B was turned from Z-up (B' is turned back for the file).
+    pub fn export_onto_options(
+        &self,
+    ) -> Option<(crate::core::export::gltf::onto::OntoOptions, bool)> {
+        use crate::core::export::gltf::onto::{default_animation_name, OntoOptions};
+        if !self.export_settings.onto_b {
+            return None;
+        }
+        let b = self.slots[super::session::Slot::Target.index()].as_ref()?;
+        let super::session::ClipOrigin::File { path } = &b.source.origin else {
+            return None;
+        };
+        if !crate::cli::commands::is_gltf(path) {
+            return None;
+        }
+        let b_animation = b
+            .source
+            .animation
+            .clone()
+            .or_else(|| b.animations.first().cloned());
+        let a2 = self.slots[super::session::Slot::SourceNew.index()]
+            .as_ref()
+            .map_or("B'".to_string(), |a| a.clip.name.clone());
+        let name = self.export_settings.animation_name.trim();
+        let animation_name = if name.is_empty() {
+            default_animation_name(b_animation.as_deref(), &a2)
+        } else {
+            name.to_string()
+        };
+        Some((
+            OntoOptions {
+                original: path.clone(),
+                original_animation: b.source.animation.clone(),
+                animation_name,
+                keep_other_animations: self.export_settings.keep_other_animations,
+            },
+            b.source.z_up,
+        ))
+    }
+
+    /// The animations an export onto B's file will hold (for the menu), or `None`.
+    pub fn export_animation_names(&self) -> Option<Vec<String>> {
+        let (options, _) = self.export_onto_options()?;
+        let b = self.slots[super::session::Slot::Target.index()].as_ref()?;
+        Some(crate::core::export::gltf::onto::output_animation_names(
+            &b.animations,
+            options.keep_other_animations,
+            &options.animation_name,
+        ))
+    }
+
     /// Writes B' (the shown solution) on an export thread, to a temporary file then
-    /// renamed.
+    /// renamed; a .glb/.gltf onto B's own file when the export settings say so.
     pub fn export(&mut self, path: PathBuf) {
+        let onto = self.export_onto_options();
         let Some(clip) = self.result_clip.clone() else {
             self.error("Nothing to export yet: solve first (Solver, Run).");
             return;
@@ -256,7 +330,19 @@ impl App {
         let wake = self.wake.clone();
         let label = format!("export {}", path.display());
         self.export_task = Some(Task::spawn("export", label, wake, move || {
-            crate::cli::commands::write_clip(&path, &clip).map(|()| path)
+            match onto {
+                Some((options, z_up)) => {
+                    // B was turned from Z-up on load: its file is not.
+                    let clip = if z_up {
+                        clip.turned_about_x(std::f64::consts::FRAC_PI_2)
+                    } else {
+                        (*clip).clone()
+                    };
+                    crate::cli::commands::write_clip_onto(&path, &clip, Some(&options))
+                }
+                None => crate::cli::commands::write_clip(&path, &clip),
+            }
+            .map(|()| path)
         }));
     }
 }

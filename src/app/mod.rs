@@ -106,6 +106,8 @@ pub struct App {
     pub imports: Vec<(Slot, Task<anyhow::Result<LoadedClip>>)>,
     pub demo_load: Option<Task<anyhow::Result<DemoCase>>>,
     pub export_task: Option<Task<anyhow::Result<PathBuf>>>,
+    /// How File → Export B' writes a glTF file.
+    pub export_settings: commands::ExportSettings,
     pub worker: Option<SolveWorker>,
     pub prepared: Option<Arc<Prepared>>,
     pub eigen: Option<EigenView>,
@@ -160,6 +162,7 @@ impl App {
             imports: Vec::new(),
             demo_load: None,
             export_task: None,
+            export_settings: commands::ExportSettings::default(),
             worker: None,
             prepared: None,
             eigen: None,

@@ -32,6 +32,7 @@ USAGE
                    [--mode structural|paper|aligned] [--threshold S] [--components L]
                    [--no-orthogonal] [--no-foot-planting] [--mean-shift W] [--reference]
                    [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
+                   [--animation-name NAME] [--drop-other-animations] [--bare-export]
   motion-analogies evaluate [--data DIR] [--json] [--reference] [--mode M] [--correspondence-only]
   motion-analogies bench [--data DIR] [--json] [--repeat N]
   motion-analogies demo CASE --out DIR      (CASE: child-march, dog-march, dog-march-pose,
@@ -39,8 +40,14 @@ USAGE
 
 --reference runs the paper's formulation as ALGORITHM.md fixes it (paper-mode
 correspondence, no mean-shift term, the §6 root speed without foot planting).
-Clips are BVH (.bvh, centimetres unless --units-m sets metres per unit) or glTF 2.0
-(.gltf, .glb). Ranges are in seconds. Marker names: JOINT, JOINT.end, PARENT~CHILD.
+Clips are BVH (.bvh, centimetres unless --units-m sets metres per unit), glTF 2.0
+(.gltf, .glb) or FBX (.fbx). Ranges are in seconds. Marker names: JOINT, JOINT.end,
+PARENT~CHILD.
+
+When B is a glTF file, a .glb/.gltf output is B's own file with B' added as one more
+animation (every mesh, material, texture and animation of B kept): --animation-name
+names it (default: B's animation and A''s clip, `Walk (old)`), --drop-other-animations
+leaves out B's own, and --bare-export writes a new file of B's skeleton and mesh only.
 ";
 
 /// Runs a command; returns the process exit code.
@@ -259,6 +266,30 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &str) -> Result<T> {
     serde_json::from_str(&text).with_context(|| format!("{path}: not the expected JSON"))
 }
 
+/// Writes Q_B' by extension, onto B's glTF file when `onto` is given (a .glb or .gltf
+/// output), else as `write_clip` does.
+pub fn write_clip_onto(
+    path: &Path,
+    clip: &Clip,
+    onto: Option<&export::gltf::onto::OntoOptions>,
+) -> Result<()> {
+    let gltf_out = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"));
+    match onto {
+        Some(options) if gltf_out => Ok(export::gltf::onto::write_onto(path, clip, options)?),
+        _ => write_clip(path, clip),
+    }
+}
+
+/// Whether `path` is a glTF file (.glb or .gltf) by its extension.
+pub fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"))
+}
+
 /// Writes Q_B' by extension (.glb, .gltf + .bin, .bvh with three rotation channels on
 /// every turning joint, which Blender's importer needs).
 pub fn write_clip(path: &Path, clip: &Clip) -> Result<()> {
@@ -321,6 +352,8 @@ pub struct Job {
     pub report: Option<PathBuf>,
     pub quiet: bool,
     pub import_secs: f64,
+    /// Write .glb/.gltf outputs onto B's own glTF file.
+    pub onto: Option<export::gltf::onto::OntoOptions>,
 }
 
 pub fn run_job(job: &Job) -> Result<report::TransferReport> {
@@ -340,7 +373,7 @@ pub fn run_job(job: &Job) -> Result<report::TransferReport> {
     }
     let export_start = Instant::now();
     for out in &job.outputs {
-        write_clip(out, &outcome.clip)?;
+        write_clip_onto(out, &outcome.clip, job.onto.as_ref())?;
     }
     let t = &mut outcome.prepared.timings;
     t.import = job.import_secs;
@@ -407,6 +440,8 @@ fn transfer(raw: &[String]) -> Result<i32> {
             "reference",
             "no-foot-planting",
             "joint-limits",
+            "drop-other-animations",
+            "bare-export",
         ],
     )?;
     let started = Instant::now();
@@ -456,12 +491,38 @@ fn transfer(raw: &[String]) -> Result<i32> {
         (None, Some(t)) => (t, false),
         _ => bail!("give exactly one of --target (with its example motion) or --target-skeleton"),
     };
+    let target_animation = a.value("target-animation");
     let target = load(
         Path::new(&target_path),
-        a.value("target-animation"),
+        target_animation.clone(),
         a.value("target-range"),
         units,
     )?;
+    let animation_name = a.value("animation-name");
+    let drop_others = a.flag("drop-other-animations");
+    let bare = a.flag("bare-export");
+    let onto = if is_gltf(Path::new(&target_path)) && !bare {
+        let original = PathBuf::from(&target_path);
+        let animation_name = match animation_name {
+            Some(n) => n,
+            None => export::gltf::onto::default_name_for(
+                &original,
+                target_animation.as_deref(),
+                &source_new.name,
+            )?,
+        };
+        Some(export::gltf::onto::OntoOptions {
+            original,
+            original_animation: target_animation,
+            animation_name,
+            keep_other_animations: !drop_others,
+        })
+    } else {
+        if animation_name.is_some() || drop_others {
+            bail!("--animation-name and --drop-other-animations need a glTF --target (B's file to export onto) and no --bare-export");
+        }
+        None
+    };
     let pairs: Vec<ManualPair> = a
         .value("pairs")
         .map(|p| read_json(&p))
@@ -499,6 +560,7 @@ fn transfer(raw: &[String]) -> Result<i32> {
         report,
         quiet,
         import_secs: started.elapsed().as_secs_f64(),
+        onto,
     };
     let r = run_job(&job)?;
     Ok(if r.converged { 0 } else { 1 })

@@ -3,7 +3,7 @@
 use crate::app::{App, Command};
 use eframe::egui::{self, Ui};
 
-const CLIP_FILTER: &[&str] = &["bvh", "glb", "gltf"];
+const CLIP_FILTER: &[&str] = &["bvh", "glb", "gltf", "fbx"];
 
 fn pick_files() -> Option<Vec<std::path::PathBuf>> {
     rfd::FileDialog::new()
@@ -56,6 +56,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
                     out.push(Command::Export(p));
                 }
             }
+            export_options(ui, app);
             ui.separator();
             if ui.button("Load pairs…").clicked() {
                 if let Some(p) = json_dialog("Load pairs").pick_file() {
@@ -136,4 +137,30 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             }
         }
     });
+}
+
+/// Export onto B's file (a glTF B only): the switch, the new animation's name, whether
+/// B's own animations stay, and the animations the file will hold.
+fn export_options(ui: &mut egui::Ui, app: &mut App) {
+    let b_is_gltf = app.slots[crate::app::session::Slot::Target.index()]
+        .as_ref()
+        .is_some_and(|b| match &b.source.origin {
+            crate::app::session::ClipOrigin::File { path } => crate::cli::commands::is_gltf(path),
+            _ => false,
+        });
+    ui.add_enabled_ui(b_is_gltf, |ui| {
+        let s = &mut app.export_settings;
+        ui.checkbox(&mut s.onto_b, "onto B's file (.glb/.gltf)")
+            .on_hover_text("B's own file with B' added as one more animation: its meshes, materials, textures and animations kept");
+        if s.onto_b {
+            ui.horizontal(|ui| {
+                ui.label("Animation name");
+                ui.add(egui::TextEdit::singleline(&mut s.animation_name).hint_text("default").desired_width(120.0));
+            });
+            ui.checkbox(&mut s.keep_other_animations, "keep B's animations");
+        }
+    });
+    if let Some(names) = app.export_animation_names() {
+        ui.label(format!("The file will hold: {}", names.join(", ")));
+    }
 }

@@ -7,6 +7,7 @@
 mod animation;
 mod buffer;
 mod mesh;
+pub mod onto;
 
 use crate::core::clip::Clip;
 use buffer::BinBuilder;
@@ -47,6 +48,10 @@ pub enum ExportError {
     TooLarge(usize),
     #[error("{0}: expected a .glb or .gltf file name")]
     UnknownExtension(String),
+    #[error("reading B's file to export onto: {0}")]
+    Original(#[from] crate::core::import::ImportError),
+    #[error("B' does not fit B's file {file}: {message}")]
+    NotOnto { file: String, message: String },
 }
 
 const GENERATOR: &str = "Motion Analogies";
@@ -56,7 +61,12 @@ const CHUNK_BIN: u32 = 0x004E_4942;
 /// The clip as one binary glTF file.
 pub fn to_glb(clip: &Clip) -> Result<Vec<u8>, ExportError> {
     let (json, bin) = document(clip, None)?;
-    let json = serde_json::to_vec(&json).expect("a serde_json::Value always serialises");
+    glb_bytes(&json, &bin)
+}
+
+/// A GLB file of a glTF JSON document and its BIN chunk (buffer 0).
+fn glb_bytes(json: &Value, bin: &[u8]) -> Result<Vec<u8>, ExportError> {
+    let json = serde_json::to_vec(json).expect("a serde_json::Value always serialises");
     let json_len = json.len().next_multiple_of(4);
     let bin_len = bin.len().next_multiple_of(4);
     let total = 12 + 8 + json_len + 8 + bin_len;
@@ -71,7 +81,7 @@ pub fn to_glb(clip: &Clip) -> Result<Vec<u8>, ExportError> {
     out.resize(out.len() + json_len - json.len(), b' ');
     out.extend_from_slice(&too_large(bin_len)?.to_le_bytes());
     out.extend_from_slice(&CHUNK_BIN.to_le_bytes());
-    out.extend_from_slice(&bin);
+    out.extend_from_slice(bin);
     out.resize(total, 0);
     Ok(out)
 }

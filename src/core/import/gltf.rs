@@ -146,6 +146,82 @@ pub fn parse_with_animations(
     Ok((clip, names_of(&root)))
 }
 
+/// A glTF file as the exporter needs it to write a clip back onto it: its JSON as it is
+/// (every extension and extra kept), the bytes of every buffer, and the node of every
+/// joint of the skeleton that `parse` builds from it with the same `animation`.
+pub struct Original {
+    pub json: serde_json::Value,
+    /// Each buffer's bytes, exactly its declared length.
+    pub buffers: Vec<Vec<u8>>,
+    /// The node index of every skeleton joint, in the importer's joint order.
+    pub joint_nodes: Vec<usize>,
+    /// The importer's joints (names and rest transforms, in the file's units).
+    pub joints: Vec<crate::core::skeleton::Joint>,
+    /// The file's animation names (`#i` for unnamed ones).
+    pub animation_names: Vec<String>,
+    /// The animation `parse` would take.
+    pub chosen_animation: Option<usize>,
+    /// Where relative URIs (images) are resolved.
+    pub base_dir: Option<std::path::PathBuf>,
+}
+
+/// Reads `path` for export onto it (see `Original`).
+pub fn read_original(path: &Path, animation: Option<&str>) -> Result<Original, ImportError> {
+    let bytes = super::read_bytes(path)?;
+    let label = super::file_label(path);
+    let ctx = Ctx { file: &label };
+    let base_dir = path.parent().map(|p| {
+        if p.as_os_str().is_empty() {
+            Path::new(".").to_path_buf()
+        } else {
+            p.to_path_buf()
+        }
+    });
+    let parts = container::split(&bytes, &ctx)?;
+    let json: serde_json::Value = serde_json::from_slice(parts.json)
+        .map_err(|e| ctx.err("/", format!("expected glTF JSON: {e}")))?;
+    let root = parse_json(parts.json, &ctx)?;
+    let buffers = container::Buffers::load(&root, parts.bin, base_dir.as_deref(), &ctx)?;
+    let buffers = (0..buffers.len())
+        .map(|i| buffers.get(i).unwrap_or_default().to_vec())
+        .collect();
+    let parents = nodes::parents(&root, &ctx)?;
+    let anim = animation::choose(&root, animation, &ctx)?;
+    let seeds: Vec<usize> = match choose_skin(&root, anim) {
+        Some(s) => root.skins[s].joints.iter().map(|j| j.value()).collect(),
+        None => anim
+            .map(|a| animation::targeted_nodes(&root.animations[a]))
+            .unwrap_or_default(),
+    };
+    if seeds.is_empty() {
+        return Err(ctx.err(
+            "/",
+            "expected a skin or an animation to take a skeleton from; the file has neither",
+        ));
+    }
+    let (joints, joint_of_node) = nodes::build(&root, &parents, &seeds, &ctx)?;
+    let mut joint_nodes = vec![0; joints.len()];
+    for (node, joint) in joint_of_node.iter().enumerate() {
+        if let Some(j) = *joint {
+            joint_nodes[j] = node;
+        }
+    }
+    Ok(Original {
+        json,
+        buffers,
+        joint_nodes,
+        joints,
+        animation_names: names_of(&root),
+        chosen_animation: anim,
+        base_dir,
+    })
+}
+
+/// The bytes of an image's URI (a data: URI, or a file beside the glTF file).
+pub fn read_uri(uri: &str, base_dir: Option<&Path>) -> Result<Vec<u8>, String> {
+    container::read_uri(uri, base_dir)
+}
+
 /// The JSON through the gltf crate's parser and validator.
 fn parse_json(json_bytes: &[u8], ctx: &Ctx) -> Result<json::Root, ImportError> {
     let root: json::Root = serde_json::from_slice(json_bytes)

@@ -37,16 +37,48 @@ pub fn write_animation(
     clip: &Clip,
     node_of_joint: &[usize],
 ) -> Option<Value> {
-    let any = (0..clip.skeleton.len())
-        .any(|j| animates_translation(clip, j) || animates_rotation(clip, j));
-    if !any {
+    let channels: Vec<(bool, bool)> = (0..clip.skeleton.len())
+        .map(|j| (animates_translation(clip, j), animates_rotation(clip, j)))
+        .collect();
+    let mpu = clip.skeleton.metres_per_unit;
+    write_channels(bin, clip, node_of_joint, &channels, mpu, &clip.name)
+}
+
+/// Whether joint `j` moves off its rest transform at some frame: (in translation, in
+/// rotation). Tolerances are far below what f32 keys can tell apart.
+pub fn moves(clip: &Clip, j: usize) -> (bool, bool) {
+    let joint = &clip.skeleton.joints[j];
+    let tolerance = 1e-7 * (1.0 + joint.offset.length());
+    let rest = joint.rest_rotation.normalize();
+    let translated = clip
+        .poses
+        .iter()
+        .any(|p| (p.translations[j] - joint.offset).length() > tolerance);
+    let rotated = clip
+        .poses
+        .iter()
+        .any(|p| p.rotations[j].normalize().dot(rest).abs() < 1.0 - 1e-12);
+    (translated, rotated)
+}
+
+/// Writes one animation named `name` with, for joint `j`, a translation channel when
+/// `channels[j].0` (values times `scale`) and a rotation channel when `channels[j].1`.
+/// `None` when no joint has a channel.
+pub fn write_channels(
+    bin: &mut BinBuilder,
+    clip: &Clip,
+    node_of_joint: &[usize],
+    channels_of_joint: &[(bool, bool)],
+    scale: f64,
+    name: &str,
+) -> Option<Value> {
+    if !channels_of_joint.iter().any(|&(t, r)| t || r) {
         return None;
     }
     let times: Vec<f32> = (0..clip.poses.len())
         .map(|k| (k as f64 / clip.fps) as f32)
         .collect();
     let input = bin.floats(&times, 1, None, true);
-    let mpu = clip.skeleton.metres_per_unit;
     let mut samplers = Vec::new();
     let mut channels = Vec::new();
     let mut add = |bin: &mut BinBuilder, values: Vec<f32>, dims: usize, node: usize, path: &str| {
@@ -56,16 +88,18 @@ pub fn write_animation(
             json!({ "sampler": samplers.len() - 1, "target": { "node": node, "path": path } }),
         );
     };
-    for (j, &node) in node_of_joint.iter().enumerate() {
-        if animates_translation(clip, j) {
+    for ((j, &node), &(translated, rotated)) in
+        node_of_joint.iter().enumerate().zip(channels_of_joint)
+    {
+        if translated {
             let values = clip
                 .poses
                 .iter()
-                .flat_map(|p| (p.translations[j] * mpu).as_vec3().to_array())
+                .flat_map(|p| (p.translations[j] * scale).as_vec3().to_array())
                 .collect();
             add(bin, values, 3, node, "translation");
         }
-        if animates_rotation(clip, j) {
+        if rotated {
             let mut quats: Vec<_> = clip
                 .poses
                 .iter()
@@ -79,5 +113,5 @@ pub fn write_animation(
             add(bin, values, 4, node, "rotation");
         }
     }
-    Some(json!({ "name": clip.name, "samplers": samplers, "channels": channels }))
+    Some(json!({ "name": name, "samplers": samplers, "channels": channels }))
 }

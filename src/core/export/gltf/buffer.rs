@@ -51,6 +51,16 @@ impl BinBuilder {
         self.views.len() - 1
     }
 
+    /// A bufferView of raw bytes (an embedded image), without a target.
+    pub fn raw_view(&mut self, data: &[u8]) -> usize {
+        let chunks = data.chunks(4).map(|c| {
+            let mut word = [0u8; 4];
+            word[..c.len()].copy_from_slice(c);
+            word
+        });
+        self.view(chunks, data.len(), None)
+    }
+
     /// Pads the buffer to a multiple of 4 bytes.
     pub fn pad(&mut self) {
         self.bytes.resize(self.bytes.len().next_multiple_of(4), 0);

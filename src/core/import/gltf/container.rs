@@ -171,6 +171,11 @@ impl<'a> Buffers<'a> {
         bytes.get(..len)
     }
 
+    /// How many buffers there are.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
     /// Bytes read from beyond the main file (external .bin files).
     pub fn external_bytes(&self) -> usize {
         self.files.iter().map(Vec::len).sum()
@@ -187,6 +192,16 @@ fn decode_data_uri(uri: &str) -> Result<Vec<u8>, String> {
     base64::engine::general_purpose::STANDARD
         .decode(payload.trim())
         .map_err(|e| format!("the data URI is not valid base64: {e}"))
+}
+
+/// The bytes of a data: URI, or of a relative file URI beside the glTF file (an image
+/// kept by the exporter).
+pub fn read_uri(uri: &str, base_dir: Option<&Path>) -> Result<Vec<u8>, String> {
+    if uri.starts_with("data:") {
+        return decode_data_uri(uri);
+    }
+    let file = resolve(uri, base_dir)?;
+    crate::core::import::read_bytes(&file).map_err(|e| e.to_string())
 }
 
 /// A relative file URI (percent-decoded) beside the glTF file.
