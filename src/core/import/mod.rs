@@ -1,8 +1,9 @@
-//! Importers: BVH and glTF 2.0 (.gltf + .bin, .glb) into `Clip`s. Every failure is an
+//! Importers: BVH, glTF 2.0 (.gltf + .bin, .glb) and FBX into `Clip`s. Every failure is an
 //! `ImportError` naming the file, the line or JSON path, and what was expected; no input
 //! panics, and no input makes us allocate more than a small multiple of its size.
 
 pub mod bvh;
+pub mod fbx;
 pub mod gltf;
 
 use crate::core::clip::Clip;
@@ -33,7 +34,9 @@ pub enum ImportError {
         path: String,
         message: String,
     },
-    #[error("{file}: unknown file type; expected a .bvh, .gltf or .glb file")]
+    #[error("{file}: {message}")]
+    Fbx { file: String, message: String },
+    #[error("{file}: unknown file type; expected a .bvh, .gltf, .glb or .fbx file")]
     UnknownFormat { file: String },
 }
 
@@ -152,6 +155,12 @@ pub fn describe_units(path: &Path, clip: &Clip, given: Option<f64>) -> String {
     match units_guess(clip) {
         Some(g) if bvh && g.metres_per_unit == mpu => g.reason,
         _ if bvh => "centimetres (the BVH default)".into(),
+        _ if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("fbx")) =>
+        {
+            format!("{mpu} m per unit (FBX: converted to metres from its UnitScaleFactor)")
+        }
         _ => format!("{mpu} m per unit (glTF: metres)"),
     }
 }
@@ -181,6 +190,7 @@ pub fn load_clip_with_animations(
             (clip, Vec::new())
         }
         "gltf" | "glb" => gltf::load_with_animations(path, options.animation.as_deref())?,
+        "fbx" => fbx::load_with_animations(path, options.animation.as_deref())?,
         _ => {
             return Err(ImportError::UnknownFormat {
                 file: file_label(path),
