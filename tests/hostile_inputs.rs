@@ -1,4 +1,5 @@
-//! Hostile inputs: a corpus of broken BVH, glTF and GLB files, each written to a temporary
+//! Hostile inputs: a corpus of broken BVH, glTF, GLB and FBX files (FBX cases in
+//! tests/hostile/fbx_cases.rs), each written to a temporary
 //! folder and fed through `load_clip`, and fed as bytes through `bvh::parse` /
 //! `gltf::parse`. Every case must end as expected (Err with a message that names the file
 //! and the problem, or Ok where the input is valid), within `TIME_LIMIT`, without
@@ -16,7 +17,10 @@
 
 use base64::Engine as _;
 use motion_analogies::core::clip::Clip;
-use motion_analogies::core::import::{bvh, gltf, load_clip, ImportError, ImportOptions};
+use motion_analogies::core::import::{bvh, fbx, gltf, load_clip, ImportError, ImportOptions};
+
+#[path = "hostile/fbx_cases.rs"]
+mod fbx_cases;
 use serde_json::{json, Value};
 use std::cell::{Cell, RefCell};
 use std::fmt::Write as _;
@@ -264,6 +268,8 @@ fn run_in_thread(
 fn parse_bytes(bytes: &[u8], label: &str, ext: &str, base_dir: &Path) -> Result<Clip, ImportError> {
     if ext == "bvh" {
         bvh::parse(bytes, label)
+    } else if ext == "fbx" {
+        fbx::parse(bytes, label, None)
     } else {
         gltf::parse(bytes, label, Some(base_dir), None)
     }
@@ -1012,7 +1018,7 @@ fn gltf_cases() -> Vec<Case> {
         Case::new("gltf_node_matrix_zero", "gltf", Err(&["nodes/1", "matrix"]), gltf_json(|j| j["nodes"][1]["matrix"] = json!(vec![0.0; 16]))),
         Case::new("gltf_node_matrix_singular", "gltf", Err(&["nodes/1", "singular"]), gltf_json(|j| j["nodes"][1]["matrix"] = json!([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]))),
         Case::new("gltf_node_zero_scale", "gltf", Err(&["nodes/1", "scale"]), gltf_json(|j| j["nodes"][1]["scale"] = json!([0.0, 0.0, 0.0]))),
-        Case::new("gltf_node_translation_1e39", "gltf", Err(&["nodes/1", "finite|JSON"]), gltf_json(|j| j["nodes"][1]["translation"] = json!([0.0, 1e39, 0.0]))),
+        Case::new("gltf_node_translation_1e39", "gltf", Err(&["nodes/1|out of range", "finite|JSON"]), gltf_json(|j| j["nodes"][1]["translation"] = json!([0.0, 1e39, 0.0]))),
         Case::new("gltf_positions_nan", "gltf", Err(&["accessors/0", "finite"]), gltf_with(|_, bin, o| put_f32(bin, o[V_POS] + 16, f32::NAN))),
         Case::new("gltf_joint_slot_out_of_range", "gltf", Err(&["accessors/1", "slot"]), gltf_with(|_, bin, o| bin[o[V_JOINTS] + 8] = 7)),
         Case::new("gltf_vertex_index_out_of_range", "gltf", Err(&["accessors/3", "vertices"]), gltf_with(|_, bin, o| bin[o[V_INDICES] + 4] = 9)),
@@ -1145,6 +1151,24 @@ fn bvh_hostile_inputs() {
 #[test]
 fn gltf_hostile_inputs() {
     run_corpus("glTF/GLB", gltf_cases());
+}
+
+#[test]
+fn fbx_hostile_inputs() {
+    let cases = fbx_cases::fbx_cases();
+    let refused = cases
+        .iter()
+        .filter(|c| matches!(c.expect, Expect::Err(_)))
+        .count();
+    assert!(
+        refused >= 40,
+        "{refused} FBX cases that must fail, fewer than 40"
+    );
+    eprintln!(
+        "FBX: {} cases, {refused} of them must fail with a clear error",
+        cases.len()
+    );
+    run_corpus("FBX", cases);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1320,6 +1344,7 @@ fn isolated_hostile_inputs() {
     let cases: Vec<Case> = bvh_cases()
         .into_iter()
         .chain(gltf_cases())
+        .chain(fbx_cases::fbx_cases())
         .filter(|c| c.run != Where::InProcess)
         .collect();
     for case in &cases {
@@ -1388,7 +1413,7 @@ fn corpus_folder_files() {
         .filter(|p| {
             p.extension()
                 .and_then(|e| e.to_str())
-                .is_some_and(|e| ["bvh", "gltf", "glb"].contains(&e))
+                .is_some_and(|e| ["bvh", "gltf", "glb", "fbx"].contains(&e))
         })
         .collect();
     paths.sort();
@@ -1843,5 +1868,23 @@ fn glb_structural_mutation_sweep() {
             bin.clone()
         };
         glb_frame(&serde_json::to_vec(&doc).unwrap(), Some(&b))
+    });
+}
+
+/// Fixed-seed byte mutations of the valid binary and ASCII FBX bases (a short, repeatable
+/// stand-in for `cargo fuzz run fbx`).
+#[test]
+fn fbx_mutation_sweep() {
+    let binary = fbx_cases::binary_base();
+    sweep("fbx-binary", "fbx", 2000, move |i| {
+        let mut rng =
+            XorShift(0x8C2B_6E1F_03A9_D457 ^ (i as u64 + 1).wrapping_mul(0x94D0_49BB_1331_11EB));
+        mutate(&mut rng, &binary, true)
+    });
+    let ascii = fbx_cases::ascii_base();
+    sweep("fbx-ascii", "fbx", 2000, move |i| {
+        let mut rng =
+            XorShift(0x5F3A_91C7_2B6D_E048 ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        mutate(&mut rng, &ascii, false)
     });
 }

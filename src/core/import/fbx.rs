@@ -105,11 +105,19 @@ fn load_scene(bytes: &[u8], file: &str) -> Result<ufbx::SceneRoot, ImportError> 
         ..Default::default()
     };
     ufbx::load_memory(bytes, opts).map_err(|e| {
+        // The innermost frame says what ufbx was reading.
         let info = e.info();
-        let detail = if info.is_empty() {
-            String::new()
-        } else {
-            format!(" ({info})")
+        let frame = e
+            .stack
+            .get(..(e.stack_size as usize).min(e.stack.len()))
+            .and_then(|s| s.first())
+            .map(|f| f.description.to_string())
+            .filter(|d| !d.is_empty() && d.as_str() != e.description.as_ref() as &str);
+        let detail = match (info.is_empty(), frame) {
+            (false, Some(f)) => format!(" ({info}; {f})"),
+            (false, None) => format!(" ({info})"),
+            (true, Some(f)) => format!(" ({f})"),
+            (true, None) => String::new(),
         };
         err(
             file,
