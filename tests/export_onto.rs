@@ -324,23 +324,22 @@ fn export_onto_b_keeps_every_original_object_and_validates() {
         return;
     };
     for pair in reports.chunks(2) {
-        let serious = |r: &Value| -> Vec<String> {
-            r["messages"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|m| m.as_str().unwrap().to_string())
-                .filter(|m| m.starts_with("ERROR") || m.starts_with("WARNING"))
-                .collect()
-        };
         let name = pair[1]["file"].as_str().unwrap();
         println!(
             "{name}: {} errors, {} warnings (the original: {}, {})",
             pair[1]["errors"], pair[1]["warnings"], pair[0]["errors"], pair[0]["warnings"]
         );
         assert_eq!(
-            serious(&pair[1]),
-            serious(&pair[0]),
+            (
+                &pair[1]["errors"],
+                &pair[1]["warnings"],
+                &pair[1]["serious"]
+            ),
+            (
+                &pair[0]["errors"],
+                &pair[0]["warnings"],
+                &pair[0]["serious"]
+            ),
             "{name}: the export adds a validator error or warning"
         );
     }
@@ -357,11 +356,12 @@ fn validator_reports(files: &[PathBuf]) -> Option<Vec<Value>> {
     }
     let output = Command::new("node")
         .current_dir(common::validator_dir())
-        .arg("validate.mjs")
+        .arg("validate_summary.mjs")
         .args(files)
         .output()
         .expect("node runs (apt-get install nodejs npm)");
     let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "the validator failed: {stdout}");
     let reports: Vec<Value> = stdout
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
