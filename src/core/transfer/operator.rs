@@ -467,6 +467,7 @@ impl OperatorModel {
         let (d, l1) = (self.d, self.l1);
         let m = self.weights.len();
         let count = self.frames.count;
+        let vs = v.as_slice();
         let work = |range: std::ops::Range<usize>| {
             let mut out = vec![0.0; d * l1];
             let mut u = vec![0.0; d];
@@ -474,17 +475,21 @@ impl OperatorModel {
             let mut suffix: Vec<DVec3> = Vec::with_capacity(64);
             for f in range {
                 let n = &self.frames.ext[f * l1..(f + 1) * l1];
-                for (r, ur) in u.iter_mut().enumerate() {
-                    *ur = (0..l1).map(|a| n[a] * v[a * d + r]).sum();
+                // u = V ñ(t), block by block over contiguous slices.
+                u.copy_from_slice(&vs[..d]);
+                for (a, &na) in n.iter().enumerate().skip(1) {
+                    for (ur, vr) in u.iter_mut().zip(&vs[a * d..(a + 1) * d]) {
+                        *ur += na * vr;
+                    }
                 }
                 z.iter_mut().for_each(|x| *x = 0.0);
+                let mut start = if f == 0 {
+                    0
+                } else {
+                    self.frames.spans[f * m - 1] as usize
+                };
                 for i in 0..m {
                     let span = f * m + i;
-                    let start = if span == 0 {
-                        0
-                    } else {
-                        self.frames.spans[span - 1] as usize
-                    };
                     let end = self.frames.spans[span] as usize;
                     let dofs = &self.frames.dofs[start..end];
                     let jac = &self.frames.jacobian[start..end];
@@ -515,10 +520,12 @@ impl OperatorModel {
                             prefix += rc * u[dof];
                         }
                     } else {
+                        let y = [w * y[0], w * y[1], w * y[2]];
                         for (&dof, j) in dofs.iter().zip(jac) {
-                            z[dof as usize] += w * (j[0] * y[0] + j[1] * y[1] + j[2] * y[2]);
+                            z[dof as usize] += j[0] * y[0] + j[1] * y[1] + j[2] * y[2];
                         }
                     }
+                    start = end;
                 }
                 for a in 0..l1 {
                     let na = n[a];
