@@ -32,7 +32,7 @@ USAGE
                    [--pairs pairs.json] [--constraints constraints.json]
                    [--mode structural|paper|aligned] [--threshold S] [--components L]
                    [--no-orthogonal] [--no-foot-planting] [--mean-shift W] [--reference]
-                   [--linear-solver iterative|direct] [--hessian-frames N]
+                   [--linear-solver auto|iterative|direct] [--hessian-frames N]
                    [--quiet] --out OUT.glb|.gltf|.bvh [--report report.json]
                    [--animation-name NAME] [--drop-other-animations] [--bare-export]
   motion-analogies evaluate [--data DIR] [--json] [--reference] [--mode M] [--correspondence-only]
@@ -481,9 +481,10 @@ fn transfer(raw: &[String]) -> Result<i32> {
     }
     if let Some(l) = a.value("linear-solver") {
         settings.transfer.linear_solver = match l.as_str() {
+            "auto" => LinearSolver::Auto,
             "direct" => LinearSolver::Direct,
             "iterative" => LinearSolver::Iterative,
-            _ => bail!("unknown --linear-solver '{l}' (direct or iterative)"),
+            _ => bail!("unknown --linear-solver '{l}' (auto, direct or iterative)"),
         };
     }
     if let Some(n) = a.number("hessian-frames")? {

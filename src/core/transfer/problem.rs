@@ -60,13 +60,37 @@ fn default_hessian_stride() -> usize {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LinearSolver {
+    /// Direct on small problems, iterative on large ones (`LinearSolver::choose`).
+    #[default]
+    Auto,
     /// Form the d(L+1)² normal matrix and factor it (Cholesky): exact steps, cubic in
-    /// the unknowns.
+    /// the unknowns, memory d²K.
     Direct,
     /// Matrix-free projected conjugate gradients preconditioned by the diagonal blocks
-    /// (`operator`): linear in frames, near-quadratic in DOFs.
-    #[default]
+    /// (`operator`): memory bounded, linear in frames.
     Iterative,
+}
+
+impl LinearSolver {
+    /// Above these the direct solver's d²K memory and cubic factorisation stop paying.
+    /// Measured (bench, idle machine): on the demo cases (165–456 unknowns, stiff pose
+    /// constraints) the iterative solver took 2–12× longer (dog-sneaky 2.1 → 26 s: a
+    /// pose constraint couples every column of F, which block-diagonal preconditioning
+    /// does not see); at 4 994 unknowns it took half the direct time, and on A' ×16 a
+    /// fifth of its time and memory.
+    pub const AUTO_UNKNOWNS: usize = 1500;
+    pub const AUTO_FRAMES: usize = 1200;
+
+    /// The solver a problem of this size gets.
+    pub fn choose(self, unknowns: usize, frames: usize) -> LinearSolver {
+        match self {
+            LinearSolver::Auto if unknowns > Self::AUTO_UNKNOWNS || frames > Self::AUTO_FRAMES => {
+                LinearSolver::Iterative
+            }
+            LinearSolver::Auto => LinearSolver::Direct,
+            chosen => chosen,
+        }
+    }
 }
 
 impl Default for TransferSettings {

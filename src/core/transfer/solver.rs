@@ -221,11 +221,15 @@ enum Model {
 
 impl Model {
     fn new(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Model {
-        match problem.settings.linear_solver {
-            LinearSolver::Direct => Model::Dense(super::objective::model(problem, x, newton)),
+        let chosen = problem
+            .settings
+            .linear_solver
+            .choose(problem.unknowns(), problem.frames());
+        match chosen {
             LinearSolver::Iterative => {
                 Model::Operator(Box::new(operator::model(problem, x, newton)))
             }
+            _ => Model::Dense(super::objective::model(problem, x, newton)),
         }
     }
 
@@ -737,6 +741,22 @@ mod solve_tests {
             iterative.terms.total
         );
         assert!(iterative.solution.max_abs_cos_between_columns() < 1e-6);
+    }
+
+    #[test]
+    fn auto_takes_the_direct_solver_on_small_problems_only() {
+        let auto = LinearSolver::Auto;
+        assert_eq!(auto.choose(704, 285), LinearSolver::Direct);
+        assert_eq!(auto.choose(4994, 285), LinearSolver::Iterative);
+        assert_eq!(auto.choose(704, 29_925), LinearSolver::Iterative);
+        assert_eq!(
+            LinearSolver::Direct.choose(4994, 29_925),
+            LinearSolver::Direct
+        );
+        assert_eq!(
+            LinearSolver::Iterative.choose(10, 10),
+            LinearSolver::Iterative
+        );
     }
 
     #[test]
