@@ -34,22 +34,6 @@ use std::time::Instant;
 /// Blender's joints within this many body heights of ours.
 const TOLERANCE_H: f64 = 1e-3;
 
-/// The venv's interpreter (or `MA_BLENDER_PYTHON`); `None`, with a message, when absent.
-fn blender_python() -> Option<PathBuf> {
-    let python = std::env::var_os("MA_BLENDER_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-blender/bin/python"));
-    if python.exists() {
-        Some(python)
-    } else {
-        common::missing(
-            &format!("Blender as a Python module ({})", python.display()),
-            "python3.11 -m venv .venv-blender && .venv-blender/bin/pip install bpy==5.0.1",
-        );
-        None
-    }
-}
-
 /// Runs `tests/blender/SCRIPT` on a JSON spec and returns the JSON of each output line
 /// starting with `PREFIX ` (Blender prints its own lines too).
 fn run_script(python: &Path, script: &str, spec: &Value, dir: &Path, prefix: &str) -> Vec<Value> {
@@ -279,7 +263,7 @@ fn check_blender_imports(python: &Path, cases: &[Case]) {
 
 #[test]
 fn blender_imports_the_six_demo_cases() {
-    let Some(python) = blender_python() else {
+    let Some(python) = common::blender_python() else {
         return;
     };
     let cases: Vec<Case> = CASES
@@ -291,7 +275,7 @@ fn blender_imports_the_six_demo_cases() {
 
 #[test]
 fn blender_imports_the_human_to_dog_transfer_on_the_real_clips() {
-    let Some(python) = blender_python() else {
+    let Some(python) = common::blender_python() else {
         return;
     };
     let Some(dir) = common::mocap_dir() else {
@@ -325,7 +309,7 @@ fn worst_distance_m(original: &Clip, back: &Clip, skip_end_sites: bool) -> f64 {
 
 #[test]
 fn blender_gltf_exports_of_our_exports_read_back_to_the_same_joints() {
-    let Some(python) = blender_python() else {
+    let Some(python) = common::blender_python() else {
         return;
     };
     let assets = demo::assets_dir();

@@ -443,16 +443,9 @@ fn three_js_loads_the_character_with_every_clip() {
 
 #[test]
 fn blender_imports_the_fox_with_its_texture_and_every_animation() {
-    let python = std::env::var_os("MA_BLENDER_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-blender/bin/python"));
-    if !python.exists() {
-        common::missing(
-            &format!("Blender as a Python module ({})", python.display()),
-            "python3.11 -m venv .venv-blender && .venv-blender/bin/pip install bpy==5.0.1",
-        );
+    let Some(python) = common::blender_python() else {
         return;
-    }
+    };
     let Some(fox) = data("mocap/quadruped/fox.glb") else {
         return;
     };

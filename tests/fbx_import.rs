@@ -17,21 +17,6 @@ use std::process::Command;
 
 const TOLERANCE_H: f64 = 1e-4;
 
-fn blender_python() -> Option<PathBuf> {
-    let python = std::env::var_os("MA_BLENDER_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-blender/bin/python"));
-    if python.exists() {
-        Some(python)
-    } else {
-        common::missing(
-            &format!("Blender as a Python module ({})", python.display()),
-            "python3.11 -m venv .venv-blender && .venv-blender/bin/pip install bpy==5.0.1",
-        );
-        None
-    }
-}
-
 /// Body height (first frame, metres).
 fn height_m(clip: &Clip) -> f64 {
     let ys: Vec<f64> = clip
@@ -49,7 +34,7 @@ fn fbx_and_gltf_of_the_same_character_give_the_same_joints() {
     let Some(mocap) = common::mocap_dir() else {
         return;
     };
-    let Some(python) = blender_python() else {
+    let Some(python) = common::blender_python() else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

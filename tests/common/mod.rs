@@ -40,6 +40,23 @@ pub fn mocap_dir() -> Option<PathBuf> {
     }
 }
 
+/// The interpreter of Blender as a Python module (`.venv-blender`, or
+/// `MA_BLENDER_PYTHON`); `None`, through `missing`, when absent.
+pub fn blender_python() -> Option<PathBuf> {
+    let python = std::env::var_os("MA_BLENDER_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-blender/bin/python"));
+    if python.exists() {
+        Some(python)
+    } else {
+        missing(
+            &format!("Blender as a Python module ({})", python.display()),
+            "python3.11 -m venv .venv-blender && .venv-blender/bin/pip install bpy==5.0.1",
+        );
+        None
+    }
+}
+
 pub fn validator_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator")
 }

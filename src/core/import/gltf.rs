@@ -108,18 +108,7 @@ pub fn parse_with_animations(
     let parents = nodes::parents(&root, &ctx)?;
     let anim = animation::choose(&root, animation, &ctx)?;
     let skin = choose_skin(&root, anim);
-    let seeds = match skin {
-        Some(s) => root.skins[s].joints.iter().map(|j| j.value()).collect(),
-        None => anim
-            .map(|a| animation::targeted_nodes(&root.animations[a]))
-            .unwrap_or_default(),
-    };
-    if seeds.is_empty() {
-        return Err(ctx.err(
-            "/",
-            "expected a skin or an animation to take a skeleton from; the file has neither",
-        ));
-    }
+    let seeds = skeleton_seeds(&root, skin, anim, &ctx)?;
     let (joints, joint_of_node) = nodes::build(&root, &parents, &seeds, &ctx)?;
     let mut skeleton = Skeleton {
         joints,
@@ -187,18 +176,7 @@ pub fn read_original(path: &Path, animation: Option<&str>) -> Result<Original, I
         .collect();
     let parents = nodes::parents(&root, &ctx)?;
     let anim = animation::choose(&root, animation, &ctx)?;
-    let seeds: Vec<usize> = match choose_skin(&root, anim) {
-        Some(s) => root.skins[s].joints.iter().map(|j| j.value()).collect(),
-        None => anim
-            .map(|a| animation::targeted_nodes(&root.animations[a]))
-            .unwrap_or_default(),
-    };
-    if seeds.is_empty() {
-        return Err(ctx.err(
-            "/",
-            "expected a skin or an animation to take a skeleton from; the file has neither",
-        ));
-    }
+    let seeds = skeleton_seeds(&root, choose_skin(&root, anim), anim, &ctx)?;
     let (joints, joint_of_node) = nodes::build(&root, &parents, &seeds, &ctx)?;
     let mut joint_nodes = vec![0; joints.len()];
     for (node, joint) in joint_of_node.iter().enumerate() {
@@ -270,6 +248,29 @@ fn json_pointer(path: &str) -> String {
         }
     }
     out.replace("//", "/")
+}
+
+/// The nodes the skeleton is built from: the skin's joints, or without a skin the nodes
+/// the animation targets; an error when there are none.
+fn skeleton_seeds(
+    root: &json::Root,
+    skin: Option<usize>,
+    anim: Option<usize>,
+    ctx: &Ctx,
+) -> Result<Vec<usize>, ImportError> {
+    let seeds: Vec<usize> = match skin {
+        Some(s) => root.skins[s].joints.iter().map(|j| j.value()).collect(),
+        None => anim
+            .map(|a| animation::targeted_nodes(&root.animations[a]))
+            .unwrap_or_default(),
+    };
+    if seeds.is_empty() {
+        return Err(ctx.err(
+            "/",
+            "expected a skin or an animation to take a skeleton from; the file has neither",
+        ));
+    }
+    Ok(seeds)
 }
 
 /// The skin the animation drives most joints of (the first on a tie, or without an

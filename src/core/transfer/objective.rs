@@ -188,7 +188,7 @@ pub struct NormalEquations {
 }
 
 /// ñ(t) = [1, n_0(t), …, n_{L-1}(t)].
-fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
+pub(super) fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
     std::iter::once(1.0)
         .chain(problem.eigenmotion.column(t).iter().copied())
         .collect()
@@ -438,42 +438,19 @@ fn add_regularizers(
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_support::{constrained_problem, perturbed_guess};
     use super::*;
-    use crate::core::demo_assets;
-    use crate::core::pipeline::{prepare, PipelineSettings, TransferRequest};
 
     fn demo_problem() -> TransferProblem {
-        let request = TransferRequest {
-            source: demo_assets::human_walk(),
-            source_new: demo_assets::human_march().trimmed(0, 40),
-            target: demo_assets::dog_walk(),
-            target_has_example: true,
-            pairs: Vec::new(),
-            constraints: Vec::new(),
-            settings: PipelineSettings::default(),
-        };
-        let mut p = prepare(&request).unwrap().problem;
+        let mut p = constrained_problem(40);
         p.settings.w_mean_shift = 0.5;
-        p.constraints.push(super::super::DofConstraint {
-            frame: 3,
-            weight: 1.0,
-            values: vec![(4, 0.2), (0, 0.9)],
-        });
         p
-    }
-
-    fn point(p: &TransferProblem) -> Coordinations {
-        let mut x = super::super::solver::initial_guess(p);
-        for (i, v) in x.coordinations.iter_mut().enumerate() {
-            *v += 0.02 * ((i * 29 % 17) as f64 / 17.0 - 0.5);
-        }
-        x
     }
 
     #[test]
     fn gradient_and_newton_hessian_match_finite_differences() {
         let p = demo_problem();
-        let x = point(&p);
+        let x = perturbed_guess(&p);
         let (d, l) = (p.dofs(), p.components());
         let ne = model(&p, &x, true);
         let base = x.to_vector();

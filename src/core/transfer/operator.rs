@@ -23,7 +23,7 @@
 //! clips, since neither v nor F grows with the clip.
 
 use super::kinematics::FrameKinematics;
-use super::objective::{self, ObjectiveTerms};
+use super::objective::{self, extended, ObjectiveTerms};
 use super::problem::{Coordinations, TransferProblem};
 use glam::DVec3;
 use nalgebra::{DMatrix, DVector};
@@ -287,12 +287,6 @@ struct Sampling {
     /// Every `pre_stride`-th frame goes into the preconditioner's blocks.
     pre_stride: usize,
     pre_weight: f64,
-}
-
-fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
-    std::iter::once(1.0)
-        .chain(problem.eigenmotion.column(t).iter().copied())
-        .collect()
 }
 
 /// What one thread accumulates over its frames.
@@ -732,41 +726,17 @@ pub fn solve(
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_support::{constrained_problem, perturbed_guess};
     use super::*;
-    use crate::core::demo_assets;
-    use crate::core::pipeline::{prepare, PipelineSettings, TransferRequest};
 
     fn demo_problem() -> TransferProblem {
-        let request = TransferRequest {
-            source: demo_assets::human_walk(),
-            source_new: demo_assets::human_march().trimmed(0, 80),
-            target: demo_assets::dog_walk(),
-            target_has_example: true,
-            pairs: Vec::new(),
-            constraints: Vec::new(),
-            settings: PipelineSettings::default(),
-        };
-        let mut p = prepare(&request).unwrap().problem;
-        p.constraints.push(super::super::DofConstraint {
-            frame: 3,
-            weight: 1.0,
-            values: vec![(4, 0.2), (0, 0.9)],
-        });
-        p
-    }
-
-    fn point(p: &TransferProblem) -> Coordinations {
-        let mut x = super::super::solver::initial_guess(p);
-        for (i, v) in x.coordinations.iter_mut().enumerate() {
-            *v += 0.02 * ((i * 29 % 17) as f64 / 17.0 - 0.5);
-        }
-        x
+        constrained_problem(80)
     }
 
     #[test]
     fn the_operator_is_the_dense_hessian_and_its_blocks_are_its_diagonal_blocks() {
         let p = demo_problem();
-        let x = point(&p);
+        let x = perturbed_guess(&p);
         for newton in [false, true] {
             let dense = objective::model(&p, &x, newton);
             let op = model_with(&p, &x, newton, 1, 0);
@@ -794,7 +764,7 @@ mod tests {
     #[test]
     fn a_subsample_of_frames_estimates_the_hessian_and_keeps_the_gradient_exact() {
         let p = demo_problem();
-        let x = point(&p);
+        let x = perturbed_guess(&p);
         let all = model_with(&p, &x, false, 1, 0);
         let some = model_with(&p, &x, false, 4, PRECONDITIONER_FRAMES);
         assert!(
@@ -810,7 +780,7 @@ mod tests {
     #[test]
     fn projected_cg_solves_the_constrained_step_as_the_direct_kkt_solve_does() {
         let p = demo_problem();
-        let x = point(&p);
+        let x = perturbed_guess(&p);
         let op = model_with(&p, &x, false, 1, 0);
         let c = DMatrix::from_fn(3, op.unknowns(), |r, i| {
             if i % 11 == r {

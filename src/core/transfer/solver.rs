@@ -525,13 +525,17 @@ pub fn solve_from(
     if coarse == 0 || problem.frames() <= coarse {
         return solve_on(problem, start, progress);
     }
+    let initial_terms = evaluate(
+        problem,
+        &orthogonalized(start.clone(), problem.settings.orthogonal),
+    );
     let reduced = on_fewer_frames(problem, coarse);
-    let first = solve_on(&reduced, start.clone(), &mut progress);
+    let first = solve_on(&reduced, start, &mut progress);
     if first.stop_reason == StopReason::Cancelled {
         let terms = evaluate(problem, &first.solution);
         return SolveResult {
             terms,
-            initial_terms: evaluate(problem, &orthogonalized(start, problem.settings.orthogonal)),
+            initial_terms,
             ..first
         };
     }
@@ -541,7 +545,7 @@ pub fn solve_from(
         it.iteration += done;
         progress(&it)
     });
-    fine.initial_terms = evaluate(problem, &orthogonalized(start, problem.settings.orthogonal));
+    fine.initial_terms = initial_terms;
     fine.iterations += done;
     fine.linear_iterations += first.linear_iterations;
     let mut history = first.history;
@@ -704,21 +708,11 @@ mod tests {
 
 #[cfg(test)]
 mod solve_tests {
+    use super::super::test_support::demo_problem;
     use super::*;
-    use crate::core::demo_assets;
-    use crate::core::pipeline::{prepare, PipelineSettings, TransferRequest};
 
     fn problem(frames: usize, linear: LinearSolver) -> TransferProblem {
-        let request = TransferRequest {
-            source: demo_assets::human_walk(),
-            source_new: demo_assets::human_march().trimmed(0, frames),
-            target: demo_assets::dog_walk(),
-            target_has_example: true,
-            pairs: Vec::new(),
-            constraints: Vec::new(),
-            settings: PipelineSettings::default(),
-        };
-        let mut p = prepare(&request).unwrap().problem;
+        let mut p = demo_problem(frames);
         p.settings.linear_solver = linear;
         p
     }
