@@ -138,6 +138,88 @@ impl BodyKinematics {
         self.dof_count
     }
 
+    /// Which body DOFs move at least one of `markers`: those of the joints on the
+    /// markers' chains, and the root height. The others leave every one of these
+    /// markers where it is, whatever their value.
+    pub fn dofs_moving(&self, markers: impl IntoIterator<Item = usize>) -> Vec<bool> {
+        let mut moving = vec![false; self.dof_count];
+        if let Some(root_height) = moving.first_mut() {
+            *root_height = true;
+        }
+        let mut on_chain = vec![false; self.joints.len()];
+        for m in markers {
+            for &s in &self.chains[m] {
+                on_chain[s] = true;
+            }
+        }
+        for (dofs, _) in self.dofs.iter().zip(&on_chain).filter(|(_, on)| **on) {
+            if let Some(d) = dofs.translation {
+                moving[d..d + 3].iter_mut().for_each(|m| *m = true);
+            }
+            if let Some(d) = dofs.rotation {
+                moving[d..d + dofs.rotation_count]
+                    .iter_mut()
+                    .for_each(|m| *m = true);
+            }
+        }
+        moving
+    }
+
+    /// These kinematics with only some DOFs free, renumbered in order, and every other
+    /// DOF held at its value in `held` (baked into the joint's fixed rotation or
+    /// offset). A joint's rotation DOFs, and its translation DOFs, are kept or held
+    /// together: the group is kept when `keep` asks for any of it. The root height is
+    /// always kept. Returns the kinematics and the full index of each kept DOF.
+    pub fn with_dofs_held(&self, keep: &[bool], held: &[f64]) -> (BodyKinematics, Vec<usize>) {
+        let mut kept = vec![false; self.dof_count];
+        let mut grouped = vec![false; self.dof_count];
+        for dofs in &self.dofs {
+            let groups = [
+                dofs.translation.map(|d| d..d + 3),
+                dofs.rotation.map(|d| d..d + dofs.rotation_count),
+            ];
+            for range in groups.into_iter().flatten() {
+                let any = keep[range.clone()].iter().any(|&k| k);
+                kept[range.clone()].iter_mut().for_each(|k| *k = any);
+                grouped[range].iter_mut().for_each(|g| *g = true);
+            }
+        }
+        for d in 0..self.dof_count {
+            if !grouped[d] {
+                kept[d] = keep[d] || d == 0;
+            }
+        }
+        let kept_dofs: Vec<usize> = (0..self.dof_count).filter(|&d| kept[d]).collect();
+        let mut renumbered = vec![usize::MAX; self.dof_count];
+        for (new, &old) in kept_dofs.iter().enumerate() {
+            renumbered[old] = new;
+        }
+        let mut out = self.clone();
+        out.dof_count = kept_dofs.len();
+        for (s, dofs) in out.dofs.iter_mut().enumerate() {
+            if let Some(d) = dofs.translation {
+                if kept[d] {
+                    dofs.translation = Some(renumbered[d]);
+                } else {
+                    dofs.translation = None;
+                    out.translations_h[s] = DVec3::new(held[d], held[d + 1], held[d + 2]);
+                }
+            }
+            if let Some(d) = dofs.rotation {
+                if kept[d] {
+                    dofs.rotation = Some(renumbered[d]);
+                } else {
+                    let mut angles = [0.0; 3];
+                    angles[..dofs.rotation_count]
+                        .copy_from_slice(&held[d..d + dofs.rotation_count]);
+                    dofs.rotation = None;
+                    out.fixed_rotations[s] = self.reference[s] * self.orders[s].to_quat(angles);
+                }
+            }
+        }
+        (out, kept_dofs)
+    }
+
     /// Forward kinematics at body DOFs `q`.
     pub fn forward(&self, q: &[f64], out: &mut FrameKinematics) {
         let n = self.joints.len();
@@ -226,6 +308,37 @@ impl BodyKinematics {
 mod tests {
     use super::*;
     use crate::core::demo_assets;
+
+    #[test]
+    fn held_dofs_leave_every_marker_where_the_full_kinematics_puts_it() {
+        let clip = demo_assets::dog_walk();
+        let ch = Character::new(clip.skeleton.clone(), Some(&clip));
+        let analysis = ch.analyze(&clip).unwrap();
+        let kin = BodyKinematics::new(&ch, analysis.h, analysis.travel_angle);
+        let q: Vec<f64> = analysis.body_dofs.column(11).iter().copied().collect();
+        // Hold the second half of the DOFs (a joint straddling the cut stays whole).
+        let keep: Vec<bool> = (0..q.len()).map(|d| d < q.len() / 2).collect();
+        let (held, kept) = kin.with_dofs_held(&keep, &q);
+        assert!(kept.len() < q.len() && kept[0] == 0);
+        assert_eq!(held.dof_count(), kept.len());
+        let reduced: Vec<f64> = kept.iter().map(|&d| q[d]).collect();
+        let (mut full, mut part) = (FrameKinematics::default(), FrameKinematics::default());
+        kin.forward(&q, &mut full);
+        held.forward(&reduced, &mut part);
+        for (a, b) in full.markers.iter().zip(&part.markers) {
+            assert!((*a - *b).length() < 1e-12, "{a:?} vs {b:?}");
+        }
+        // The Jacobian of the held kinematics is the full one's kept columns.
+        for m in 0..kin.marker_count() {
+            let mut want = vec![DVec3::ZERO; q.len()];
+            kin.marker_jacobian(&full, m, |d, v, _| want[d] += v);
+            let mut got = vec![DVec3::ZERO; kept.len()];
+            held.marker_jacobian(&part, m, |d, v, _| got[d] += v);
+            for (new, &old) in kept.iter().enumerate() {
+                assert!((want[old] - got[new]).length() < 1e-12);
+            }
+        }
+    }
 
     #[test]
     fn analytic_jacobian_matches_finite_differences() {

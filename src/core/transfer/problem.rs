@@ -42,6 +42,15 @@ pub struct TransferSettings {
     /// frames, then on every frame from that solution (0: always on every frame).
     #[serde(default = "default_coarse_frames")]
     pub coarse_frames: usize,
+    /// Solve only for the DOFs that move a tracked marker or that a pose constraint
+    /// fixes, holding the others at B's mean pose (`held`): the same minimum with
+    /// fewer unknowns. Off: every DOF is an unknown, as in ALGORITHM.md §5.
+    #[serde(default = "default_true")]
+    pub hold_unseen_dofs: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_coarse_frames() -> usize {
@@ -122,6 +131,7 @@ impl Default for TransferSettings {
             hessian_frames: 1200,
             hessian_stride: 2,
             coarse_frames: 2400,
+            hold_unseen_dofs: true,
         }
     }
 }
@@ -230,6 +240,22 @@ impl TransferProblem {
 
     pub fn unknowns(&self) -> usize {
         self.dofs() * (self.components() + 1)
+    }
+
+    /// The body DOFs the objective sees beyond its priors: those that move a tracked
+    /// marker, and those a pose constraint fixes. Any other DOF d enters E only through
+    /// w_mean (v_d − v_B,d)² + w_reg ‖F[d, :]‖², minimised by v_d = v_B,d and F[d, :] = 0,
+    /// and rows of zeros leave FᵀF (the orthogonality of F) as it is.
+    pub fn seen_dofs(&self) -> Vec<bool> {
+        let mut seen = self
+            .kinematics
+            .dofs_moving(self.tracked.iter().map(|m| m.marker));
+        for c in &self.constraints {
+            for &(d, _) in &c.values {
+                seen[d] = true;
+            }
+        }
+        seen
     }
 
     pub fn residual_count(&self) -> usize {

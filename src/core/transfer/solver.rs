@@ -5,6 +5,7 @@
 //! Progress goes to a callback that sees every iterate and can cancel; the solver
 //! knows nothing of threads.
 
+use super::held::HeldDofs;
 use super::objective::{evaluate, NormalEquations, ObjectiveTerms};
 use super::operator::{self, OperatorModel, Preconditioner};
 use super::problem::{Coordinations, LinearSolver, TransferProblem};
@@ -396,11 +397,14 @@ fn blocked_cholesky(mut a: DMatrix<f64>) -> Option<nalgebra::Cholesky<f64, nalge
         a.view_mut((k, k), (kb, kb)).copy_from(&l11);
         let rest = n - k - kb;
         if rest > 0 {
-            let mut panel_t = a.view((k + kb, k), (rest, kb)).transpose();
-            if !l11.solve_lower_triangular_mut(&mut panel_t) {
+            // The panel A21 L11⁻ᵀ as one product with the small block's inverse: a
+            // triangular solve with `rest` right-hand sides runs column by column.
+            let mut l11_inv = DMatrix::<f64>::identity(kb, kb);
+            if !l11.solve_lower_triangular_mut(&mut l11_inv) {
                 return None;
             }
-            let panel = panel_t.transpose();
+            let panel = a.view((k + kb, k), (rest, kb)) * l11_inv.transpose();
+            let panel_t = panel.transpose();
             a.view_mut((k + kb, k), (rest, kb)).copy_from(&panel);
             a.view_mut((k + kb, k + kb), (rest, rest))
                 .gemm(-1.0, &panel, &panel_t, 1.0);
@@ -429,6 +433,17 @@ fn constraint_values(x: &Coordinations, at: &Coordinations) -> DVector<f64> {
 }
 
 const MAX_DAMPING: f64 = 1e16;
+
+/// The exact Newton model is tried for the next iteration once a step gained at least
+/// this share of its prediction at damping below 1e-2; the first failure falls back to
+/// Gauss–Newton. Measured (`bench --scaling`, LM iterations on the README case, the Xia
+/// CMU-style walk, Xia with 108 finger DOFs, and the README case with the reference
+/// settings): a gain of 0.5 took 26, 31, 45 and 38; 0.1 takes 25, 18, 38 and 36, to the
+/// same minima. Gauss–Newton gains sit at 0.2–0.3 for twenty iterations on the Xia walk:
+/// the retraction onto orthogonal F is curvature that model does not see. Keeping
+/// Newton with more damping where its Hessian is indefinite (up to 1e-2) took 17, 13,
+/// 58 and 63, and the finger rig to a minimum 0.17 % higher.
+const NEWTON_MIN_GAIN: f64 = 0.1;
 
 /// E's decrease predicted by the quadratic model for step δ (E = Σr², g and H are
 /// the half-gradient and half-Hessian): −2(gᵀδ + ½ δᵀHδ).
@@ -468,7 +483,60 @@ pub fn solve(
     problem: &TransferProblem,
     progress: impl FnMut(&Iterate) -> ControlFlow<()>,
 ) -> SolveResult {
-    solve_from(problem, initial_guess(problem), progress)
+    solve_with(problem, None, progress)
+}
+
+/// Minimises E from `start` (a warm start after an edit).
+///
+/// With `TransferSettings::hold_unseen_dofs` (default) the solve runs on the DOFs the
+/// objective sees and holds the others at B's mean pose (`held`). A clip longer than
+/// `TransferSettings::coarse_frames` is solved coarse to fine: first on a uniform
+/// subsample of its frames (v and F do not grow with the clip), then on every frame
+/// from there.
+pub fn solve_from(
+    problem: &TransferProblem,
+    start: Coordinations,
+    progress: impl FnMut(&Iterate) -> ControlFlow<()>,
+) -> SolveResult {
+    solve_with(problem, Some(start), progress)
+}
+
+fn solve_with(
+    problem: &TransferProblem,
+    start: Option<Coordinations>,
+    mut progress: impl FnMut(&Iterate) -> ControlFlow<()>,
+) -> SolveResult {
+    let held = if problem.settings.hold_unseen_dofs {
+        HeldDofs::of(problem)
+    } else {
+        None
+    };
+    let Some(held) = held else {
+        let start = start.unwrap_or_else(|| initial_guess(problem));
+        return solve_staged(problem, start, progress);
+    };
+    let initial_terms = start.as_ref().map(|s| {
+        evaluate(
+            problem,
+            &orthogonalized(s.clone(), problem.settings.orthogonal),
+        )
+    });
+    let start = match &start {
+        Some(s) => held.restrict(s),
+        None => initial_guess(&held.problem),
+    };
+    let reduced = solve_staged(&held.problem, start, |it| {
+        let mut it = it.clone();
+        it.solution = held.expand(&it.solution);
+        progress(&it)
+    });
+    let solution = held.expand(&reduced.solution);
+    SolveResult {
+        terms: evaluate(problem, &solution),
+        initial_terms: initial_terms.unwrap_or(reduced.initial_terms),
+        solution,
+        ..reduced
+    }
 }
 
 /// The problem on a uniform subsample of its frames (with every pose-constrained
@@ -511,12 +579,8 @@ fn on_fewer_frames(problem: &TransferProblem, max_frames: usize) -> TransferProb
     p
 }
 
-/// Minimises E from `start` (a warm start after an edit).
-///
-/// A clip longer than `TransferSettings::coarse_frames` is solved coarse to fine: first
-/// on a uniform subsample of its frames (v and F do not grow with the clip), then on
-/// every frame from there.
-pub fn solve_from(
+/// Minimises E from `start`, coarse to fine on a long clip (`solve_from`).
+fn solve_staged(
     problem: &TransferProblem,
     start: Coordinations,
     mut progress: impl FnMut(&Iterate) -> ControlFlow<()>,
@@ -645,7 +709,7 @@ fn solve_on(
         };
         iterations += 1;
         let used_newton = newton;
-        newton = rho > 0.5 && lambda < 1e-2;
+        newton = rho > NEWTON_MIN_GAIN && lambda < 1e-2;
         let decrease = (terms.total - new_terms.total) / terms.total.max(1e-300);
         x = candidate;
         terms = new_terms;
@@ -735,6 +799,40 @@ mod solve_tests {
             iterative.terms.total
         );
         assert!(iterative.solution.max_abs_cos_between_columns() < 1e-6);
+    }
+
+    #[test]
+    fn holding_the_unseen_dofs_reaches_the_same_minimum() {
+        let mut p = problem(120, LinearSolver::Direct);
+        // Without the tracked markers of the last limbs, their DOFs are seen only by
+        // the priors.
+        let keep = p.tracked.len() - 6;
+        p.tracked.truncate(keep);
+        let seen = p.seen_dofs();
+        let unseen: Vec<usize> = (0..p.dofs()).filter(|&d| !seen[d]).collect();
+        assert!(!unseen.is_empty(), "the fixture must leave DOFs unseen");
+        let mut streamed = Vec::new();
+        let held = solve(&p, |it| {
+            streamed.push(it.solution.mean_pose.len());
+            ControlFlow::Continue(())
+        });
+        p.settings.hold_unseen_dofs = false;
+        let every = solve(&p, |_| ControlFlow::Continue(()));
+        assert!(held.converged && every.converged);
+        let rel = (held.terms.total - every.terms.total).abs() / every.terms.total;
+        assert!(
+            rel < 1e-6,
+            "E {} vs {}",
+            held.terms.total,
+            every.terms.total
+        );
+        assert!(streamed.iter().all(|&n| n == p.dofs()));
+        for &d in &unseen {
+            assert_eq!(held.solution.mean_pose[d], p.mean_pose_b[d]);
+            assert!(held.solution.coordinations.row(d).iter().all(|&f| f == 0.0));
+            assert!((every.solution.mean_pose[d] - p.mean_pose_b[d]).abs() < 1e-4);
+        }
+        assert!(held.solution.max_abs_cos_between_columns() < 1e-6);
     }
 
     #[test]
