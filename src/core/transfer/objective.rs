@@ -29,9 +29,19 @@ type Column = (usize, DVec3, Option<DVec3>);
 /// Per-frame kinematics of the tracked markers.
 struct FrameData {
     positions: Vec<DVec3>,
-    /// Per tracked marker, the non-zero Jacobian columns (dof, ∂x/∂q_dof, axis),
-    /// outermost first.
-    jacobians: Vec<Vec<Column>>,
+    /// The non-zero Jacobian columns (dof, ∂x/∂q_dof, axis) of every tracked marker,
+    /// outermost first, one marker after the other (one allocation per frame).
+    columns: Vec<Column>,
+    /// Where each tracked marker's columns start in `columns`; one more entry at the
+    /// end.
+    starts: Vec<usize>,
+}
+
+impl FrameData {
+    /// Tracked marker i's Jacobian columns.
+    fn jacobian(&self, i: usize) -> &[Column] {
+        &self.columns[self.starts[i]..self.starts[i + 1]]
+    }
 }
 
 fn frame_data(
@@ -48,24 +58,22 @@ fn frame_data(
         .iter()
         .map(|m| fk.markers[m.marker])
         .collect();
-    let jacobians = if with_jacobian {
-        problem
-            .tracked
-            .iter()
-            .map(|m| {
-                let mut cols = Vec::with_capacity(32);
-                problem
-                    .kinematics
-                    .marker_jacobian(fk, m.marker, |d, v, w| cols.push((d, v, w)));
-                cols
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
+    let (mut columns, mut starts) = (Vec::new(), Vec::new());
+    if with_jacobian {
+        columns.reserve(16 * problem.tracked.len());
+        starts.reserve(problem.tracked.len() + 1);
+        for m in &problem.tracked {
+            starts.push(columns.len());
+            problem
+                .kinematics
+                .marker_jacobian(fk, m.marker, |d, v, w| columns.push((d, v, w)));
+        }
+        starts.push(columns.len());
+    }
     FrameData {
         positions,
-        jacobians,
+        columns,
+        starts,
     }
 }
 
@@ -194,16 +202,54 @@ pub(super) fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
         .collect()
 }
 
-/// H_t (into `h_out`, one d² column per frame of `range`), the gradient and the mean
-/// Jacobians Σ_t ñ_a(t) J_i(t) (3 × P per tracked marker) over a range of frames.
+/// The entries of H_t that can be non-zero: DOF pairs (a ≤ b) on one tracked marker's
+/// chain. The pattern is the skeleton's, the same at every frame and iteration; on a
+/// branching body it is a fraction of d² (the legs never meet the arms), so H_t is
+/// stored and summed over frames in this compact form.
+struct HessianPattern {
+    /// (a, b) with a ≤ b, per compact slot.
+    pairs: Vec<(usize, usize)>,
+    /// d × d: the compact slot of (min, max), `u32::MAX` where H_t is always zero.
+    slot: Vec<u32>,
+}
+
+impl HessianPattern {
+    fn of(problem: &TransferProblem, frame: &FrameData) -> HessianPattern {
+        let d = problem.dofs();
+        let mut slot = vec![u32::MAX; d * d];
+        let mut pairs = Vec::new();
+        for i in 0..problem.tracked.len() {
+            let cols = frame.jacobian(i);
+            for (k, &(a, _, _)) in cols.iter().enumerate() {
+                for &(b, _, _) in &cols[k..] {
+                    let (a, b) = (a.min(b), a.max(b));
+                    if slot[a * d + b] == u32::MAX {
+                        slot[a * d + b] = pairs.len() as u32;
+                        pairs.push((a, b));
+                    }
+                }
+            }
+        }
+        HessianPattern { pairs, slot }
+    }
+
+    fn of_pair(&self, d: usize, a: usize, b: usize) -> usize {
+        self.slot[a.min(b) * d + a.max(b)] as usize
+    }
+}
+
+/// H_t (into `h_out`, one compact column of `pattern` per frame of `range`), the
+/// gradient and the mean Jacobians Σ_t ñ_a(t) J_i(t) (3 × P per tracked marker) over a
+/// range of frames.
 fn accumulate_frames(
     problem: &TransferProblem,
     frames: &[FrameData],
     range: std::ops::Range<usize>,
-    mu: &[DVec3],
+    (mu, pattern): (&[DVec3], &HessianPattern),
     newton: bool,
     h_out: &mut [f64],
 ) -> (DVector<f64>, Vec<DMatrix<f64>>) {
+    let nnz = pattern.pairs.len();
     let d = problem.dofs();
     let p = d * (problem.components() + 1);
     let mut gradient = DVector::<f64>::zeros(p);
@@ -212,11 +258,11 @@ fn accumulate_frames(
     for t in range {
         let f = &frames[t];
         let n = extended(problem, t);
-        let h_t = &mut h_out[(t - start) * d * d..(t - start + 1) * d * d];
+        let h_t = &mut h_out[(t - start) * nnz..(t - start + 1) * nnz];
         let mut b_t = vec![0.0; d];
         for (i, m) in problem.tracked.iter().enumerate() {
             let r = f.positions[i] - mu[i] - target(problem, i, t);
-            let cols = &f.jacobians[i];
+            let cols = f.jacobian(i);
             // The mean-shift term's residual enters every frame's second derivative.
             let r_second = match m.mean_target {
                 Some(target) if newton => {
@@ -224,14 +270,17 @@ fn accumulate_frames(
                 }
                 _ => r,
             };
-            accumulate_frame_hessian(h_t, &mut b_t, d, cols, (r, r_second), m.weight, newton);
-            let mj = &mut mean_jac[i];
+            let weight = m.weight;
+            accumulate_frame_hessian(h_t, &mut b_t, pattern, cols, (r, r_second), weight, newton);
+            // Column-major 3 × P: entry (r, c) at 3c + r.
+            let mj = mean_jac[i].as_mut_slice();
             for (a, &na) in n.iter().enumerate() {
+                let block = &mut mj[3 * a * d..3 * (a + 1) * d];
                 for &(dof, j, _) in cols {
-                    let c = a * d + dof;
-                    mj[(0, c)] += na * j.x;
-                    mj[(1, c)] += na * j.y;
-                    mj[(2, c)] += na * j.z;
+                    let e = &mut block[3 * dof..3 * dof + 3];
+                    e[0] += na * j.x;
+                    e[1] += na * j.y;
+                    e[2] += na * j.z;
                 }
             }
         }
@@ -250,23 +299,20 @@ fn accumulate_frames(
 fn accumulate_frame_hessian(
     h_t: &mut [f64],
     b_t: &mut [f64],
-    d: usize,
+    pattern: &HessianPattern,
     cols: &[Column],
     (r, r_second): (DVec3, DVec3),
     w: f64,
     newton: bool,
 ) {
+    let d = b_t.len();
     for (a, &(da, ja, axis)) in cols.iter().enumerate() {
         b_t[da] += w * ja.dot(r);
         let r_cross = axis.filter(|_| newton).map(|om| r_second.cross(om));
         for &(db, jb, _) in &cols[a..] {
             // r · (ω_a × J_b) = J_b · (r × ω_a).
             let second = r_cross.map_or(0.0, |rc| jb.dot(rc));
-            let v = w * (ja.dot(jb) + second);
-            h_t[da * d + db] += v;
-            if da != db {
-                h_t[db * d + da] += v;
-            }
+            h_t[pattern.of_pair(d, da, db)] += w * (ja.dot(jb) + second);
         }
     }
 }
@@ -285,20 +331,29 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
     let frames = all_frames(problem, x, true);
     let terms = terms_from(problem, x, &frames);
     let mu = means(problem, &frames);
-    // Per-frame H_t (as columns of a d² × K matrix), split over two threads.
-    let mut h_frames = DMatrix::<f64>::zeros(d * d, k);
+    // Per-frame H_t (as compact columns of an nnz × K matrix), split over two threads.
+    let pattern = match frames.first() {
+        Some(f) => HessianPattern::of(problem, f),
+        None => HessianPattern {
+            pairs: Vec::new(),
+            slot: vec![u32::MAX; d * d],
+        },
+    };
+    let nnz = pattern.pairs.len();
+    let mut h_frames = DMatrix::<f64>::zeros(nnz, k);
     let mid = if k >= 64 { k / 2 } else { k };
-    let (first, second) = h_frames.as_mut_slice().split_at_mut(mid * d * d);
+    let (first, second) = h_frames.as_mut_slice().split_at_mut(mid * nnz);
+    let shared = (mu.as_slice(), &pattern);
     let ((mut gradient, mut mean_jac), (g2, mj2)) = std::thread::scope(|s| {
-        let later = s.spawn(|| accumulate_frames(problem, &frames, mid..k, &mu, newton, second));
-        let early = accumulate_frames(problem, &frames, 0..mid, &mu, newton, first);
+        let later = s.spawn(|| accumulate_frames(problem, &frames, mid..k, shared, newton, second));
+        let early = accumulate_frames(problem, &frames, 0..mid, shared, newton, first);
         (early, later.join().expect("accumulation worker panicked"))
     });
     gradient += g2;
     for (a, b) in mean_jac.iter_mut().zip(mj2) {
         *a += b;
     }
-    let mut hessian = kronecker_sum(problem, &h_frames, d, l1);
+    let mut hessian = kronecker_sum(problem, &h_frames, &pattern, l1);
     mean_corrections(problem, &mean_jac, &mu, &mut hessian, &mut gradient);
     add_regularizers(problem, x, &mut hessian, &mut gradient);
     NormalEquations {
@@ -308,14 +363,15 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
     }
 }
 
-/// Σ_t (ñ ñᵀ) ⊗ H_t via one product of (d² × K) by (K × blocks), upper blocks only.
+/// Σ_t (ñ ñᵀ) ⊗ H_t via one product of (nnz × K) by (K × blocks), upper blocks only.
 fn kronecker_sum(
     problem: &TransferProblem,
     h_frames: &DMatrix<f64>,
-    d: usize,
+    pattern: &HessianPattern,
     l1: usize,
 ) -> DMatrix<f64> {
     let k = problem.frames();
+    let d = problem.dofs();
     let pairs: Vec<(usize, usize)> = (0..l1).flat_map(|a| (a..l1).map(move |b| (a, b))).collect();
     let coeff = DMatrix::from_fn(k, pairs.len(), |t, c| {
         let (a, b) = pairs[c];
@@ -335,12 +391,12 @@ fn kronecker_sum(
     let mut hessian = DMatrix::<f64>::zeros(d * l1, d * l1);
     for (c, &(a, b)) in pairs.iter().enumerate() {
         let col = blocks.column(c);
-        for r in 0..d {
-            for s in 0..d {
-                let v = col[r * d + s];
-                hessian[(a * d + r, b * d + s)] = v;
-                hessian[(b * d + s, a * d + r)] = v;
-            }
+        // Each block Σ_t ñ_a ñ_b H_t is symmetric, as H_t is.
+        for (&v, &(r, s)) in col.iter().zip(&pattern.pairs) {
+            hessian[(a * d + r, b * d + s)] = v;
+            hessian[(a * d + s, b * d + r)] = v;
+            hessian[(b * d + s, a * d + r)] = v;
+            hessian[(b * d + r, a * d + s)] = v;
         }
     }
     hessian
