@@ -17,8 +17,8 @@ use std::time::Instant;
 pub mod scaling;
 
 /// The goals for the human-to-dog case; printed next to the figures, not asserted.
-pub const GOAL_SOLVE_SECS: f64 = 0.5;
-pub const GOAL_TOTAL_SECS: f64 = 1.0;
+pub const GOAL_SOLVE_SECS: f64 = 0.3;
+pub const GOAL_TOTAL_SECS: f64 = 0.5;
 
 /// Seconds per stage of one transfer.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -39,7 +39,12 @@ pub struct SolveFacts {
     pub iterations: usize,
     pub converged: bool,
     pub unknowns: usize,
+    /// Unknowns the solver works on: those of the DOFs the objective sees
+    /// (`transfer::held`), all of them with `hold_unseen_dofs` off.
+    pub solved_unknowns: usize,
     pub residuals: usize,
+    /// E at the solution, to check that a faster solve reaches the same minimum.
+    pub objective: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -125,7 +130,9 @@ fn time_transfer(request: &TransferRequest, export: Option<&Path>) -> Result<(St
         iterations: result.iterations,
         converged: result.converged,
         unknowns: prepared.problem.unknowns(),
+        solved_unknowns: transfer::held::solved_unknowns(&prepared.problem),
         residuals: prepared.problem.residual_count(),
+        objective: result.terms.total,
     };
     Ok((stages, facts))
 }
@@ -229,7 +236,7 @@ fn print_real(r: &RealCase) {
     }
     println!("  {:<12} {:>9.4}", "total", s.total);
     println!(
-        "  {} iterations, {}, {} unknowns, {} residuals, {:.2} ms per iteration",
+        "  {} iterations, {}, {} unknowns ({} solved), {} residuals, {:.2} ms per iteration, E {:.8}",
         f.iterations,
         if f.converged {
             "converged"
@@ -237,8 +244,10 @@ fn print_real(r: &RealCase) {
             "NOT converged"
         },
         f.unknowns,
+        f.solved_unknowns,
         f.residuals,
-        r.ms_per_iteration
+        r.ms_per_iteration,
+        f.objective
     );
     println!(
         "  goal: converged solve < {} s: {:.3} s, {}",
@@ -285,19 +294,21 @@ fn print_tables(b: &Bench) {
     println!();
     println!("demo cases (median of {})", b.repeats);
     println!(
-        "  {:<15} {:>9} {:>9} {:>9} {:>6} {:>9} {:>9}",
-        "case", "request s", "solve s", "total s", "iters", "converged", "unknowns"
+        "  {:<15} {:>9} {:>9} {:>9} {:>6} {:>9} {:>9} {:>7} {:>14}",
+        "case", "request s", "solve s", "total s", "iters", "converged", "unknowns", "solved", "E"
     );
     for d in &b.demo {
         println!(
-            "  {:<15} {:>9.3} {:>9.3} {:>9.3} {:>6} {:>9} {:>9}",
+            "  {:<15} {:>9.3} {:>9.3} {:>9.3} {:>6} {:>9} {:>9} {:>7} {:>14.8}",
             d.case,
             d.request_secs,
             d.solve_secs,
             d.total_secs,
             d.facts.iterations,
             if d.facts.converged { "yes" } else { "NO" },
-            d.facts.unknowns
+            d.facts.unknowns,
+            d.facts.solved_unknowns,
+            d.facts.objective
         );
     }
     println!();

@@ -28,6 +28,8 @@ pub struct ScalingRow {
     pub dofs: usize,
     pub frames: usize,
     pub unknowns: usize,
+    /// Unknowns the solver works on (`transfer::held`).
+    pub solved_unknowns: usize,
     pub iterations: usize,
     /// Conjugate-gradient iterations in all (0 with the direct solver).
     pub linear_iterations: usize,
@@ -186,6 +188,7 @@ fn run_case(
         dofs: p.dofs(),
         frames: p.frames(),
         unknowns: p.unknowns(),
+        solved_unknowns: transfer::held::solved_unknowns(p),
         iterations: result.iterations,
         linear_iterations: result.linear_iterations,
         converged: result.converged,
@@ -307,16 +310,17 @@ pub fn run(dir: &Path, repeats: usize, max_dofs: usize, max_frames: usize) -> Re
 
 pub fn print(s: &Scaling) {
     println!("Scaling (solve: median over repeats [fastest, slowest]; transfer = prepare + solve + synthesis)");
-    println!("| axis | case | DOFs | frames | unknowns | iters | CG iters | conv | solve s | spread s | transfer s | E | peak MiB |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| axis | case | DOFs | frames | unknowns | solved | iters | CG iters | conv | solve s | spread s | transfer s | E | peak MiB |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &s.rows {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3}–{:.3} | {:.3} | {:.6} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3}–{:.3} | {:.3} | {:.6} | {} |",
             r.axis,
             r.case,
             r.dofs,
             r.frames,
             r.unknowns,
+            r.solved_unknowns,
             r.iterations,
             r.linear_iterations,
             if r.converged { "yes" } else { "NO" },
