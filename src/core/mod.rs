@@ -1,5 +1,6 @@
 //! The motion engine: everything the app does to motion, with no UI, no GPU and no
 //! threads of its own (the solver reports through a callback).
+pub mod body_mesh;
 pub mod body_root;
 pub mod character;
 pub mod clip;
