@@ -52,6 +52,8 @@ pub struct Finished {
     pub solve_secs: f64,
     /// How B' steps and travels against the analogy, measured off the UI thread.
     pub locomotion: crate::core::report::LocomotionReport,
+    /// Per pose constraint, the largest joint-angle error of B' at its frame (rad).
+    pub pose_residuals_rad: Vec<f64>,
 }
 
 pub enum SolveEvent {
@@ -292,8 +294,10 @@ fn run(
     let clip = Arc::new(pipeline::synthesize(&prepared, &result.solution));
     let gait = crate::core::report::result_gait(&prepared, &clip);
     let locomotion = crate::core::report::locomotion_report(&prepared, &gait, &clip);
+    let pose_residuals_rad = crate::core::report::pose_constraint_residuals(&prepared, &result);
     let finished = Finished {
         locomotion,
+        pose_residuals_rad,
         clip,
         history: result.history.clone(),
         iterations: result.iterations,

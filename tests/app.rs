@@ -34,10 +34,23 @@ fn asset(name: &str) -> PathBuf {
 }
 
 fn harness(options: AppOptions) -> Harness<'static, App> {
+    // egui_dock 0.22 gives its panel separators no accessible name (and no way to set
+    // one); `assert_named` checks every other widget instead.
     Harness::builder()
         .with_size([1400.0, 900.0])
+        .with_accessibility_check(false)
         .wgpu()
         .build_eframe(move |cc| App::new(cc, options))
+}
+
+/// Every input widget has an accessible name, except the dock's separators.
+fn assert_named(h: &Harness<'static, App>) {
+    let unnamed: Vec<String> = h
+        .unnamed_widgets()
+        .into_iter()
+        .filter(|w| !w.starts_with("Splitter"))
+        .collect();
+    assert!(unnamed.is_empty(), "widgets without a name: {unnamed:#?}");
 }
 
 /// Steps the app (real time passes: workers run on threads) until `done` holds.
@@ -503,7 +516,12 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
     solve(&mut h, "Run");
     let s = h.state().last_solve.clone().unwrap();
     assert!(s.final_objective < s.initial_objective, "{s:?}");
-    // Unticking "B has an example motion" is undoable like any edit.
+    // Unticking "B has an example motion" is undoable like any edit (the box is on
+    // B's card, below the fold of the clips panel: scroll to it as a user would).
+    h.get_by_label("B has an example motion").scroll_to_me();
+    for _ in 0..30 {
+        h.step(); // the scroll is animated
+    }
     h.get_by_label("B has an example motion").click();
     h.step();
     assert!(h.state().session.document.target_has_example);
@@ -549,5 +567,287 @@ fn a_saved_session_opens_to_the_same_work() {
     assert_eq!(
         pairs, saved.document.pairs,
         "pairs.json in the CLI's format"
+    );
+}
+
+/// The 3D viewport is the main area at 1400 × 900 (issue 12: at least 60 % of the
+/// width); the panels dock around it, and their arrangement comes back with a session.
+#[test]
+fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session() {
+    let mut h = demo("dog-march");
+    h.step();
+    let rect = h
+        .state()
+        .ui_state
+        .viewport
+        .rect
+        .expect("the viewport is laid out");
+    let width_share = rect.width() / 1400.0;
+    let area_share = rect.area() / (1400.0 * 900.0);
+    eprintln!("viewport {rect:?}: {width_share:.3} of the width, {area_share:.3} of the area");
+    assert!(width_share >= 0.6, "{width_share}");
+    assert!(area_share >= 0.45, "{area_share}");
+    assert_named(&h);
+    for tab in [
+        "Clips",
+        "Solver",
+        "Correspondence",
+        "Constraints",
+        "Eigenmotion",
+    ] {
+        h.get_by_label(tab);
+    }
+    // Stack the solver with the clips, save, reset the layout, reopen: it comes back.
+    let mut moved = motion_analogies::ui::layout::PanelLayout(egui_dock::DockState::new(vec![
+        motion_analogies::ui::layout::Tab::Viewport,
+    ]));
+    moved.0.main_surface_mut().split_left(
+        egui_dock::NodeIndex::root(),
+        0.7,
+        vec![
+            motion_analogies::ui::layout::Tab::Solver,
+            motion_analogies::ui::layout::Tab::Clips,
+        ],
+    );
+    let moved = moved.repaired();
+    h.state_mut().ui_state.layout = moved.clone();
+    h.step();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("layout.session.json");
+    h.state_mut().apply(Command::SaveSession(path.clone()));
+    h.state_mut().ui_state.layout = Default::default();
+    h.state_mut().apply(Command::OpenSession(path));
+    step_until(&mut h, "the session's clips", |a| {
+        a.slots.iter().all(Option::is_some) && a.prepared.is_some() && idle(a)
+    });
+    let tabs = |l: &motion_analogies::ui::layout::PanelLayout| {
+        l.0.iter_all_tabs()
+            .map(|(p, t)| (p.node.0, *t))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(tabs(&h.state().ui_state.layout), tabs(&moved));
+}
+
+/// A first run (a clean state directory, no demo asked for): no restore dialog, an
+/// empty viewport that says how to begin, and a demo one click away.
+#[test]
+fn a_clean_state_directory_opens_to_the_first_run_hint_and_no_restore_dialog() {
+    let state = tempfile::tempdir().unwrap();
+    let mut h = harness(AppOptions {
+        autosave: Some(motion_analogies::app::session::Autosave::new_in(
+            state.path(),
+        )),
+        ..AppOptions::default()
+    });
+    h.step();
+    h.step();
+    assert!(h.state().recovery.is_none());
+    assert!(h
+        .query_by_label_contains("Restore the autosaved session")
+        .is_none());
+    h.get_by_label_contains("Drag three clips into the window");
+    assert_named(&h);
+    // The four terms of the analogy, each said in one line.
+    for line in [
+        "A: the source character doing an example motion",
+        "A': the source character doing the new motion",
+        "B: the target character (with its own example motion)",
+        "B': the result: B doing what A' does",
+    ] {
+        h.get_by_label(line);
+    }
+    h.get_by_label("Open demo dog-march").click();
+    h.step();
+    step_until(&mut h, "the demo", |a| a.prepared.is_some() && idle(a));
+    assert!(h
+        .query_by_label_contains("Drag three clips into the window")
+        .is_none());
+}
+
+/// Correspondence lines: none until a marker is pointed at, then only that marker's
+/// matches; all of them when asked for.
+#[test]
+fn a_hover_shows_only_the_hovered_markers_pair_lines() {
+    let mut h = demo("dog-march");
+    h.step();
+    assert_eq!(
+        h.state().ui_state.viewport.pair_lines,
+        0,
+        "no lines at rest"
+    );
+    let (pick, pos) = {
+        let app = h.state();
+        let matches = &app.prepared.as_ref().unwrap().correspondence.matches;
+        let target_marker = matches[matches.len() / 2].target_marker;
+        let rect = app.ui_state.viewport.rect.unwrap();
+        let p = app
+            .ui_state
+            .viewport
+            .pickables
+            .iter()
+            .find(|p| {
+                p.pick.figure == Figure::Result && p.pick.kind == PickKind::Marker(target_marker)
+            })
+            .unwrap();
+        let size = glam::Vec2::new(rect.width(), rect.height());
+        let (screen, _) = app.session.camera.project(p.position, size).unwrap();
+        (
+            p.pick,
+            rect.left_top() + eframe::egui::vec2(screen.x, screen.y),
+        )
+    };
+    h.hover_at(pos);
+    h.step();
+    h.step();
+    let app = h.state();
+    let hovered = app
+        .ui_state
+        .viewport
+        .hovered
+        .expect("the pointer is over a marker");
+    let PickKind::Marker(m) = hovered.kind else {
+        panic!("{hovered:?} is not a marker");
+    };
+    assert_eq!(hovered.figure, pick.figure);
+    let matches = &app.prepared.as_ref().unwrap().correspondence.matches;
+    let own = matches.iter().filter(|x| x.target_marker == m).count();
+    assert!(own >= 1);
+    assert_eq!(app.ui_state.viewport.pair_lines, own);
+    assert!(own < matches.len());
+    h.state_mut().session.view.all_pair_lines = true;
+    h.step();
+    let app = h.state();
+    assert_eq!(
+        app.ui_state.viewport.pair_lines,
+        app.prepared.as_ref().unwrap().correspondence.matches.len()
+    );
+}
+
+/// The rotation gizmo: a drag around a ring of the selected joint of B' turns that
+/// channel by the swept angle, keyed as a pose constraint at the current frame, and
+/// the re-solve holds it.
+#[test]
+fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it() {
+    use eframe::egui::{Event, PointerButton, Pos2};
+    let mut h = demo("dog-march");
+    solve(&mut h, "Run");
+    h.state_mut().apply(Command::Seek(20.0 / 30.0));
+    h.step();
+    let head = h
+        .state()
+        .prepared
+        .as_ref()
+        .unwrap()
+        .target
+        .skeleton
+        .find("Head")
+        .unwrap();
+    click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
+    h.step();
+    let g = h
+        .state()
+        .ui_state
+        .viewport
+        .gizmo
+        .clone()
+        .expect("the gizmo is drawn for the selected joint");
+    assert_eq!(g.joint, head);
+    // The point of a ring farthest from the other rings.
+    let (channel, start) = g
+        .rings
+        .iter()
+        .flat_map(|r| r.points.iter().map(move |p| (r.channel, *p)))
+        .max_by(|a, b| {
+            let clear = |(c, p): &(usize, Pos2)| {
+                g.rings
+                    .iter()
+                    .filter(|r| r.channel != *c)
+                    .flat_map(|r| r.points.iter())
+                    .map(|q| q.distance(*p))
+                    .fold(f32::MAX, f32::min)
+            };
+            clear(a).total_cmp(&clear(b))
+        })
+        .unwrap();
+    assert_eq!(g.ring_at(start).unwrap().channel, channel);
+    let facing = g
+        .rings
+        .iter()
+        .find(|r| r.channel == channel)
+        .unwrap()
+        .facing;
+    let baseline = {
+        let app = h.state();
+        let p = app.prepared.as_ref().unwrap();
+        let q: Vec<f64> = app
+            .solution
+            .as_ref()
+            .unwrap()
+            .pose(&p.problem.eigenmotion, 20)
+            .iter()
+            .copied()
+            .collect();
+        from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"].clone()
+    };
+    // Sweep 30° counter-clockwise around the joint on the screen.
+    let swept_deg = 30.0f32;
+    let at = |deg: f32| {
+        let (s, c) = deg.to_radians().sin_cos();
+        let d = start - g.centre;
+        g.centre + eframe::egui::vec2(d.x * c + d.y * s, -d.x * s + d.y * c)
+    };
+    h.event(Event::PointerMoved(start));
+    h.step();
+    h.event(Event::PointerButton {
+        pos: start,
+        button: PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.step();
+    for k in 1..=15 {
+        h.event(Event::PointerMoved(at(swept_deg * k as f32 / 15.0)));
+        h.step();
+    }
+    let end = at(swept_deg);
+    h.event(Event::PointerButton {
+        pos: end,
+        button: PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    h.step();
+    let c = &h.state().session.document.constraints;
+    assert_eq!(c.len(), 1, "the drag keyed one constraint");
+    assert_eq!(c[0].frame, 20);
+    let held = c[0].joints["Head"].clone();
+    let turned = held[channel] - baseline[channel];
+    let wanted = f64::from(swept_deg * facing);
+    assert!(
+        (turned - wanted).abs() < 0.5,
+        "channel {channel} turned {turned:.2}°, the drag swept {wanted}°"
+    );
+    for k in (0..held.len()).filter(|&k| k != channel) {
+        assert!(
+            (held[k] - baseline[k]).abs() < 1e-9,
+            "only the dragged channel turns"
+        );
+    }
+    step_until(&mut h, "the re-analysis", idle);
+    solve(&mut h, "Re-solve from the last solution");
+    let app = h.state();
+    let p = app.prepared.as_ref().unwrap();
+    let q: Vec<f64> = app
+        .solution
+        .as_ref()
+        .unwrap()
+        .pose(&p.problem.eigenmotion, 20)
+        .iter()
+        .copied()
+        .collect();
+    let got = &from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"];
+    assert!(
+        (got[channel] - held[channel]).abs() < 3.0,
+        "Head held at {held:?}, solved {got:?}"
     );
 }

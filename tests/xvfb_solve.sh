@@ -26,8 +26,9 @@ done
 [ -n "$win" ] || { echo "no window"; cat "$state/app.log"; exit 1; }
 xdotool windowmove "$win" 0 0
 sleep 4 # the demo case loads and is analysed
-# The solver panel's Run button (left panel, below the weights).
-xdotool mousemove --window "$win" 27 575 click 1
+# Run is the first button of the toolbar under the menu bar: the same place whatever
+# the panel layout (the panels dock and move; the toolbar does not).
+xdotool mousemove --window "$win" 26 36 click 1
 for _ in $(seq 120); do
   grep -q "solver: started" "$state/app.log" && break
   sleep 0.25

@@ -3,6 +3,7 @@
 //! their explained variance, and in aligned mode B's curves turned into A's components.
 
 use crate::core::correspondence::eigen::alignment;
+use crate::core::correspondence::structure::{BodyStructure, Part};
 use crate::core::correspondence::{CorrespondenceMode, CorrespondenceSettings, MotionSide};
 use crate::core::pca::Pca;
 use crate::core::pipeline::Prepared;
@@ -23,6 +24,33 @@ pub struct EigenView {
     pub series: Vec<EigenSeries>,
     /// L, the components the transfer uses (of A').
     pub components: usize,
+    /// Per joint of A and of B, its body part, for the viewport's colours.
+    pub body_parts: BodyParts,
+}
+
+/// The structural decomposition of both characters (spine, limb pairs, appendages) as
+/// the correspondence finds it, per joint. B has none without an example motion.
+#[derive(Default)]
+pub struct BodyParts {
+    pub source: Vec<Option<Part>>,
+    pub target: Vec<Option<Part>>,
+}
+
+impl BodyParts {
+    pub fn new(p: &Prepared) -> BodyParts {
+        let parts = |c: &crate::core::character::Character, markers| {
+            let s = BodyStructure::new(c, markers);
+            crate::app::scene::joint_parts(&c.skeleton, &c.markers, &s.marker_parts)
+        };
+        BodyParts {
+            source: parts(&p.source, &p.source_analysis.markers),
+            target: p
+                .target_analysis
+                .as_ref()
+                .map(|b| parts(&p.target, &b.markers))
+                .unwrap_or_default(),
+        }
+    }
 }
 
 fn series(name: &str, pca: &Pca, rows: Option<&nalgebra::DMatrix<f64>>, fps: f64) -> EigenSeries {
@@ -72,6 +100,7 @@ impl EigenView {
         EigenView {
             series: out,
             components: p.problem.components(),
+            body_parts: BodyParts::new(p),
         }
     }
 }

@@ -142,10 +142,13 @@ impl App {
                 self.analysis_changed();
             }
             Command::Export(path) => self.export(path),
-            Command::SaveSession(path) => match self.session.save(&path) {
-                Ok(()) => self.info(format!("Saved the session to {}", path.display())),
-                Err(e) => self.error(format!("{e:#}")),
-            },
+            Command::SaveSession(path) => {
+                self.keep_layout();
+                match self.session.save(&path) {
+                    Ok(()) => self.info(format!("Saved the session to {}", path.display())),
+                    Err(e) => self.error(format!("{e:#}")),
+                }
+            }
             Command::OpenSession(path) => match Session::load(&path) {
                 Ok(s) => self.open_session(s),
                 Err(e) => self.error(format!("Could not open the session: {e:#}")),
@@ -205,6 +208,11 @@ impl App {
         }
     }
 
+    /// The session is about to be written: it takes the panel layout as it stands.
+    pub(crate) fn keep_layout(&mut self) {
+        self.session.layout = Some(self.ui_state.layout.clone());
+    }
+
     fn document_changed(&mut self) {
         if self.solution.is_some() {
             self.solution_stale = true;
@@ -233,6 +241,9 @@ impl App {
             ClipOrigin::File { .. } => None,
         });
         self.session = s.clone();
+        if let Some(layout) = s.layout.clone() {
+            self.ui_state.layout = layout.repaired();
+        }
         self.slots = [None, None, None];
         self.prepared = None;
         self.eigen = None;

@@ -22,6 +22,15 @@ pub struct LoadedClip {
     pub units: String,
     /// How the clip walks (speed, stride period), for the card.
     pub gait: Option<crate::core::locomotion::gait::Gait>,
+    /// A body made for a clip that brings no mesh (BVH, the demo characters): what
+    /// the viewport draws for it; the clip itself (and so an export) is unchanged.
+    pub body: Option<Arc<BodyMesh>>,
+}
+
+/// A generated body mesh and, per primitive, the joint whose bone it is.
+pub struct BodyMesh {
+    pub mesh: crate::core::mesh::SkinnedMesh,
+    pub bones: Vec<usize>,
 }
 
 impl LoadedClip {
@@ -42,9 +51,15 @@ impl LoadedClip {
             }
             _ => "centimetres (the demo's own characters)".into(),
         };
+        let body = clip.mesh.is_none().then(|| {
+            let shape = crate::core::body_mesh::BodyShape::guess(&clip.skeleton);
+            let (mesh, bones) = crate::core::body_mesh::body_mesh(&clip.skeleton, &shape);
+            Arc::new(BodyMesh { mesh, bones })
+        });
         LoadedClip {
             units,
             gait,
+            body,
             body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
             dofs: character.dof_count(),
             clip: Arc::new(clip),

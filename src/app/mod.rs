@@ -72,6 +72,8 @@ pub struct SolveSummary {
     pub warm_started: bool,
     pub solve_secs: f64,
     pub locomotion: crate::core::report::LocomotionReport,
+    /// Per pose constraint, the largest joint-angle error of B' at its frame (rad).
+    pub pose_residuals_rad: Vec<f64>,
 }
 
 /// CPU time of each UI frame (layout + scene preparation), for `--frame-stats` and
@@ -441,6 +443,7 @@ impl App {
             warm_started: f.warm_started,
             solve_secs: f.solve_secs,
             locomotion: f.locomotion.clone(),
+            pose_residuals_rad: f.pose_residuals_rad.clone(),
         };
         self.info(format!(
             "Solved in {} iterations ({:.2} s): E {:.4} -> {:.4} ({})",
@@ -509,6 +512,7 @@ impl App {
         let Some(a) = self.autosave.clone() else {
             return;
         };
+        self.keep_layout();
         if let Err(e) = a.write(&self.session) {
             self.error(format!("Autosave failed: {e:#}"));
         }

@@ -2,10 +2,13 @@
 //! coloured by correspondence score, the lines joining matched markers, and what a
 //! click can pick. CPU only; the result goes to `render::SceneGeometry`.
 
+use super::loading::BodyMesh;
 use crate::core::clip::Clip;
+use crate::core::correspondence::structure::Part;
 use crate::core::correspondence::Correspondence;
 use crate::core::markers::MarkerSet;
 use crate::core::pipeline::Prepared;
+use crate::core::skeleton::Skeleton;
 use crate::core::skeleton::WorldTransform;
 use crate::render::scene::{Placement, SceneGeometry, SceneStyle};
 use glam::{DVec3, Vec3};
@@ -68,21 +71,82 @@ pub struct FigureInput<'a> {
     pub body_root: usize,
     pub scale_m: f32,
     pub color: [f32; 4],
+    /// The body made for a clip without a mesh of its own.
+    pub body: Option<&'a BodyMesh>,
+    /// Per joint, the colour of its body part (`part_color`); `None` draws the
+    /// figure in `color`.
+    pub part_colors: Option<Vec<[f32; 4]>>,
 }
 
 pub struct SceneInput<'a> {
     pub figures: Vec<FigureInput<'a>>,
     pub correspondence: Option<&'a Correspondence>,
     pub show_markers: bool,
+    /// The bones, drawn through the body.
+    pub show_bones: bool,
     pub show_pair_lines: bool,
+    /// Every pair's line; otherwise only those of the hovered or selected marker or
+    /// joint.
+    pub all_pair_lines: bool,
     pub follow: bool,
     pub selection: Option<Pick>,
+    pub hovered: Option<Pick>,
     pub pending_pair_source: Option<usize>,
 }
 
 pub struct PreparedScene {
     pub geometry: SceneGeometry,
     pub pickables: Vec<Pickable>,
+    /// Correspondence lines drawn.
+    pub pair_lines: usize,
+    /// Where each figure's name goes: above its head.
+    pub labels: Vec<(Figure, Vec3)>,
+}
+
+/// Colours of the body parts (`BodyStructure`): limb pairs in attachment order from
+/// the body root (a human's legs and a dog's hind legs first), the right side darker;
+/// appendages (a tail) in sand; the spine keeps the character's own colour.
+pub fn part_color(part: Option<Part>, base: [f32; 4]) -> [f32; 4] {
+    const LIMBS: [[f32; 3]; 4] = [
+        [0.30, 0.72, 0.38],
+        [0.68, 0.42, 0.88],
+        [0.20, 0.70, 0.72],
+        [0.90, 0.45, 0.65],
+    ];
+    match part {
+        Some(Part::Limb { pair, side, .. }) => {
+            let c = LIMBS[pair % LIMBS.len()];
+            let k = if side < 0 { 0.72 } else { 1.0 };
+            [c[0] * k, c[1] * k, c[2] * k, 1.0]
+        }
+        Some(Part::Appendage { .. }) => [0.80, 0.70, 0.45, 1.0],
+        Some(Part::Spine { .. }) | None => base,
+    }
+}
+
+/// Each joint's body part: the part of a marker on it, else its parent's.
+pub fn joint_parts(
+    skeleton: &Skeleton,
+    markers: &MarkerSet,
+    marker_parts: &[Part],
+) -> Vec<Option<Part>> {
+    let mut parts = vec![None; skeleton.len()];
+    for (m, part) in markers.markers.iter().zip(marker_parts) {
+        if let Some(p) = parts.get_mut(m.joint) {
+            if p.is_none() || matches!(m.kind, crate::core::markers::MarkerKind::Joint) {
+                *p = Some(*part);
+            }
+        }
+    }
+    // Parents come before their children in every skeleton the importers build.
+    for j in 0..skeleton.len() {
+        if parts[j].is_none() {
+            parts[j] = skeleton.joints[j]
+                .parent
+                .and_then(|p| parts.get(p).copied().flatten());
+        }
+    }
+    parts
 }
 
 /// The frame of `clip` shown at `time_secs`, looping over its duration.
@@ -121,6 +185,7 @@ fn score_colors(c: Option<&Correspondence>, markers: usize, source: bool) -> Vec
 pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
     let mut g = SceneGeometry::new();
     let mut pickables = Vec::new();
+    let mut labels = Vec::new();
     let widest = input
         .figures
         .iter()
@@ -128,7 +193,7 @@ pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
         .fold(0.5f32, f32::max);
     let gap = 1.6 * widest;
     let n = input.figures.len() as f32;
-    let mut marker_world: Vec<(Figure, Vec<Vec3>)> = Vec::new();
+    let mut marker_world: Vec<(Figure, Vec<Vec3>, &MarkerSet)> = Vec::new();
     for (k, f) in input.figures.iter().enumerate() {
         let frame = frame_at(f.clip, f.time_secs);
         let world: Vec<WorldTransform> = f.clip.world_transforms(frame);
@@ -150,31 +215,16 @@ pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
             }) if figure == f.figure => Some(j),
             _ => None,
         };
-        let has_mesh = f
-            .clip
-            .mesh
-            .as_ref()
-            .is_some_and(|m| !m.primitives.is_empty());
-        match &f.clip.mesh {
-            Some(mesh) if has_mesh => {
-                g.skinned_mesh(mesh, &world, &place, [1.0; 4]);
-                if let Some(j) = highlight {
-                    g.sphere(
-                        place.place(world[j].position),
-                        0.03 * f.scale_m,
-                        SceneStyle::SELECTED,
-                    );
-                }
-            }
-            _ => g.skeleton(
-                &f.clip.skeleton,
-                &world,
-                &place,
-                f.color,
-                f.scale_m,
-                highlight,
-            ),
-        }
+        let has_mesh = draw_body(&mut g, f, &world, &place, highlight, input.show_bones);
+        let top = world
+            .iter()
+            .map(|w| place.place(w.position))
+            .fold(Vec3::NEG_INFINITY, Vec3::max);
+        let base = place.place(DVec3::new(root.x, 0.0, root.z));
+        labels.push((
+            f.figure,
+            Vec3::new(base.x, top.y + 0.12 * f.scale_m, base.z),
+        ));
         for (j, w) in world.iter().enumerate() {
             pickables.push(Pickable {
                 pick: Pick {
@@ -200,49 +250,56 @@ pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
             .into_iter()
             .map(|p| place.place(p))
             .collect();
-        if input.show_markers {
-            let colors = score_colors(input.correspondence, markers.len(), f.figure.is_source());
-            for (i, p) in positions.iter().enumerate() {
-                let selected = input.selection
-                    == Some(Pick {
-                        figure: f.figure,
-                        kind: PickKind::Marker(i),
-                    })
-                    || (f.figure.is_source() && input.pending_pair_source == Some(i));
-                let (color, r) = if selected {
-                    (SceneStyle::SELECTED, 0.022)
-                } else {
-                    (colors[i], 0.013)
-                };
+        let colors = score_colors(input.correspondence, markers.len(), f.figure.is_source());
+        for (i, p) in positions.iter().enumerate() {
+            let pick = Pick {
+                figure: f.figure,
+                kind: PickKind::Marker(i),
+            };
+            let selected = input.selection == Some(pick)
+                || (f.figure.is_source() && input.pending_pair_source == Some(i));
+            let (color, r) = if selected {
+                (SceneStyle::SELECTED, 0.022)
+            } else {
+                (colors[i], 0.013)
+            };
+            if input.show_markers || selected {
                 if has_mesh {
                     g.overlay_sphere(*p, r * f.scale_m, color);
                 } else {
                     g.sphere(*p, r * f.scale_m, color);
                 }
             }
-        }
-        for (i, p) in positions.iter().enumerate() {
             pickables.push(Pickable {
-                pick: Pick {
-                    figure: f.figure,
-                    kind: PickKind::Marker(i),
-                },
+                pick,
                 position: *p,
                 name: format!("{} marker {}", f.figure.label(), markers.markers[i].name),
             });
         }
-        marker_world.push((f.figure, positions));
+        marker_world.push((f.figure, positions, markers));
     }
+    let mut pair_lines = 0;
     if input.show_pair_lines {
-        let find = |fig: Figure| marker_world.iter().find(|(f, _)| *f == fig).map(|(_, p)| p);
-        if let (Some(c), Some(a), Some(b)) = (
+        let find = |fig: Figure| marker_world.iter().find(|(f, _, _)| *f == fig);
+        if let (Some(c), Some((_, a, ma)), Some((_, b, mb))) = (
             input.correspondence,
             find(Figure::SourceNew),
             find(Figure::Result),
         ) {
+            let focus = input.hovered.or(input.selection);
             for m in &c.matches {
+                if !input.all_pair_lines && !focus.is_some_and(|f| in_focus(f, m, ma, mb)) {
+                    continue;
+                }
                 if let (Some(pa), Some(pb)) = (a.get(m.source_marker), b.get(m.target_marker)) {
                     g.line(*pa, *pb, SceneStyle::PAIR_LINE);
+                    if !input.all_pair_lines {
+                        // The line's ends, seen through the bodies.
+                        let r = 0.016 * widest;
+                        g.overlay_sphere(*pa, r, SceneStyle::PAIR_LINE);
+                        g.overlay_sphere(*pb, r, SceneStyle::PAIR_LINE);
+                    }
+                    pair_lines += 1;
                 }
             }
         }
@@ -257,7 +314,90 @@ pub fn prepare_scene(input: &SceneInput) -> PreparedScene {
     PreparedScene {
         geometry: g,
         pickables,
+        pair_lines,
+        labels,
     }
+}
+
+/// Whether match `m` (source marker of `ma`, target marker of `mb`) belongs to the
+/// picked marker or joint.
+fn in_focus(
+    pick: Pick,
+    m: &crate::core::correspondence::Match,
+    ma: &MarkerSet,
+    mb: &MarkerSet,
+) -> bool {
+    let (marker, set) = if pick.figure.is_source() {
+        (m.source_marker, ma)
+    } else {
+        (m.target_marker, mb)
+    };
+    match pick.kind {
+        PickKind::Marker(i) => i == marker,
+        PickKind::Joint(j) => set.markers.get(marker).is_some_and(|mk| mk.joint == j),
+    }
+}
+
+/// A figure's body: its own skinned mesh (glTF), else the body made for it, else its
+/// bones; the bones go over a body when asked. Returns whether a body hides the
+/// bones (markers are then drawn through it).
+fn draw_body(
+    g: &mut SceneGeometry,
+    f: &FigureInput,
+    world: &[WorldTransform],
+    place: &Placement,
+    highlight: Option<usize>,
+    show_bones: bool,
+) -> bool {
+    let own = f.clip.mesh.as_ref().filter(|m| !m.primitives.is_empty());
+    let body = f
+        .body
+        .filter(|b| !b.mesh.primitives.is_empty() && b.mesh.skin_joints.len() <= world.len());
+    if let Some(mesh) = own {
+        g.skinned_mesh(mesh, world, place, [1.0; 4]);
+    } else if let Some(body) = body {
+        let colors: Vec<[f32; 4]> = body
+            .bones
+            .iter()
+            .map(|&j| {
+                f.part_colors
+                    .as_ref()
+                    .and_then(|c| c.get(j).copied())
+                    .unwrap_or(f.color)
+            })
+            .collect();
+        g.skinned_mesh_colored(&body.mesh, world, place, &colors);
+    } else {
+        g.skeleton(
+            &f.clip.skeleton,
+            world,
+            place,
+            f.color,
+            f.scale_m,
+            highlight,
+        );
+        return false;
+    }
+    if show_bones {
+        let start = g.lit.len();
+        g.skeleton(
+            &f.clip.skeleton,
+            world,
+            place,
+            SceneStyle::BONE_OVERLAY,
+            f.scale_m,
+            highlight,
+        );
+        let bones: Vec<_> = g.lit.drain(start..).collect();
+        g.overlay.extend(bones);
+    } else if let Some(j) = highlight.filter(|&j| j < world.len()) {
+        g.overlay_sphere(
+            place.place(world[j].position),
+            0.03 * f.scale_m,
+            SceneStyle::SELECTED,
+        );
+    }
+    true
 }
 
 /// The pickable nearest to `pointer` (pixels) within `radius_px`, preferring markers.

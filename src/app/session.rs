@@ -41,6 +41,15 @@ impl Slot {
         }
     }
 
+    /// What the slot is for, in one line (the card says it).
+    pub fn purpose(self) -> &'static str {
+        match self {
+            Slot::Source => "A: the source character doing an example motion",
+            Slot::SourceNew => "A': the source character doing the new motion",
+            Slot::Target => "B: the target character (with its own example motion)",
+        }
+    }
+
     pub fn short(self) -> &'static str {
         match self {
             Slot::Source => "A",
@@ -131,8 +140,13 @@ impl Default for Document {
 pub struct ViewOptions {
     /// Show the examples A and B beside A' and B'.
     pub show_examples: bool,
+    /// Markers and bones are overlays on the bodies, off until asked for.
     pub show_markers: bool,
+    pub show_bones: bool,
+    /// Correspondence lines: of the hovered or selected marker or joint, or all of
+    /// them with `all_pair_lines`.
     pub show_pair_lines: bool,
+    pub all_pair_lines: bool,
     /// Each character walks in place (its ground position subtracted).
     pub follow: bool,
     pub looping: bool,
@@ -143,8 +157,10 @@ impl Default for ViewOptions {
     fn default() -> Self {
         ViewOptions {
             show_examples: false,
-            show_markers: true,
+            show_markers: false,
+            show_bones: false,
             show_pair_lines: true,
+            all_pair_lines: false,
             follow: true,
             looping: true,
             speed: 1.0,
@@ -162,6 +178,9 @@ pub struct Session {
     pub camera: OrbitCamera,
     #[serde(default)]
     pub view: ViewOptions,
+    /// Where the panels were docked when the session was saved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<crate::ui::layout::PanelLayout>,
 }
 
 impl Default for Session {
@@ -173,6 +192,7 @@ impl Default for Session {
             document: Document::default(),
             camera: OrbitCamera::default(),
             view: ViewOptions::default(),
+            layout: None,
         }
     }
 }

@@ -31,7 +31,8 @@ impl SceneStyle {
     pub const EXAMPLE: [f32; 4] = [0.55, 0.55, 0.58, 1.0];
     pub const SELECTED: [f32; 4] = [1.0, 0.95, 0.2, 1.0];
     pub const UNMATCHED: [f32; 4] = [0.35, 0.35, 0.38, 1.0];
-    pub const PAIR_LINE: [f32; 4] = [0.85, 0.85, 0.3, 0.9];
+    pub const PAIR_LINE: [f32; 4] = [0.95, 0.90, 0.35, 1.0];
+    pub const BONE_OVERLAY: [f32; 4] = [0.92, 0.92, 0.95, 1.0];
     pub const GRID: [f32; 4] = [0.22, 0.22, 0.24, 1.0];
     pub const GRID_AXIS: [f32; 4] = [0.35, 0.35, 0.40, 1.0];
 
@@ -260,15 +261,36 @@ impl SceneGeometry {
         place: &Placement,
         tint: [f32; 4],
     ) {
+        let colors: Vec<[f32; 4]> = mesh
+            .primitives
+            .iter()
+            .map(|p| {
+                [
+                    p.color[0] * tint[0],
+                    p.color[1] * tint[1],
+                    p.color[2] * tint[2],
+                    1.0,
+                ]
+            })
+            .collect();
+        self.skinned_mesh_colored(mesh, world, place, &colors);
+    }
+
+    /// A skinned mesh with one colour per primitive (a generated body coloured by its
+    /// body parts).
+    pub fn skinned_mesh_colored(
+        &mut self,
+        mesh: &SkinnedMesh,
+        world: &[WorldTransform],
+        place: &Placement,
+        colors: &[[f32; 4]],
+    ) {
         let joint_from_bind = mesh.joint_matrices(world);
-        for prim in &mesh.primitives {
+        self.lit
+            .reserve(mesh.primitives.iter().map(|p| p.indices.len()).sum());
+        for (k, prim) in mesh.primitives.iter().enumerate() {
             let (positions, normals) = mesh.skin_primitive(prim, &joint_from_bind);
-            let color = [
-                prim.color[0] * tint[0],
-                prim.color[1] * tint[1],
-                prim.color[2] * tint[2],
-                1.0,
-            ];
+            let color = colors.get(k).copied().unwrap_or(prim.color);
             for &i in &prim.indices {
                 let i = i as usize;
                 let (Some(p), Some(n)) = (positions.get(i), normals.get(i)) else {

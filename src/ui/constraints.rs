@@ -25,7 +25,11 @@ fn current_body_dofs(app: &App, frame: usize) -> Option<Vec<f64>> {
 
 /// A constraint at `frame` from B's current pose: the whole pose (with the root
 /// height), or only joint `only`. Built when a button is clicked, not every frame.
-fn current_constraint(app: &App, frame: usize, only: Option<&str>) -> Option<PoseConstraint> {
+pub(super) fn current_constraint(
+    app: &App,
+    frame: usize,
+    only: Option<&str>,
+) -> Option<PoseConstraint> {
     let p = app.prepared.as_ref()?;
     let q = current_body_dofs(app, frame)?;
     let mut c = from_body_dofs(&p.target, &q, frame, 1.0, only.is_none());

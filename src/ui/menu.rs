@@ -109,10 +109,24 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             let v = &mut app.session.view;
             ui.checkbox(&mut v.show_examples, "Show examples A and B");
             ui.checkbox(&mut v.show_markers, "Show markers");
-            ui.checkbox(&mut v.show_pair_lines, "Show pair lines");
+            ui.checkbox(&mut v.show_bones, "Show bones");
+            ui.checkbox(&mut v.show_pair_lines, "Show pair lines")
+                .on_hover_text("The lines of the hovered or selected marker or joint");
+            ui.add_enabled(
+                v.show_pair_lines,
+                egui::Checkbox::new(&mut v.all_pair_lines, "All pair lines"),
+            );
             ui.checkbox(&mut v.follow, "Walk in place");
             if ui.button("Frame all (F)").clicked() {
                 app.ui_state.frame_all_requested = true;
+            }
+            ui.separator();
+            if ui
+                .button("Reset panel layout")
+                .on_hover_text("Panels dock around the viewport: drag a tab to move it, drag a separator to resize, the arrow collapses a panel")
+                .clicked()
+            {
+                app.ui_state.layout = crate::ui::layout::PanelLayout::default();
             }
         });
         ui.menu_button("Help", |ui| {

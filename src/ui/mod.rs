@@ -4,6 +4,8 @@
 mod constraints;
 mod correspondence;
 mod eigen;
+pub mod gizmo;
+pub mod layout;
 mod menu;
 mod slots;
 mod solver;
@@ -16,7 +18,8 @@ use eframe::egui::{self, Ui};
 /// UI-only state that is neither persisted nor part of the document.
 #[derive(Default)]
 pub struct UiState {
-    pub right_tab: RightTab,
+    /// Where the panels are docked around the viewport (saved with the session).
+    pub layout: layout::PanelLayout,
     pub slot_rects: [Option<egui::Rect>; 3],
     pub frame_all_requested: bool,
     pub pair_sort: PairSort,
@@ -25,14 +28,8 @@ pub struct UiState {
     pub pairing: bool,
     /// The last viewport's size in pixels and its pickables (for tests and tooltips).
     pub viewport: viewport::ViewportState,
-}
-
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum RightTab {
-    #[default]
-    Correspondence,
-    Constraints,
-    Eigenmotion,
+    /// The rotation gizmo's ring being dragged.
+    pub gizmo_drag: Option<gizmo::GizmoDrag>,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -44,40 +41,68 @@ pub enum PairSort {
 }
 
 pub fn app_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    readable_text(ui.ctx());
     shortcuts(ui, app, out);
-    egui::Panel::top("menu").show(ui, |ui| menu::menu_ui(ui, app, out));
+    egui::Panel::top("menu").show(ui, |ui| {
+        menu::menu_ui(ui, app, out);
+        toolbar_ui(ui, app, out);
+    });
     egui::Panel::bottom("status").show(ui, |ui| status_ui(ui, app));
     egui::Panel::bottom("timeline").show(ui, |ui| timeline::timeline_ui(ui, app, out));
-    egui::Panel::left("left")
-        .default_size(300.0)
-        .resizable(true)
-        .show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                slots::slots_ui(ui, app, out);
-                ui.separator();
-                solver::solver_ui(ui, app, out);
-            });
-        });
-    egui::Panel::right("right")
-        .default_size(400.0)
-        .resizable(true)
-        .show(ui, |ui| {
-            ui.horizontal(|ui| {
-                let tab = &mut app.ui_state.right_tab;
-                ui.selectable_value(tab, RightTab::Correspondence, "Correspondence");
-                ui.selectable_value(tab, RightTab::Constraints, "Constraints");
-                ui.selectable_value(tab, RightTab::Eigenmotion, "Eigenmotion");
-            });
-            ui.separator();
-            match app.ui_state.right_tab {
-                RightTab::Correspondence => correspondence::correspondence_ui(ui, app, out),
-                RightTab::Constraints => constraints::constraints_ui(ui, app, out),
-                RightTab::Eigenmotion => eigen::eigenmotion_ui(ui, app, out),
-            }
-        });
-    egui::CentralPanel::default().show(ui, |ui| viewport::viewport_ui(ui, app, out));
+    egui::CentralPanel::default()
+        .frame(egui::Frame::NONE)
+        .show(ui, |ui| layout::dock_ui(ui, app, out));
     recovery_ui(ui, app, out);
     handle_drops(ui, app, out);
+}
+
+/// Text a little larger than egui's defaults (body 12.5 pt, small 9 pt), which read as
+/// tiny on a 1400 × 900 window.
+fn readable_text(ctx: &egui::Context) {
+    use egui::{FontId, TextStyle};
+    let already = ctx
+        .global_style()
+        .text_styles
+        .get(&TextStyle::Body)
+        .map(|f| f.size)
+        == Some(14.5);
+    if already {
+        return;
+    }
+    ctx.all_styles_mut(|style| {
+        style.text_styles = [
+            (TextStyle::Heading, FontId::proportional(19.0)),
+            (TextStyle::Body, FontId::proportional(14.5)),
+            (TextStyle::Button, FontId::proportional(14.5)),
+            (TextStyle::Small, FontId::proportional(12.5)),
+            (TextStyle::Monospace, FontId::monospace(13.5)),
+        ]
+        .into();
+    });
+}
+
+/// The solve's buttons, always in the same place whatever the panel layout.
+fn toolbar_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
+    ui.horizontal(|ui| {
+        let solving = app.is_solving();
+        if ui
+            .add_enabled(!solving, egui::Button::new("Run"))
+            .on_hover_text("Solve for B' (the target doing what A' does)")
+            .clicked()
+        {
+            out.push(Command::Solve);
+        }
+        if ui.add_enabled(solving, egui::Button::new("Stop")).clicked() {
+            out.push(Command::Stop);
+        }
+        if ui
+            .add_enabled(!solving, egui::Button::new("Reset"))
+            .on_hover_text("Forget B': the next solve starts from the initial guess")
+            .clicked()
+        {
+            out.push(Command::Reset);
+        }
+    });
 }
 
 fn shortcuts(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {

@@ -1,4 +1,4 @@
-//! The three clip slots (A, A', B): what each holds, a drop highlight while files
+//! The three clip slots (A, A', B) and the result B': what each is for and holds, a drop highlight while files
 //! hover, the glTF animation chooser and the units / up-axis overrides.
 
 use crate::app::session::{ClipSource, Slot};
@@ -13,7 +13,6 @@ pub fn slot_at(app: &App, pos: egui::Pos2) -> Option<Slot> {
 }
 
 pub fn slots_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
-    ui.heading("Clips");
     let (hovering, pointer) =
         ui.input(|i| (!i.raw.hovered_files.is_empty(), i.pointer.latest_pos()));
     for slot in Slot::ALL {
@@ -35,8 +34,11 @@ pub fn slots_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .response;
         app.ui_state.slot_rects[slot.index()] = Some(response.rect);
     }
-    let d = &app.session.document;
-    let mut has_example = d.target_has_example;
+    result_card_ui(ui, app);
+}
+
+fn has_example_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
+    let mut has_example = app.session.document.target_has_example;
     if ui
         .checkbox(&mut has_example, "B has an example motion")
         .on_hover_text("Off for a target with only a rest pose (the spider): pair markers by hand")
@@ -48,8 +50,38 @@ pub fn slots_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     }
 }
 
+/// B', the fourth of the analogy's terms: not a slot to fill but what the solve makes.
+pub const RESULT_PURPOSE: &str = "B': the result: B doing what A' does";
+
+fn result_card_ui(ui: &mut Ui, app: &App) {
+    egui::Frame::group(ui.style()).show(ui, |ui| {
+        ui.set_width(ui.available_width());
+        ui.strong("Result (B')");
+        ui.label(RESULT_PURPOSE);
+        let state = if app.is_solving() {
+            "Solving…".to_owned()
+        } else if let Some(s) = &app.last_solve {
+            format!(
+                "Solved: {} iterations{}",
+                s.iterations,
+                if app.solution_stale {
+                    ", edited since"
+                } else {
+                    ""
+                }
+            )
+        } else if app.slots.iter().all(Option::is_some) {
+            "Not solved yet: press Run".to_owned()
+        } else {
+            "Fill A, A' and B, then press Run".to_owned()
+        };
+        ui.weak(state);
+    });
+}
+
 fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
     ui.strong(slot.title());
+    ui.label(slot.purpose());
     let i = slot.index();
     if app.imports.iter().any(|(s, _)| *s == slot) {
         ui.horizontal(|ui| {
@@ -64,7 +96,7 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
         Some(l) => {
             let c = &l.clip;
             ui.label(c.name.as_str()).on_hover_text(l.source.label());
-            ui.small(format!(
+            ui.label(format!(
                 "{} joints · {} DOFs · {} frames · {:.0} fps · {:.2} s · body {:.2} m",
                 c.skeleton.len(),
                 l.dofs,
@@ -76,7 +108,7 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
             .on_hover_text(format!("Units: {}", l.units));
             if let Some(g) = &l.gait {
                 let speed_m = g.speed_h_per_sec.value.map(|v| v * l.body_scale_m);
-                ui.small(format!(
+                ui.label(format!(
                     "{} · stride {}",
                     match (speed_m, g.in_place) {
                         (Some(v), false) => format!("walks {v:.2} m/s"),
@@ -108,6 +140,9 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
                 overrides_ui(ui, slot, &l.source, &l.animations, out);
             }
         }
+    }
+    if slot == Slot::Target {
+        has_example_ui(ui, app, out);
     }
     if let Some(e) = &app.slot_errors[i] {
         ui.colored_label(ui.visuals().error_fg_color, e);

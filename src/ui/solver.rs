@@ -1,11 +1,11 @@
 //! The solver panel: components L, correspondence mode, weights, orthogonality, foot
-//! planting; Run / Stop / Reset; the objective per iteration while it streams.
+//! planting (Run / Stop / Reset are on the toolbar); the objective per iteration while
+//! it streams.
 
-use crate::app::{App, Command};
+use crate::app::{App, Command, SolveSummary};
 use crate::core::correspondence::CorrespondenceMode;
 use crate::core::locomotion::gait::Measure;
 use crate::core::locomotion::retime::Retiming;
-use crate::core::report::LocomotionReport;
 use eframe::egui::{self, Ui};
 use egui_plot::{Line, Plot, PlotPoints};
 
@@ -31,7 +31,6 @@ fn weight_ui(
 }
 
 pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
-    ui.heading("Solver");
     let s = &app.session.document.settings;
     egui::Grid::new("solver settings")
         .num_columns(2)
@@ -137,21 +136,6 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
             .response
             .labelled_by(timing_label.id);
     });
-    ui.horizontal(|ui| {
-        let solving = app.is_solving();
-        if ui.add_enabled(!solving, egui::Button::new("Run")).clicked() {
-            out.push(Command::Solve);
-        }
-        if ui.add_enabled(solving, egui::Button::new("Stop")).clicked() {
-            out.push(Command::Stop);
-        }
-        if ui
-            .add_enabled(!solving, egui::Button::new("Reset"))
-            .clicked()
-        {
-            out.push(Command::Reset);
-        }
-    });
     if app.solution_stale && !app.is_solving() {
         ui.colored_label(ui.visuals().warn_fg_color, "Edited since the last solve.");
         if ui.button("Re-solve from the last solution").clicked() {
@@ -185,7 +169,8 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
         ));
     }
     if let Some(r) = &app.last_solve {
-        locomotion_ui(ui, &r.locomotion);
+        ui.separator();
+        quality_ui(ui, r);
     }
     objective_plot_ui(ui, &app.objective_history);
 }
@@ -201,44 +186,59 @@ fn retiming_label(r: Retiming) -> &'static str {
     }
 }
 
-/// Speed, cadence and foot skate of B' beside what the analogy asks and what B does,
-/// with a warning colour where they are off.
-fn locomotion_ui(ui: &mut Ui, l: &LocomotionReport) {
-    let number = |m: &Measure| m.value.map_or("n/a".to_string(), |v| format!("{v:.2}"));
-    let off = |m: &Measure, target: &Measure| match (m.value, target.value) {
-        (Some(a), Some(b)) if b.abs() > 1e-9 => (a / b - 1.0).abs() > 0.1,
+/// A ratio strays from its target by more than this share before it is flagged.
+const RATIO_TOLERANCE: f64 = 0.1;
+/// A pose constraint held to within this is met.
+const POSE_TOLERANCE_DEG: f64 = 3.0;
+
+/// One measure of B' against what it should be.
+struct Quality {
+    name: &'static str,
+    value: String,
+    target: String,
+    off: bool,
+    why: String,
+}
+
+fn number(m: &Measure) -> String {
+    m.value.map_or("n/a".to_string(), |v| format!("{v:.2}"))
+}
+
+fn ratio_off(m: &Measure, target: &Measure) -> bool {
+    match (m.value, target.value) {
+        (Some(a), Some(b)) if b.abs() > 1e-9 => (a / b - 1.0).abs() > RATIO_TOLERANCE,
         _ => false,
-    };
-    let line = |ui: &mut Ui, warn: bool, text: String| {
-        if warn {
-            ui.colored_label(ui.visuals().warn_fg_color, format!("Off: {text}"));
-        } else {
-            ui.small(text);
-        }
-    };
-    ui.label("Locomotion of B'");
-    line(
-        ui,
-        off(&l.speed_ratio, &l.speed_ratio_target),
-        format!(
-            "Speed {} h/s{}: {}× B's, the analogy asks {}×",
-            number(&l.result.speed_h_per_sec),
-            if l.in_place { " (in place)" } else { "" },
-            number(&l.speed_ratio),
-            number(&l.speed_ratio_target)
-        ),
-    );
-    line(
-        ui,
-        off(&l.cadence_ratio, &l.cadence_ratio_target),
-        format!(
-            "Cadence {} strides/s (stride {} s): {}× B's, the analogy asks {}×",
-            number(&l.result.cadence_hz),
-            number(&l.result.period_secs),
-            number(&l.cadence_ratio),
-            number(&l.cadence_ratio_target)
-        ),
-    );
+    }
+}
+
+/// The measures of the transfer (the report's foot skate, speed and cadence ratios
+/// against the analogy's, pose-constraint residuals), each flagged when it is off.
+fn qualities(s: &SolveSummary) -> Vec<Quality> {
+    let l = &s.locomotion;
+    let mut q = vec![
+        Quality {
+            name: "Speed vs B",
+            value: format!("{}×", number(&l.speed_ratio)),
+            target: format!("{}×", number(&l.speed_ratio_target)),
+            off: ratio_off(&l.speed_ratio, &l.speed_ratio_target),
+            why: format!(
+                "B' travels {} h/s{}; the analogy asks speed(A')/speed(A) times B's",
+                number(&l.result.speed_h_per_sec),
+                if l.in_place { " (in place)" } else { "" }
+            ),
+        },
+        Quality {
+            name: "Cadence vs B",
+            value: format!("{}×", number(&l.cadence_ratio)),
+            target: format!("{}×", number(&l.cadence_ratio_target)),
+            off: ratio_off(&l.cadence_ratio, &l.cadence_ratio_target),
+            why: format!(
+                "{} strides/s (stride {} s); the analogy asks cadence(A')/cadence(A) times B's",
+                number(&l.result.cadence_hz),
+                number(&l.result.period_secs)
+            ),
+        },
+    ];
     let own = l.target.as_ref().map(|b| &b.foot_skate_h_per_sec);
     // Off when above B's own by a fifth and above what shows at all (a synthetic B's
     // own skate can be nil).
@@ -249,22 +249,87 @@ fn locomotion_ui(ui: &mut Ui, l: &LocomotionReport) {
         (Some(s), Some(o)) => s > (1.2 * o).max(VISIBLE_SKATE_H_PER_SEC),
         _ => false,
     };
-    line(
-        ui,
-        skate_off,
-        format!(
-            "Foot skate {} h/s over {} feet (B's own {}){}",
-            number(&l.result.foot_skate_h_per_sec),
+    q.push(Quality {
+        name: "Foot skate",
+        value: format!("{} h/s", number(&l.result.foot_skate_h_per_sec)),
+        target: format!("≤ B's {}", own.map_or("n/a".into(), number)),
+        off: skate_off,
+        why: format!(
+            "mean sliding speed of {} feet in contact{}",
             l.result.feet.len(),
-            own.map_or("n/a".into(), number),
             l.result
                 .foot_skate_h_per_sec
                 .reason
                 .as_ref()
                 .map_or(String::new(), |r| format!(": {r}"))
         ),
-    );
-    for note in &l.notes {
+    });
+    if !s.pose_residuals_rad.is_empty() {
+        let worst = s
+            .pose_residuals_rad
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+            .to_degrees();
+        q.push(Quality {
+            name: "Pose constraints",
+            value: format!("{worst:.1}°"),
+            target: format!("≤ {POSE_TOLERANCE_DEG:.0}°"),
+            off: worst > POSE_TOLERANCE_DEG,
+            why: format!(
+                "largest joint-angle error over {} constraint(s)",
+                s.pose_residuals_rad.len()
+            ),
+        });
+    }
+    q
+}
+
+/// The quality of B' at a glance: a badge, then each measure beside its target.
+fn quality_ui(ui: &mut Ui, s: &SolveSummary) {
+    let q = qualities(s);
+    let off = q.iter().filter(|m| m.off).count();
+    ui.horizontal(|ui| {
+        ui.strong("Quality of B'");
+        let (text, color) = if off == 0 {
+            (
+                "all measures on target".to_owned(),
+                egui::Color32::from_rgb(90, 190, 110),
+            )
+        } else {
+            (
+                format!("⚠ {off} measure(s) off"),
+                ui.visuals().warn_fg_color,
+            )
+        };
+        egui::Frame::new()
+            .fill(color.gamma_multiply(0.25))
+            .stroke(egui::Stroke::new(1.0, color))
+            .corner_radius(4.0)
+            .inner_margin(egui::Margin::symmetric(6, 1))
+            .show(ui, |ui| ui.colored_label(color, text));
+    });
+    egui::Grid::new("quality")
+        .num_columns(3)
+        .striped(true)
+        .show(ui, |ui| {
+            ui.weak("measure");
+            ui.weak("B'");
+            ui.weak("target");
+            ui.end_row();
+            for m in &q {
+                let name = if m.off {
+                    ui.colored_label(ui.visuals().warn_fg_color, format!("⚠ {}", m.name))
+                } else {
+                    ui.label(m.name)
+                };
+                name.on_hover_text(&m.why);
+                ui.label(&m.value);
+                ui.label(&m.target);
+                ui.end_row();
+            }
+        });
+    for note in &s.locomotion.notes {
         ui.small(note.as_str());
     }
 }

@@ -20,6 +20,12 @@ pub struct ViewportState {
     pub pickables: Vec<Pickable>,
     /// Vertices drawn last frame (lit, lines): for tests.
     pub vertex_counts: (usize, usize),
+    /// Correspondence lines drawn last frame.
+    pub pair_lines: usize,
+    /// What the pointer was over last frame (its pair lines show this frame).
+    pub hovered: Option<Pick>,
+    /// The rotation gizmo drawn last frame.
+    pub gizmo: Option<super::gizmo::Gizmo>,
 }
 
 fn figure_inputs<'a>(
@@ -35,6 +41,13 @@ fn figure_inputs<'a>(
             Figure::Target => (Slot::Target, SceneStyle::EXAMPLE),
         };
         let loaded = app.slots[slot.index()].as_ref();
+        let parts = app.eigen.as_ref().map(|e| {
+            if figure.is_source() {
+                &e.body_parts.source
+            } else {
+                &e.body_parts.target
+            }
+        });
         let shown = match figure {
             // B' while there is one (or the constraint preview of it), else B.
             Figure::Result => preview.or(app.result_clip.as_deref()),
@@ -57,6 +70,12 @@ fn figure_inputs<'a>(
             body_root: body_root.min(clip.skeleton.len().saturating_sub(1)),
             scale_m: loaded.map_or(1.0, |l| l.body_scale_m as f32),
             color,
+            body: loaded.and_then(|l| l.body.as_deref()),
+            part_colors: parts.filter(|p| p.len() == clip.skeleton.len()).map(|p| {
+                p.iter()
+                    .map(|&part| scene::part_color(part, color))
+                    .collect()
+            }),
         });
     }
     out
@@ -97,25 +116,42 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         let input = SceneInput {
             figures,
             correspondence: app.prepared.as_ref().map(|p| &p.correspondence),
-            show_markers: app.session.view.show_markers,
+            show_markers: app.session.view.show_markers || app.ui_state.pairing,
+            show_bones: app.session.view.show_bones,
             show_pair_lines: app.session.view.show_pair_lines,
+            all_pair_lines: app.session.view.all_pair_lines,
             follow: app.session.view.follow,
             selection: app.selection,
+            hovered: app.ui_state.viewport.hovered,
             pending_pair_source: app.pending_pair_source,
         };
         scene::prepare_scene(&input)
     };
-    let camera = &mut app.session.camera;
     if app.ui_state.frame_all_requested && !prepared.geometry.is_empty() {
         app.ui_state.frame_all_requested = false;
-        camera.frame(
+        app.session.camera.frame(
             prepared.geometry.min,
             prepared.geometry.max,
             size.x / size.y,
         );
     }
     let shift = ui.input(|i| i.modifiers.shift);
-    if response.dragged_by(egui::PointerButton::Secondary)
+    let gizmo = app.selection.and_then(|_| {
+        let shown = preview
+            .as_ref()
+            .or(app.result_clip.as_deref())
+            .or(app.slots[Slot::Target.index()].as_ref().map(|l| &*l.clip))?;
+        super::gizmo::gizmo(app, shown, &prepared.pickables, rect, &app.session.camera)
+    });
+    let gizmo_hovered = gizmo
+        .as_ref()
+        .zip(response.hover_pos())
+        .and_then(|(g, p)| g.ring_at(p).map(|r| r.channel));
+    gizmo_drag(ui, app, &response, gizmo.as_ref(), out);
+    let camera = &mut app.session.camera;
+    if app.ui_state.gizmo_drag.is_some() {
+        // The drag turns the joint, not the camera.
+    } else if response.dragged_by(egui::PointerButton::Secondary)
         || response.dragged_by(egui::PointerButton::Middle)
         || (shift && response.dragged_by(egui::PointerButton::Primary))
     {
@@ -151,6 +187,8 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .clone()
             .on_hover_text_at_pointer(&prepared.pickables[i].name);
     }
+    app.ui_state.viewport.hovered = hovered.map(|i| prepared.pickables[i].pick);
+    app.ui_state.viewport.pair_lines = prepared.pair_lines;
     let size_px = [
         (rect.width() * ppp).round().max(1.0) as u32,
         (rect.height() * ppp).round().max(1.0) as u32,
@@ -167,6 +205,24 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     };
     ui.painter()
         .add(egui_wgpu::Callback::new_paint_callback(rect, callback));
+    figure_labels_ui(
+        ui,
+        rect,
+        &camera,
+        size,
+        &prepared.labels,
+        app.result_clip.is_some(),
+    );
+    if let Some(g) = &gizmo {
+        let axes = app.slots[Slot::Target.index()]
+            .as_ref()
+            .and_then(|l| l.clip.skeleton.joints.get(g.joint))
+            .map(|j| j.rotation_channel_axes())
+            .unwrap_or_default();
+        let active = app.ui_state.gizmo_drag.map(|d| d.channel);
+        super::gizmo::paint(ui.painter(), g, &axes, active, gizmo_hovered);
+    }
+    app.ui_state.viewport.gizmo = gizmo;
     if let Some(sel) = app.selection {
         if let Some(p) = prepared.pickables.iter().find(|p| p.pick == sel) {
             let text = format!("Selected: {}", p.name);
@@ -179,6 +235,9 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             );
         }
     }
+    if app.slots.iter().all(Option::is_none) && app.demo_load.is_none() && app.imports.is_empty() {
+        first_run_hint_ui(ui, rect, out);
+    }
     if preview.is_some() {
         ui.painter().text(
             rect.left_bottom() + egui::vec2(8.0, -8.0),
@@ -190,4 +249,159 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     }
     app.ui_state.viewport.rect = Some(rect);
     app.ui_state.viewport.pickables = prepared.pickables;
+}
+
+/// A drag that starts on a ring of the gizmo turns that channel of the joint, keyed
+/// in the pose constraint at the current frame (made from B's current pose if there
+/// is none).
+fn gizmo_drag(
+    ui: &Ui,
+    app: &mut App,
+    response: &egui::Response,
+    gizmo: Option<&super::gizmo::Gizmo>,
+    out: &mut Vec<Command>,
+) {
+    use super::gizmo::GizmoDrag;
+    let primary = egui::PointerButton::Primary;
+    let Some(g) = gizmo else {
+        app.ui_state.gizmo_drag = None;
+        return;
+    };
+    let frame = app.current_frame();
+    if response.drag_started_by(primary) {
+        let origin = ui.input(|i| i.pointer.press_origin());
+        if let Some(ring) = origin.and_then(|p| g.ring_at(p)) {
+            app.ui_state.gizmo_drag = Some(GizmoDrag {
+                joint: g.joint,
+                channel: ring.channel,
+                last_angle: g.angle_of(origin.unwrap_or(g.centre)),
+                facing: ring.facing,
+            });
+            key_joint(app, frame, &g.joint_name, out);
+        }
+    }
+    let Some(mut drag) = app.ui_state.gizmo_drag.filter(|d| d.joint == g.joint) else {
+        app.ui_state.gizmo_drag = None;
+        return;
+    };
+    if let Some(p) = response.interact_pointer_pos() {
+        let angle = g.angle_of(p);
+        let mut swept = angle - drag.last_angle;
+        if swept > std::f32::consts::PI {
+            swept -= std::f32::consts::TAU;
+        } else if swept < -std::f32::consts::PI {
+            swept += std::f32::consts::TAU;
+        }
+        if swept != 0.0 {
+            let degrees = f64::from(swept * drag.facing).to_degrees();
+            out.push(super::gizmo::turn(
+                g.joint_name.clone(),
+                drag.channel,
+                frame,
+                degrees,
+            ));
+        }
+        drag.last_angle = angle;
+    }
+    app.ui_state.gizmo_drag =
+        (response.dragged_by(primary) && !response.drag_stopped()).then_some(drag);
+}
+
+/// Makes sure the constraint at `frame` holds `joint` (from B's current pose) and
+/// selects it, so the viewport previews the edit.
+fn key_joint(app: &mut App, frame: usize, joint: &str, out: &mut Vec<Command>) {
+    match super::gizmo::constraint_at(app, frame) {
+        Some(i) => {
+            app.ui_state.selected_constraint = Some(i);
+            if !app.session.document.constraints[i]
+                .joints
+                .contains_key(joint)
+            {
+                let held = super::constraints::current_constraint(app, frame, Some(joint))
+                    .and_then(|mut c| c.joints.remove(joint));
+                if let Some(angles) = held {
+                    let name = joint.to_owned();
+                    out.push(Command::edit("constraint joint", move |d| {
+                        if let Some(c) = d.constraints.get_mut(i) {
+                            c.joints.insert(name, angles);
+                        }
+                    }));
+                }
+            }
+        }
+        None => {
+            if let Some(c) = super::constraints::current_constraint(app, frame, Some(joint)) {
+                app.ui_state.selected_constraint = Some(app.session.document.constraints.len());
+                out.push(Command::edit("add constraint", move |d| {
+                    d.constraints.push(c)
+                }));
+            }
+        }
+    }
+}
+
+/// An empty viewport says how to begin: drop clips, or open a demo.
+fn first_run_hint_ui(ui: &mut Ui, rect: egui::Rect, out: &mut Vec<Command>) {
+    let hint = egui::Rect::from_center_size(rect.center(), egui::vec2(520.0, 230.0));
+    let mut child = ui.new_child(egui::UiBuilder::new().max_rect(hint));
+    egui::Frame::popup(child.style()).show(&mut child, |ui| {
+        ui.vertical_centered(|ui| {
+            ui.heading("Motion Analogies: make B do what A' does");
+            ui.label(
+                "Drag three clips into the window (BVH, glTF or FBX): A, the source character's \
+                 example motion; A', its new motion; B, the target character.",
+            );
+            ui.add_space(6.0);
+            ui.label("Or open a demo:");
+            ui.horizontal_wrapped(|ui| {
+                for case in crate::demo::CASES {
+                    if ui.button(format!("Open demo {case}")).clicked() {
+                        out.push(Command::LoadDemo(case.to_owned()));
+                    }
+                }
+            });
+        });
+    });
+}
+
+/// Each figure's name over its head: what A, A', B and B' are, on the screen.
+fn figure_labels_ui(
+    ui: &Ui,
+    rect: egui::Rect,
+    camera: &crate::render::OrbitCamera,
+    size: Vec2,
+    labels: &[(Figure, glam::Vec3)],
+    solved: bool,
+) {
+    for (figure, at) in labels {
+        let Some((screen, _)) = camera.project(*at, size) else {
+            continue;
+        };
+        let pos = rect.left_top() + egui::vec2(screen.x, screen.y);
+        if !rect.contains(pos) {
+            continue;
+        }
+        let text = match figure {
+            Figure::Source => "A: source example",
+            Figure::SourceNew => "A': source, new motion",
+            Figure::Result if solved => "B': result (B doing A')",
+            Figure::Result => "B (not solved yet)",
+            Figure::Target => "B: target example",
+        };
+        let color = match figure {
+            Figure::SourceNew => egui::Color32::from_rgb(120, 170, 240),
+            Figure::Result => egui::Color32::from_rgb(240, 150, 90),
+            _ => egui::Color32::from_gray(200),
+        };
+        let galley =
+            ui.painter()
+                .layout_no_wrap(text.to_owned(), egui::FontId::proportional(16.0), color);
+        let r = egui::Align2::CENTER_BOTTOM.anchor_size(pos, galley.size());
+        ui.painter().rect_filled(
+            r.expand2(egui::vec2(6.0, 2.0)),
+            4.0,
+            egui::Color32::from_black_alpha(150),
+        );
+        ui.painter().galley(r.min, galley, color);
+    }
 }

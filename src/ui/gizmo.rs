@@ -1,0 +1,210 @@
+//! The rotation gizmo: rings around the selected joint of B', one per rotation channel
+//! of the joint (drawn with egui's painter; `transform-gizmo-egui` has no release for
+//! egui 0.37). Dragging a ring turns that channel by the angle the pointer sweeps
+//! around the joint on the screen, keyed as a pose constraint at the current frame
+//! (paper §2.2); the constraint panel's sliders stay for exact values.
+//!
+//! A ring is drawn about its channel's axis in the joint's current frame: exact for
+//! the joint's last channel, close for the others while the angles are moderate.
+
+use crate::app::scene::{frame_at, Figure, Pick, PickKind};
+use crate::app::{App, Command};
+use crate::render::OrbitCamera;
+use eframe::egui::{self, Color32, Pos2};
+use glam::{Vec2, Vec3};
+
+/// Points per ring, and how near (points) the pointer must be to take a ring.
+const RING_POINTS: usize = 64;
+pub const GRAB_RADIUS: f32 = 7.0;
+const RING_RADIUS_PX: f32 = 70.0;
+
+/// One ring on the screen.
+#[derive(Clone, Debug)]
+pub struct Ring {
+    pub channel: usize,
+    /// The projected ring (screen points).
+    pub points: Vec<Pos2>,
+    /// +1 when the channel's axis points towards the viewer: then a counter-clockwise
+    /// sweep on the screen is a positive angle.
+    pub facing: f32,
+}
+
+/// The gizmo of this frame: the joint, its centre on the screen, its rings.
+#[derive(Clone, Debug)]
+pub struct Gizmo {
+    pub joint: usize,
+    pub joint_name: String,
+    pub centre: Pos2,
+    pub rings: Vec<Ring>,
+}
+
+/// A ring being dragged.
+#[derive(Clone, Copy, Debug)]
+pub struct GizmoDrag {
+    pub joint: usize,
+    pub channel: usize,
+    /// Screen angle of the pointer around the centre at the last frame (radians,
+    /// counter-clockwise).
+    pub last_angle: f32,
+    pub facing: f32,
+}
+
+impl Gizmo {
+    /// The ring nearest `p`, if within reach.
+    pub fn ring_at(&self, p: Pos2) -> Option<&Ring> {
+        self.rings
+            .iter()
+            .map(|r| {
+                let d = r
+                    .points
+                    .iter()
+                    .map(|q| q.distance(p))
+                    .fold(f32::MAX, f32::min);
+                (r, d)
+            })
+            .filter(|(_, d)| *d <= GRAB_RADIUS)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(r, _)| r)
+    }
+
+    /// The pointer's angle around the centre, counter-clockwise as seen.
+    pub fn angle_of(&self, p: Pos2) -> f32 {
+        (-(p.y - self.centre.y)).atan2(p.x - self.centre.x)
+    }
+}
+
+fn channel_color(channel_axis: crate::core::math::Axis) -> Color32 {
+    match channel_axis {
+        crate::core::math::Axis::X => Color32::from_rgb(235, 80, 80),
+        crate::core::math::Axis::Y => Color32::from_rgb(90, 210, 90),
+        crate::core::math::Axis::Z => Color32::from_rgb(90, 140, 255),
+    }
+}
+
+/// The gizmo for the selected joint of B', when it has rotation channels.
+pub fn gizmo(
+    app: &App,
+    shown: &crate::core::clip::Clip,
+    pickables: &[crate::app::scene::Pickable],
+    rect: egui::Rect,
+    camera: &OrbitCamera,
+) -> Option<Gizmo> {
+    let p = app.prepared.as_ref()?;
+    // A marker picked on B' stands for its joint (as in the constraint panel).
+    let j = match app.selection? {
+        Pick {
+            figure: Figure::Result,
+            kind: PickKind::Joint(j),
+        } => j,
+        Pick {
+            figure: Figure::Result,
+            kind: PickKind::Marker(m),
+        } => p.target.markers.markers.get(m)?.joint,
+        _ => return None,
+    };
+    p.target.rotation_dof(j)?;
+    let position = pickables
+        .iter()
+        .find(|q| {
+            q.pick
+                == Pick {
+                    figure: Figure::Result,
+                    kind: PickKind::Joint(j),
+                }
+        })?
+        .position;
+    let joint = shown.skeleton.joints.get(j)?;
+    let axes = joint.rotation_channel_axes();
+    let world = shown.world_transforms(frame_at(shown, app.time_secs));
+    let rotation = world.get(j)?.rotation.as_quat();
+    let size = Vec2::new(rect.width(), rect.height());
+    let to_screen = |q: Vec3| {
+        camera
+            .project(q, size)
+            .map(|(s, _)| rect.left_top() + egui::vec2(s.x, s.y))
+    };
+    let centre = to_screen(position)?;
+    let eye = camera.eye();
+    // Rings of a fixed size on the screen, however far the joint is.
+    let right = (camera.target - eye).cross(Vec3::Y).normalize_or(Vec3::X);
+    let per_metre = to_screen(position + right)?.distance(centre).max(1e-3);
+    let radius = RING_RADIUS_PX / per_metre;
+    let rings = axes
+        .iter()
+        .enumerate()
+        .map(|(channel, axis)| {
+            let a = (rotation * axis.unit().as_vec3()).normalize_or(Vec3::Y);
+            let u = a.any_orthonormal_vector();
+            let v = a.cross(u);
+            let points = (0..=RING_POINTS)
+                .filter_map(|k| {
+                    let phi = std::f32::consts::TAU * k as f32 / RING_POINTS as f32;
+                    to_screen(position + (u * phi.cos() + v * phi.sin()) * radius)
+                })
+                .collect();
+            Ring {
+                channel,
+                points,
+                facing: if a.dot(eye - position) >= 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                },
+            }
+        })
+        .collect();
+    Some(Gizmo {
+        joint: j,
+        joint_name: joint.name.clone(),
+        centre,
+        rings,
+    })
+}
+
+pub fn paint(
+    painter: &egui::Painter,
+    g: &Gizmo,
+    axes: &[crate::core::math::Axis],
+    active: Option<usize>,
+    hovered: Option<usize>,
+) {
+    for r in &g.rings {
+        let color = axes
+            .get(r.channel)
+            .map_or(Color32::WHITE, |a| channel_color(*a));
+        let width = if Some(r.channel) == active || Some(r.channel) == hovered {
+            3.5
+        } else {
+            2.0
+        };
+        painter.add(egui::Shape::line(
+            r.points.clone(),
+            egui::Stroke::new(width, color),
+        ));
+    }
+    painter.circle_filled(g.centre, 3.0, Color32::WHITE);
+}
+
+/// The index of the constraint at `frame`, to hold `joint` in.
+pub fn constraint_at(app: &App, frame: usize) -> Option<usize> {
+    app.session
+        .document
+        .constraints
+        .iter()
+        .position(|c| c.frame == frame)
+}
+
+/// Turns channel `channel` of `joint` in the constraint at `frame` by `degrees`.
+pub fn turn(joint: String, channel: usize, frame: usize, degrees: f64) -> Command {
+    Command::edit(&format!("rotate {joint}"), move |d| {
+        if let Some(a) = d
+            .constraints
+            .iter_mut()
+            .find(|c| c.frame == frame)
+            .and_then(|c| c.joints.get_mut(&joint))
+            .and_then(|a| a.get_mut(channel))
+        {
+            *a += degrees;
+        }
+    })
+}

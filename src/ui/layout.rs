@@ -1,0 +1,235 @@
+//! The dock: the 3D viewport is the main area and the panels dock around it
+//! (egui_dock). Each panel is a tab the user can drag to another side, resize by its
+//! separator, collapse or stack with others; the arrangement is saved with the session.
+
+use super::{constraints, correspondence, eigen, slots, solver, viewport};
+use crate::app::{App, Command};
+use eframe::egui::{self, Ui, WidgetText};
+use egui_dock::{DockArea, DockState, NodeIndex, Style, TabViewer};
+use serde::{Deserialize, Serialize};
+
+/// A dockable panel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Tab {
+    Viewport,
+    Clips,
+    Solver,
+    Correspondence,
+    Constraints,
+    Eigenmotion,
+}
+
+impl Tab {
+    pub const ALL: [Tab; 6] = [
+        Tab::Viewport,
+        Tab::Clips,
+        Tab::Solver,
+        Tab::Correspondence,
+        Tab::Constraints,
+        Tab::Eigenmotion,
+    ];
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Tab::Viewport => "Viewport",
+            Tab::Clips => "Clips",
+            Tab::Solver => "Solver",
+            Tab::Correspondence => "Correspondence",
+            Tab::Constraints => "Constraints",
+            Tab::Eigenmotion => "Eigenmotion",
+        }
+    }
+}
+
+/// The arrangement of the panels, as the session file keeps it.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(transparent)]
+pub struct PanelLayout(pub DockState<Tab>);
+
+impl Serialize for PanelLayout {
+    /// egui_dock keeps each node's last screen rectangle, `Rect::NOTHING` (infinite)
+    /// until the node is shown, and JSON has no infinity: those corners are written as
+    /// zeros (the dock lays every node out afresh on the next frame anyway).
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut value = serde_json::to_value(&self.0).map_err(serde::ser::Error::custom)?;
+        finite_points(&mut value);
+        value.serialize(serializer)
+    }
+}
+
+/// Replaces the null (non-finite) coordinates of every `{x, y}` point by zero.
+fn finite_points(value: &mut serde_json::Value) {
+    match value {
+        serde_json::Value::Object(map) => {
+            let is_point = map.len() == 2 && map.contains_key("x") && map.contains_key("y");
+            for v in map.values_mut() {
+                if is_point && v.is_null() {
+                    *v = serde_json::Value::from(0.0);
+                } else {
+                    finite_points(v);
+                }
+            }
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(finite_points),
+        _ => {}
+    }
+}
+
+impl PartialEq for PanelLayout {
+    /// Two layouts are equal when they serialise alike (egui_dock's state has no
+    /// `PartialEq` of its own).
+    fn eq(&self, other: &Self) -> bool {
+        serde_json::to_value(self).ok() == serde_json::to_value(other).ok()
+    }
+}
+
+impl Default for PanelLayout {
+    /// Clips above the solver on the left, correspondence, constraints and eigenmotion
+    /// stacked on the right, the viewport between them with over 60 % of the width.
+    fn default() -> Self {
+        let mut dock = DockState::new(vec![Tab::Viewport]);
+        let tree = dock.main_surface_mut();
+        let [centre, _right] = tree.split_right(
+            NodeIndex::root(),
+            0.8,
+            vec![Tab::Correspondence, Tab::Constraints, Tab::Eigenmotion],
+        );
+        // `fraction` is the share of the left (or upper) node of a split.
+        let [_viewport, left] = tree.split_left(centre, 0.22, vec![Tab::Clips]);
+        tree.split_below(left, 0.56, vec![Tab::Solver]);
+        PanelLayout(dock)
+    }
+}
+
+impl PanelLayout {
+    /// Makes the layout usable whatever a session file held: every panel appears once
+    /// (a missing one is added beside the first), the viewport included.
+    pub fn repaired(mut self) -> PanelLayout {
+        for tab in Tab::ALL {
+            if self.0.find_tab(&tab).is_none() {
+                self.0.main_surface_mut().push_to_first_leaf(tab);
+            }
+        }
+        self
+    }
+
+    /// Brings `tab` to the front of its stack.
+    pub fn show(&mut self, tab: Tab) {
+        if let Some(path) = self.0.find_tab(&tab) {
+            let _ = self.0.set_active_tab(path);
+        }
+    }
+
+    pub fn is_active(&self, tab: Tab) -> bool {
+        self.0.find_tab(&tab).is_some_and(|path| {
+            self.0
+                .leaf(path.node_path())
+                .is_ok_and(|leaf| leaf.active.0 == path.tab.0)
+        })
+    }
+}
+
+struct Viewer<'a> {
+    app: &'a mut App,
+    out: &'a mut Vec<Command>,
+}
+
+impl TabViewer for Viewer<'_> {
+    type Tab = Tab;
+
+    fn id(&mut self, tab: &mut Tab) -> egui::Id {
+        egui::Id::unique(("dock tab", *tab))
+    }
+
+    fn title(&mut self, tab: &mut Tab) -> WidgetText {
+        tab.title().into()
+    }
+
+    fn ui(&mut self, ui: &mut Ui, tab: &mut Tab) {
+        let (app, out) = (&mut *self.app, &mut *self.out);
+        match tab {
+            Tab::Viewport => viewport::viewport_ui(ui, app, out),
+            Tab::Clips => slots::slots_ui(ui, app, out),
+            Tab::Solver => solver::solver_ui(ui, app, out),
+            Tab::Correspondence => correspondence::correspondence_ui(ui, app, out),
+            Tab::Constraints => constraints::constraints_ui(ui, app, out),
+            Tab::Eigenmotion => eigen::eigenmotion_ui(ui, app, out),
+        }
+    }
+
+    fn is_closeable(&self, _tab: &Tab) -> bool {
+        // Panels are moved or collapsed, not lost: View → Reset panel layout is the
+        // only way back from a closed one.
+        false
+    }
+
+    fn allowed_in_windows(&self, tab: &mut Tab) -> bool {
+        *tab != Tab::Viewport
+    }
+
+    fn scroll_bars(&self, tab: &Tab) -> [bool; 2] {
+        match tab {
+            Tab::Viewport => [false, false],
+            // These tables scroll themselves.
+            Tab::Correspondence | Tab::Constraints | Tab::Eigenmotion => [false, false],
+            _ => [false, true],
+        }
+    }
+
+    fn clear_background(&self, tab: &Tab) -> bool {
+        *tab != Tab::Viewport
+    }
+}
+
+/// The dock over the area left by the menu, timeline and status bars.
+pub fn dock_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    // The dock state lives in the app; it is taken out for the frame so the tabs can
+    // borrow the app.
+    let mut layout = std::mem::replace(
+        &mut app.ui_state.layout,
+        PanelLayout(DockState::new(Vec::new())),
+    );
+    let mut style = Style::from_egui(ui.style());
+    style.tab_bar.height = 26.0;
+    DockArea::new(&mut layout.0)
+        .id(egui::Id::unique("dock"))
+        .style(style)
+        .show_close_buttons(false)
+        .show_leaf_close_all_buttons(false)
+        .show_leaf_collapse_buttons(true)
+        .show_inside(
+            ui,
+            &mut Viewer {
+                app: &mut *app,
+                out,
+            },
+        );
+    app.ui_state.layout = layout;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_layout_holds_every_panel_once_and_round_trips() {
+        let layout = PanelLayout::default();
+        for tab in Tab::ALL {
+            assert!(layout.0.find_tab(&tab).is_some(), "{tab:?}");
+        }
+        assert_eq!(layout.0.iter_all_tabs().count(), Tab::ALL.len());
+        let json = serde_json::to_string(&layout).unwrap();
+        let back: PanelLayout = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, layout);
+        assert!(layout.is_active(Tab::Correspondence));
+        assert!(!layout.is_active(Tab::Constraints));
+    }
+
+    #[test]
+    fn a_layout_missing_panels_gets_them_back() {
+        let layout = PanelLayout(DockState::new(vec![Tab::Solver])).repaired();
+        for tab in Tab::ALL {
+            assert!(layout.0.find_tab(&tab).is_some(), "{tab:?}");
+        }
+    }
+}
