@@ -378,14 +378,25 @@ fn snapshots_of_the_demo_scene_and_panels() {
     let options = SnapshotOptions::new()
         .threshold(2.0)
         .max_failed_pixels(6000);
+    // The solve's timings are on the solver tab, hidden while eigenmotion is in front.
     let mask = |h: &mut Harness<'static, App>| {
-        let r = h.get_by_label_contains("Last solve").rect();
-        h.mask(r);
+        let r = h.query_by_label_contains("Last solve").map(|n| n.rect());
+        if let Some(r) = r {
+            h.mask(r);
+        }
     };
     for tab in ["Correspondence", "Constraints", "Eigenmotion"] {
         h.get_by_label(tab).click();
         h.step();
         h.step();
+        assert!(
+            h.state().ui_state.layout.is_active(match tab {
+                "Correspondence" => motion_analogies::ui::layout::Tab::Correspondence,
+                "Constraints" => motion_analogies::ui::layout::Tab::Constraints,
+                _ => motion_analogies::ui::layout::Tab::Eigenmotion,
+            }),
+            "the {tab} tab is in front"
+        );
         mask(&mut h);
         h.snapshot_options(format!("demo_{}", tab.to_lowercase()), &options);
     }

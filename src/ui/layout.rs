@@ -84,19 +84,20 @@ impl PartialEq for PanelLayout {
 }
 
 impl Default for PanelLayout {
-    /// Clips above the solver on the left, correspondence, constraints and eigenmotion
-    /// stacked on the right, the viewport between them with over 60 % of the width.
+    /// Clips above the solver and eigenmotion on the left, correspondence and
+    /// constraints stacked on the right (a third title does not fit there), the viewport
+    /// between them with over 60 % of the width.
     fn default() -> Self {
         let mut dock = DockState::new(vec![Tab::Viewport]);
         let tree = dock.main_surface_mut();
         let [centre, _right] = tree.split_right(
             NodeIndex::root(),
             0.8,
-            vec![Tab::Correspondence, Tab::Constraints, Tab::Eigenmotion],
+            vec![Tab::Correspondence, Tab::Constraints],
         );
         // `fraction` is the share of the left (or upper) node of a split.
         let [_viewport, left] = tree.split_left(centre, 0.22, vec![Tab::Clips]);
-        tree.split_below(left, 0.56, vec![Tab::Solver]);
+        tree.split_below(left, 0.56, vec![Tab::Solver, Tab::Eigenmotion]);
         PanelLayout(dock)
     }
 }
