@@ -76,6 +76,9 @@ pub struct SolveWorker {
 /// objective history still gets every iterate.
 const CLIP_INTERVAL: Duration = Duration::from_millis(100);
 
+/// After each preview synthesis the preview thread rests this many times as long.
+const PREVIEW_IDLE_SHARE: u32 = 3;
+
 /// The newest iterate waiting for the preview thread, and whether the solve is over.
 #[derive(Default)]
 struct PreviewQueue {
@@ -130,7 +133,11 @@ fn spawn_preview(
         .name("preview".into())
         .spawn(move || {
             while let Some(p) = queue.take() {
+                let started = Instant::now();
                 let clip = Arc::new(pipeline::synthesize_with(&prepared, &p.solution, false));
+                // At most a quarter of one core: on two cores the solver's own two
+                // threads feel every cycle taken from them.
+                std::thread::sleep(started.elapsed() * PREVIEW_IDLE_SHARE);
                 if let Ok(mut slot) = latest.lock() {
                     *slot = Some(Progress {
                         iteration: p.iteration,
@@ -251,7 +258,6 @@ fn run(
     };
     let warm = job.warm_start.filter(fits);
     let warm_started = warm.is_some();
-    let start = warm.unwrap_or_else(|| transfer::initial_guess(problem));
     let started = Instant::now();
     let mut history = Vec::new();
     let mut last_clip = None::<Instant>;
@@ -262,7 +268,7 @@ fn run(
         latest.clone(),
         wake.clone(),
     );
-    let result = transfer::solve_from(problem, start, |it| {
+    let on_iterate = |it: &transfer::Iterate| {
         history.push(it.terms.total);
         if cancel.load(Ordering::Relaxed) {
             return ControlFlow::Break(());
@@ -280,7 +286,13 @@ fn run(
             );
         }
         ControlFlow::Continue(())
-    });
+    };
+    // As the command line does: the cold start's initial guess is computed by the
+    // solve, on the DOFs it solves for.
+    let result = match warm {
+        Some(start) => transfer::solve_from(problem, start, on_iterate),
+        None => transfer::solve(problem, on_iterate),
+    };
     queue.post(None, true);
     let _ = preview.join();
     let final_objective = result.terms.total;
