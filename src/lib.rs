@@ -4,11 +4,12 @@
 //! nalgebra); it never depends on the UI or the GPU and owns no threads (its solver
 //! reports through a callback; hot loops split work with scoped threads). `cli`,
 //! `evaluate` and `bench` are headless shells over `core`.
+pub mod analysis;
 pub mod app;
+pub mod args;
 pub mod bench;
 pub mod cli;
 pub mod core;
-pub mod demo;
 pub mod evaluate;
 pub mod render;
 pub mod ui;

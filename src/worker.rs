@@ -6,7 +6,7 @@
 //! within one iteration. `Task` runs one short job (an import, an export) on a named
 //! thread. The core knows nothing of threads: its solver reports through a callback.
 
-use crate::app::analysis::EigenView;
+use crate::analysis::EigenView;
 use crate::core::clip::Clip;
 use crate::core::pipeline::{self, Prepared, TransferRequest};
 use crate::core::transfer::{self, Coordinations, ObjectiveTerms, StopReason};

@@ -473,7 +473,7 @@ fn unknown_option_is_a_clear_error() {
         .concat(),
     );
     let err = assert_failure(&o);
-    assert!(err.contains("unknown option --frobnicate"), "{err}");
+    assert!(err.contains("unexpected argument '--frobnicate'"), "{err}");
     assert!(stdout(&o).is_empty(), "nothing inspected: {}", stdout(&o));
 
     let args = [
@@ -483,7 +483,7 @@ fn unknown_option_is_a_clear_error() {
     .concat();
     let o = cli(dir.path(), &args);
     let err = assert_failure(&o);
-    assert!(err.contains("unknown option --frobnicate"), "{err}");
+    assert!(err.contains("unexpected argument '--frobnicate'"), "{err}");
     assert!(
         !dir.path().join("out.glb").exists(),
         "a typo must stop the run before it writes"
@@ -492,7 +492,7 @@ fn unknown_option_is_a_clear_error() {
     let o = cli(dir.path(), &strings(&["frobnicate"]));
     let err = assert_failure(&o);
     assert!(
-        err.contains("unknown command 'frobnicate'") && err.contains("USAGE"),
+        err.contains("unrecognized subcommand 'frobnicate'") && err.contains("Usage:"),
         "{err}"
     );
 }
@@ -500,13 +500,40 @@ fn unknown_option_is_a_clear_error() {
 #[test]
 fn an_output_that_cannot_be_written_is_refused_before_the_solve() {
     let dir = tempfile::tempdir().unwrap();
+    // /sys refuses new files even to root, so the check holds under CI's root too.
     for (out, report, expected) in [
-        ("b.fbx", "r.json", ".glb, .gltf, .bvh"),
-        ("missing/b.glb", "r.json", "missing does not exist"),
-        ("b.glb", "nowhere/r.json", "nowhere does not exist"),
+        (
+            "b.fbx",
+            "r.json",
+            "--out b.fbx: the output must end in .glb, .gltf, .bvh",
+        ),
+        (
+            "missing/b.glb",
+            "r.json",
+            "--out missing/b.glb: cannot be written",
+        ),
+        (
+            "/sys/b.glb",
+            "r.json",
+            "--out /sys/b.glb: cannot be written",
+        ),
+        (
+            "b.glb",
+            "nowhere/r.json",
+            "--report nowhere/r.json: cannot be written",
+        ),
+        (
+            "b.glb",
+            "r.txt",
+            "--report r.txt: the output must end in .json",
+        ),
     ] {
+        let started = Instant::now();
         let err = assert_failure(&cli(dir.path(), &transfer_args(out, report)));
+        let secs = started.elapsed().as_secs_f64();
         assert!(err.contains(expected), "{out}, {report}: {err}");
+        assert_eq!(err.lines().count(), 1, "one line: {err}");
+        assert!(secs < 1.0, "{out}, {report}: refused after {secs:.2} s");
         // Nothing was solved: a solve would have written its report.
         assert!(
             !dir.path().join("r.json").exists(),
@@ -514,4 +541,196 @@ fn an_output_that_cannot_be_written_is_refused_before_the_solve() {
         );
         assert!(!dir.path().join("b.glb").exists());
     }
+    let err = assert_failure(&cli(dir.path(), &transfer_args("missing/b.glb", "r.json")));
+    assert!(
+        err.contains("does not exist") && err.contains("create it first"),
+        "{err}"
+    );
+}
+
+/// The subcommands, each with `--help`.
+const SUBCOMMANDS: [&str; 7] = [
+    "app",
+    "inspect",
+    "correspond",
+    "transfer",
+    "demo",
+    "evaluate",
+    "bench",
+];
+
+#[test]
+fn every_subcommand_has_help() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = cli(dir.path(), &strings(&["--help"]));
+    assert_success(&o);
+    for cmd in SUBCOMMANDS {
+        assert!(
+            stdout(&o).contains(cmd),
+            "the top help lists {cmd}:\n{}",
+            stdout(&o)
+        );
+    }
+    for cmd in SUBCOMMANDS {
+        for help in ["--help", "-h"] {
+            let o = cli(dir.path(), &strings(&[cmd, help]));
+            assert_success(&o);
+            let text = stdout(&o);
+            assert!(
+                text.contains(&format!("Usage: motion-analogies {cmd}")),
+                "{cmd} {help}:\n{text}"
+            );
+        }
+    }
+    // The flags the README lists, with their meaning.
+    let o = cli(dir.path(), &strings(&["transfer", "-h"]));
+    for flag in [
+        "--source <A>",
+        "--source-new <A2>",
+        "--target <B>",
+        "--target-skeleton <B>",
+        "--source-range <S:E>",
+        "--pairs <pairs.json>",
+        "--constraints <constraints.json>",
+        "--mode <MODE>",
+        "--threshold <S>",
+        "--components <L>",
+        "--no-orthogonal",
+        "--no-foot-planting",
+        "--mean-shift <W>",
+        "--reference",
+        "--retiming <TIMING>",
+        "--travel <RULE>",
+        "--joint-limits",
+        "--linear-solver <SOLVER>",
+        "--hessian-frames <N>",
+        "--out <OUT>",
+        "--report <report.json>",
+        "--quiet",
+        "--json",
+        "--animation-name <NAME>",
+        "--drop-other-animations",
+        "--bare-export",
+        "--units-m <M>",
+    ] {
+        assert!(
+            stdout(&o).contains(flag),
+            "transfer -h lacks {flag}:\n{}",
+            stdout(&o)
+        );
+    }
+    let o = cli(dir.path(), &strings(&["help", "transfer"]));
+    assert_success(&o);
+    assert!(stdout(&o).contains("--source-new"), "{}", stdout(&o));
+}
+
+#[test]
+fn a_misspelt_flag_gets_a_suggestion() {
+    let dir = tempfile::tempdir().unwrap();
+    for (typo, meant) in [
+        ("--src", "--source"),
+        ("--output", "--out"),
+        ("--jsn", "--json"),
+    ] {
+        let args = [
+            strings(&["transfer", typo, "x.bvh"]),
+            strings(&[
+                "--source-new",
+                "a2.bvh",
+                "--target",
+                "b.bvh",
+                "--out",
+                "b.glb",
+            ]),
+        ]
+        .concat();
+        let err = assert_failure(&cli(dir.path(), &args));
+        assert!(
+            err.contains(&format!("unexpected argument '{typo}'"))
+                && err.contains(&format!("a similar argument exists: '{meant}'")),
+            "{typo}: {err}"
+        );
+    }
+}
+
+/// The settings `transfer ARGS --print-settings` resolves, as JSON.
+fn printed_settings(dir: &Path, extra: &[&str]) -> Value {
+    let args = [
+        transfer_args("b.glb", "r.json"),
+        strings(extra),
+        strings(&["--print-settings"]),
+    ]
+    .concat();
+    let o = cli(dir, &args);
+    assert_success(&o);
+    assert!(
+        !dir.join("r.json").exists(),
+        "--print-settings solves nothing"
+    );
+    serde_json::from_str(&stdout(&o)).unwrap_or_else(|e| panic!("{e}: {}", stdout(&o)))
+}
+
+#[test]
+fn reference_is_a_preset_that_flags_override_in_any_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = [
+        "--mode",
+        "structural",
+        "--threshold",
+        "0.3",
+        "--no-orthogonal",
+    ];
+    let after = printed_settings(dir.path(), &[&["--reference"][..], &flags].concat());
+    let before = printed_settings(dir.path(), &[&flags[..], &["--reference"]].concat());
+    assert_eq!(
+        after, before,
+        "the order of --reference and the flags matters"
+    );
+    assert_eq!(after["correspondence"]["mode"], "structural", "{after}");
+    assert_eq!(after["correspondence"]["threshold"], 0.3, "{after}");
+    assert_eq!(after["transfer"]["orthogonal"], false, "{after}");
+    // The rest of the preset holds: no foot planting, no mean-shift term.
+    assert_eq!(after["foot_planting"], false, "{after}");
+    assert_eq!(after["transfer"]["w_mean_shift"], 0.0, "{after}");
+    let reference = printed_settings(dir.path(), &["--reference"]);
+    assert_eq!(reference["correspondence"]["mode"], "paper", "{reference}");
+    let default = printed_settings(dir.path(), &[]);
+    assert_eq!(default["foot_planting"], true, "{default}");
+}
+
+#[test]
+fn progress_off_a_terminal_is_plain_lines_and_json_goes_to_stdout() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        strings(&["transfer", "--json", "--source"]),
+        vec![arg(&asset("human_walk.bvh"))],
+        strings(&["--source-new"]),
+        vec![arg(&asset("human_march.bvh"))],
+        strings(&["--source-new-range", "0:1.5", "--target"]),
+        vec![arg(&asset("dog_walk.bvh"))],
+        strings(&["--out", "b.bvh"]),
+    ]
+    .concat();
+    let o = cli(dir.path(), &args);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        !err.contains('\r'),
+        "a carriage return in the progress: {err:?}"
+    );
+    let iterations: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("iteration "))
+        .collect();
+    assert!(iterations.len() >= 2, "one line per iteration: {err}");
+    assert!(iterations.iter().all(|l| l.contains(": E = ")), "{err}");
+    let out: Value = serde_json::from_str(&stdout(&o))
+        .unwrap_or_else(|e| panic!("stdout is not JSON ({e}): {}", stdout(&o)));
+    assert_eq!(out["outputs"][0], "b.bvh", "{out}");
+    assert_eq!(out["settings"]["foot_planting"], true);
+    assert!(
+        out["report"]["iterations"].as_u64().is_some_and(|n| n >= 1),
+        "{out}"
+    );
+    assert!(dir.path().join("b.bvh").is_file());
 }

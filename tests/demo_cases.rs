@@ -4,9 +4,9 @@
 //! `demo all` writes every file.
 
 use motion_analogies::core::clip::Clip;
+use motion_analogies::core::demo::{self, CASES};
 use motion_analogies::core::pipeline::{self, TransferOutcome, TransferRequest, DEFAULT_FPS};
 use motion_analogies::core::report::{self, TransferReport};
-use motion_analogies::demo::{self, CASES};
 use std::ops::ControlFlow;
 use std::time::Instant;
 

@@ -228,7 +228,7 @@ fn export_all(dir: &Path) -> Vec<(PathBuf, PathBuf)> {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let import = ImportOptions {
             animation: animation.map(str::to_owned),
-            metres_per_unit: None,
+            ..Default::default()
         };
         let b = load_clip(&path, &import).unwrap_or_else(|e| panic!("{e}"));
         let b2 = moved(&b);
@@ -263,7 +263,7 @@ fn export_all(dir: &Path) -> Vec<(PathBuf, PathBuf)> {
                 &out_path,
                 &ImportOptions {
                     animation: Some("Walk (moved)".into()),
-                    metres_per_unit: None,
+                    ..Default::default()
                 },
             )
             .unwrap_or_else(|e| panic!("{name}: reading the export back: {e}"));
@@ -298,7 +298,7 @@ fn export_onto_b_keeps_every_original_object_and_validates() {
         &fox,
         &ImportOptions {
             animation: Some("Walk".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -454,7 +454,7 @@ fn blender_imports_the_fox_with_its_texture_and_every_animation() {
         &fox,
         &ImportOptions {
             animation: Some("Walk".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -565,7 +565,7 @@ fn the_command_line_exports_a_transfer_onto_the_fox() {
         &fox,
         &ImportOptions {
             animation: Some("Walk".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap();

@@ -6,9 +6,9 @@
 //! there), as in tests/gltf_roundtrip.rs.
 mod common;
 
-use motion_analogies::cli::commands::write_clip;
 use motion_analogies::core::clip::Clip;
 use motion_analogies::core::demo_assets;
+use motion_analogies::core::export::write_clip;
 use motion_analogies::core::import::{load_clip, ImportOptions};
 use motion_analogies::core::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
 use motion_analogies::evaluate;

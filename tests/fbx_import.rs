@@ -116,7 +116,7 @@ fn fbx_and_gltf_of_the_same_character_give_the_same_joints() {
         &fbx_path,
         &ImportOptions {
             animation: Some("Nope".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap_err()

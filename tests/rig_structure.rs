@@ -15,7 +15,7 @@ use std::path::Path;
 fn load(path: &Path, animation: Option<&str>) -> Clip {
     let options = ImportOptions {
         animation: animation.map(Into::into),
-        metres_per_unit: None,
+        ..Default::default()
     };
     load_clip(path, &options).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

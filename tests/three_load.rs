@@ -12,11 +12,11 @@ mod common;
 
 use common::validator_dir;
 use motion_analogies::core::clip::Clip;
+use motion_analogies::core::demo::case_request;
 use motion_analogies::core::demo_assets::{child_walk, dog_walk, human_walk};
 use motion_analogies::core::export::gltf::to_glb;
 use motion_analogies::core::import::bvh;
 use motion_analogies::core::pipeline;
-use motion_analogies::demo::case_request;
 use serde_json::Value;
 use std::ops::ControlFlow;
 use std::process::Command;

@@ -277,7 +277,7 @@ impl App {
         let super::session::ClipOrigin::File { path } = &b.source.origin else {
             return None;
         };
-        if !crate::cli::commands::is_gltf(path) {
+        if !crate::core::export::is_gltf(path) {
             return None;
         }
         let b_animation = b
@@ -338,11 +338,12 @@ impl App {
                     } else {
                         (*clip).clone()
                     };
-                    crate::cli::commands::write_clip_onto(&path, &clip, Some(&options))
+                    crate::core::export::write_clip_onto(&path, &clip, Some(&options))
                 }
-                None => crate::cli::commands::write_clip(&path, &clip),
+                None => crate::core::export::write_clip(&path, &clip),
             }
             .map(|()| path)
+            .map_err(anyhow::Error::from)
         }));
     }
 }

@@ -62,16 +62,13 @@ pub fn load_file(source: &ClipSource) -> Result<LoadedClip> {
     let options = ImportOptions {
         animation: source.animation.clone(),
         metres_per_unit: source.metres_per_unit,
+        z_up: source.z_up,
+        ..ImportOptions::default()
     };
     let (clip, animations) = import::load_clip_with_animations(path, &options)?;
     if clip.frame_count() == 0 {
         anyhow::bail!("{}: the clip has no frames", path.display());
     }
-    let clip = if source.z_up {
-        clip.z_up_to_y_up()
-    } else {
-        clip
-    };
     Ok(LoadedClip::new(clip, source.clone(), animations))
 }
 
@@ -83,8 +80,8 @@ pub struct DemoCase {
 }
 
 pub fn load_demo(case: &str) -> Result<DemoCase> {
-    let request =
-        crate::demo::case_request(case).with_context(|| format!("loading the demo case {case}"))?;
+    let request = crate::core::demo::case_request(case)
+        .with_context(|| format!("loading the demo case {case}"))?;
     let source = ClipSource::demo(case);
     let clip = |c: Clip| LoadedClip::new(c, source.clone(), Vec::new());
     Ok(DemoCase {

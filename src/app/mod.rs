@@ -3,18 +3,17 @@
 //! threads, GPU handles). Each frame the app drains its workers, lays out the panels
 //! (which only emit `Command`s), applies the commands and autosaves.
 
-pub mod analysis;
 pub mod commands;
 pub mod loading;
 pub mod scene;
 pub mod session;
 
+use crate::analysis::EigenView;
 use crate::core::clip::Clip;
 use crate::core::pipeline::{Prepared, TransferRequest};
 use crate::core::transfer::Coordinations;
 use crate::ui::{self, UiState};
 use crate::worker::{Finished, SolveEvent, SolveJob, SolveWorker, Task, Wake};
-use analysis::EigenView;
 pub use commands::Command;
 use loading::{DemoCase, LoadedClip};
 use scene::Pick;

@@ -121,7 +121,7 @@ impl Default for Document {
             target_has_example: true,
             pairs: Vec::new(),
             constraints: Vec::new(),
-            settings: crate::demo::settings(),
+            settings: PipelineSettings::default(),
         }
     }
 }

@@ -3,11 +3,12 @@
 //! normal and old walks onto the MANN dog walk) and the six demo cases. Meant for a
 //! release build; a debug build prints a warning. A headless shell over `core`.
 
-use crate::cli::args::Args;
-use crate::cli::commands::write_clip;
+use crate::args::Args;
+use crate::core::demo;
+use crate::core::export::write_clip;
 use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
 use crate::core::transfer;
-use crate::{demo, evaluate};
+use crate::evaluate;
 use anyhow::{bail, Result};
 use serde::Serialize;
 use std::ops::ControlFlow;

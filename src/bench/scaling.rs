@@ -236,7 +236,7 @@ pub fn run(dir: &Path, repeats: usize, max_dofs: usize, max_frames: usize) -> Re
     let normal = evaluate::bandai(dir, "normal")?;
     let old = evaluate::bandai(dir, "old")?;
     let dog = evaluate::dog_walk(dir)?;
-    let xia = crate::cli::commands::load(
+    let xia = crate::evaluate::load(
         &dir.join("../rigs/humanoid/xia_normal_walk.bvh"),
         None,
         None,

@@ -1,7 +1,7 @@
 //! Rotation helpers shared by import, DOF extraction and export: Euler angles in any
 //! channel order (ALGORITHM.md §1), continuity across frames, rotation means and the
-//! yaw (heading) part of a rotation. f64 throughout (glam's `D*` types); the one place
-//! that converts to f32 for rendering is `to_render`.
+//! yaw (heading) part of a rotation. f64 throughout (glam's `D*` types); the engine
+//! never converts to f32: the app does, where it builds render geometry.
 
 use glam::{DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
@@ -213,12 +213,6 @@ pub fn smooth(values: &[f64], half_width: usize) -> Vec<f64> {
             values[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
         })
         .collect()
-}
-
-/// Converts core f64 geometry to the f32 types the renderer uses: the one named place
-/// where precision is dropped.
-pub fn to_render(v: DVec3) -> glam::Vec3 {
-    v.as_vec3()
 }
 
 #[cfg(test)]

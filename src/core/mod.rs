@@ -6,6 +6,7 @@ pub mod clip;
 pub mod constraints;
 pub mod controls;
 pub mod correspondence;
+pub mod demo;
 pub mod demo_assets;
 pub mod export;
 pub mod import;

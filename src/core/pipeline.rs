@@ -1,7 +1,9 @@
 //! The whole transfer, stage by stage (ALGORITHM.md §1–§7): characters and analyses,
 //! correspondence, the transfer problem, and the synthesis of Q_B' from a solution.
-//! Each stage is a function the app can call on its own (it re-solves after an edit
-//! without redoing the analysis); `run` chains them for the command line.
+//! `run` chains the stages for the command line; the app's worker calls `prepare` and
+//! `transfer::solve` itself so that it can stream iterates and start from the previous
+//! solution. Every solve prepares again: an edit redoes the analysis and the
+//! correspondence, and only the solution is carried over (as a warm start).
 
 use crate::core::character::{AnalysisError, Character, ClipAnalysis};
 use crate::core::clip::Clip;

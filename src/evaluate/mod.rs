@@ -5,10 +5,10 @@
 pub mod edit;
 pub mod labels;
 
-use crate::cli::commands::load;
 use crate::core::character::Character;
 use crate::core::clip::Clip;
 use crate::core::correspondence::CorrespondenceMode;
+use crate::core::import::{load_clip, ImportOptions};
 use crate::core::locomotion::gait::{self, Gait, Measure};
 use crate::core::measures::{dtw_path, mean_marker_error};
 use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
@@ -27,7 +27,24 @@ pub const STYLES: [&str; 6] = [
     "tired",
 ];
 /// The dog walk clip starts lying down; this is its walking part (SOURCES.md).
-pub const DOG_WALK_RANGE: &str = "1.6:9.4";
+pub const DOG_WALK_RANGE: (f64, f64) = (1.6, 9.4);
+
+/// Loads a clip through the engine's importer with an optional animation name, time
+/// range (seconds) and metres per unit: the path a user's file takes.
+pub fn load(
+    path: &Path,
+    animation: Option<String>,
+    range_secs: Option<(f64, f64)>,
+    metres_per_unit: Option<f64>,
+) -> Result<Clip> {
+    let options = ImportOptions {
+        animation,
+        metres_per_unit,
+        range_secs,
+        z_up: false,
+    };
+    Ok(load_clip(path, &options)?)
+}
 
 /// The data set: `--data`, else ../shared/data beside the working directory or the crate.
 pub fn data_dir(arg: Option<String>) -> Result<PathBuf> {
@@ -62,7 +79,7 @@ pub fn dog_walk(dir: &Path) -> Result<Clip> {
     load(
         &dir.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh"),
         None,
-        Some(DOG_WALK_RANGE.into()),
+        Some(DOG_WALK_RANGE),
         None,
     )
 }
@@ -122,9 +139,18 @@ pub fn correspondence_accuracy(
     })
 }
 
+/// A take of `RIG_TAKES`: (name, file under the data folder, animation, time range in
+/// seconds).
+pub type RigTake = (
+    &'static str,
+    &'static str,
+    Option<&'static str>,
+    Option<(f64, f64)>,
+);
+
 /// One take of a rig the engine was not built around (`shared/data/rigs` and the MANN
 /// dog's takes): (name, file under the data folder, animation, time range).
-pub const RIG_TAKES: [(&str, &str, Option<&str>, Option<&str>); 8] = [
+pub const RIG_TAKES: [RigTake; 8] = [
     (
         "MANN dog walk",
         "mocap/quadruped/dog_mann_D1_007_KAN01_001_walk.bvh",
@@ -195,11 +221,7 @@ pub struct RigRow {
 
 /// The structural correspondence from `source` onto one of `RIG_TAKES` under `data`
 /// (the folder holding mocap/ and rigs/).
-pub fn rig_row(
-    source: &Clip,
-    data: &Path,
-    take: (&str, &str, Option<&str>, Option<&str>),
-) -> RigRow {
+pub fn rig_row(source: &Clip, data: &Path, take: RigTake) -> RigRow {
     let (name, file, animation, range) = take;
     let failed = |e: String| RigRow {
         rig: name.into(),
@@ -213,12 +235,7 @@ pub fn rig_row(
         error: Some(e),
     };
     let path = data.join(file);
-    let target = match load(
-        &path,
-        animation.map(Into::into),
-        range.map(Into::into),
-        None,
-    ) {
+    let target = match load(&path, animation.map(Into::into), range, None) {
         Ok(c) => c,
         Err(e) => return failed(format!("{e:#}")),
     };
@@ -535,7 +552,7 @@ pub fn locomotion_cases(dir: &Path) -> Result<Vec<(String, Result<TransferReques
         let r = request(bandai(dir, style)?, dog_walk(dir)?);
         cases.push((format!("human → dog, {style}"), Ok(r)));
     }
-    let mut child = crate::demo::case_request("child-march")?;
+    let mut child = crate::core::demo::case_request("child-march")?;
     child.settings = PipelineSettings::default();
     cases.push(("demo human → child, march".into(), Ok(child)));
     let rigs = dir.join("../rigs");
@@ -759,34 +776,4 @@ pub fn print_tables(e: &Evaluation) {
 /// A table cell: the value, or "null" (the reason is in the JSON).
 fn cell(m: &Measure, digits: usize) -> String {
     m.value.map_or("null".into(), |v| format!("{v:.digits$}"))
-}
-
-/// The paper's formulation as ALGORITHM.md fixes it (`PipelineSettings::reference`).
-pub fn reference_settings() -> PipelineSettings {
-    PipelineSettings::reference()
-}
-
-pub fn command(raw: &[String]) -> Result<i32> {
-    let mut a = crate::cli::args::Args::parse(raw, &["json", "reference", "correspondence-only"])?;
-    let json = a.flag("json");
-    let correspondence_only = a.flag("correspondence-only");
-    let dir = data_dir(a.value("data"))?;
-    let mut settings = PipelineSettings::default();
-    if let Some(m) = a.value("mode") {
-        settings.correspondence.mode =
-            CorrespondenceMode::parse(&m).with_context(|| format!("unknown mode '{m}'"))?;
-    }
-    if a.flag("reference") {
-        settings = reference_settings();
-    }
-    a.finish()?;
-    let e = evaluate(&dir, &settings, correspondence_only, &mut |s| {
-        eprintln!("evaluating: {s}");
-    })?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&e)?);
-    } else {
-        print_tables(&e);
-    }
-    Ok(0)
 }

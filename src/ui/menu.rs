@@ -117,7 +117,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         });
         ui.menu_button("Help", |ui| {
             ui.menu_button("Examples", |ui| {
-                for case in crate::demo::CASES {
+                for case in crate::core::demo::CASES {
                     if ui.button(case).clicked() {
                         out.push(Command::LoadDemo(case.to_owned()));
                     }
@@ -127,7 +127,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         });
         ui.separator();
         // The demo cases, one click away.
-        for case in crate::demo::CASES {
+        for case in crate::core::demo::CASES {
             if ui
                 .small_button(case)
                 .on_hover_text("Open this demo case")
@@ -145,7 +145,7 @@ fn export_options(ui: &mut egui::Ui, app: &mut App) {
     let b_is_gltf = app.slots[crate::app::session::Slot::Target.index()]
         .as_ref()
         .is_some_and(|b| match &b.source.origin {
-            crate::app::session::ClipOrigin::File { path } => crate::cli::commands::is_gltf(path),
+            crate::app::session::ClipOrigin::File { path } => crate::core::export::is_gltf(path),
             _ => false,
         });
     ui.add_enabled_ui(b_is_gltf, |ui| {

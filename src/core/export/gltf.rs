@@ -16,7 +16,7 @@ use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}")]
     Io {
         path: String,
         #[source]
@@ -48,6 +48,8 @@ pub enum ExportError {
     TooLarge(usize),
     #[error("{0}: expected a .glb or .gltf file name")]
     UnknownExtension(String),
+    #[error("{0}: the output must end in .glb, .gltf or .bvh")]
+    UnknownOutput(String),
     #[error("reading B's file to export onto: {0}")]
     Original(#[from] crate::core::import::ImportError),
     #[error("B' does not fit B's file {file}: {message}")]

@@ -38,6 +38,8 @@ pub enum ImportError {
     Fbx { file: String, message: String },
     #[error("{file}: unknown file type; expected a .bvh, .gltf, .glb or .fbx file")]
     UnknownFormat { file: String },
+    #[error("{file}: {message}")]
+    Range { file: String, message: String },
 }
 
 /// What the user can override about a file.
@@ -48,6 +50,11 @@ pub struct ImportOptions {
     pub animation: Option<String>,
     /// Metres per file unit, overriding the format's default (BVH: centimetres).
     pub metres_per_unit: Option<f64>,
+    /// Keep only this part of the clip, (start, end) in seconds; it must keep at least
+    /// two frames.
+    pub range_secs: Option<(f64, f64)>,
+    /// The file is Z-up: turn it to the engine's Y-up (`Clip::z_up_to_y_up`).
+    pub z_up: bool,
 }
 
 pub fn file_label(path: &Path) -> String {
@@ -199,6 +206,23 @@ pub fn load_clip_with_animations(
     };
     if let Some(m) = options.metres_per_unit {
         clip.skeleton.metres_per_unit = m;
+    }
+    if options.z_up {
+        clip = clip.z_up_to_y_up();
+    }
+    if let Some((start, end)) = options.range_secs {
+        let kept = clip.trimmed_secs(start, end);
+        if kept.frame_count() < 2 {
+            return Err(ImportError::Range {
+                file: file_label(path),
+                message: format!(
+                    "the range {start}:{end} keeps {} frame(s) of a {:.2} s clip",
+                    kept.frame_count(),
+                    clip.duration_secs()
+                ),
+            });
+        }
+        clip = kept;
     }
     Ok((clip, animations))
 }

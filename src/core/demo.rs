@@ -1,26 +1,40 @@
-//! `demo`: the six results of Jain & Liu's §3 on the project's own assets (`assets/`,
-//! written by `core::demo_assets`): child march, dog march, dog march with a pose
-//! constraint, dog sneaky walk, spider walk (manual pairs, no example motion) and spider
-//! march. Q_A is the adult's walk in every case. The clips are read through
-//! `cli::commands::load`, the path a user's file takes, and each case runs as a
-//! `transfer` job would. A headless shell over `core`; nothing here knows of the UI.
+//! The built-in demo cases: the six results of Jain & Liu's §3 on the project's own
+//! assets (`assets/`, written by `demo_assets`): child march, dog march, dog march with a
+//! pose constraint, dog sneaky walk, spider walk (manual pairs, no example motion) and
+//! spider march. Q_A is the adult's walk in every case. Each case is a `TransferRequest`
+//! whose clips are read through `import::load_clip`, the path a user's file takes; the
+//! command line's `demo` and the app's demo menu both start from `case_request`.
 
-use crate::cli::args::Args;
-use crate::cli::commands::{load, run_job, Job, USAGE};
-use crate::core::character::Character;
+use crate::core::character::{AnalysisError, Character};
 use crate::core::clip::Clip;
 use crate::core::constraints::{from_body_dofs, PoseConstraint};
 use crate::core::correspondence::ManualPair;
 use crate::core::export::bvh::{to_bvh_string_with, RotationChannels};
-use crate::core::import::bvh;
-use crate::core::pipeline::{self, PipelineSettings, Prepared, TransferRequest};
-use crate::core::report::TransferReport;
-use crate::core::skeleton::Skeleton;
-use anyhow::{bail, Context, Result};
+use crate::core::import::{bvh, load_clip, ImportError, ImportOptions};
+use crate::core::pipeline::{self, PipelineError, PipelineSettings, Prepared, TransferRequest};
 use glam::DQuat;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
+
+/// Why a demo case could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    /// No case of that name (`CASES`).
+    #[error("unknown demo case '{0}'; the cases are {cases} and all", cases = CASES.join(", "))]
+    UnknownCase(String),
+    /// A demo asset did not load.
+    #[error("loading the demo asset: {0}")]
+    Asset(#[from] ImportError),
+    /// Preparing or solving the case failed.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// Analysing a pose clip failed.
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+    /// A joint or marker the case names is not on its character.
+    #[error("{0}")]
+    Rig(String),
+}
 
 /// The paper's six results, in the order `all` runs them (spider-march needs
 /// spider-walk's result).
@@ -86,25 +100,21 @@ pub fn assets_dir() -> PathBuf {
     }
 }
 
-fn asset(file: &str) -> Result<Clip> {
-    let path = assets_dir().join(file);
-    load(&path, None, None, None)
-        .with_context(|| format!("loading the demo asset {}", path.display()))
+/// Loads one of the demo's assets by file name.
+pub fn asset(file: &str) -> Result<Clip, DemoError> {
+    Ok(load_clip(
+        &assets_dir().join(file),
+        &ImportOptions::default(),
+    )?)
 }
 
-/// The demo's settings: the defaults less the mean-shift analogy term, i.e. the paper's
-/// formulation (ALGORITHM.md §5), whose results these cases reproduce. The term moves
-/// B's mean markers as A's move between A and A'; across morphologies it carries the
-/// human's raised hands onto the dog's front paws. Measured with it at 1: the sneaky dog
-/// holds both front paws 30 to 52 cm off the floor throughout, stops at the iteration
-/// cap and misses the crouch by 0.27 rad; the reared dog of dog-march-pose does not rear
-/// (0.19 rad off); at 0 every case converges and holds its pose within 0.05 rad.
-pub fn settings() -> PipelineSettings {
-    PipelineSettings::default()
-}
-
-/// A request with Q_A the adult's walk and the demo's `settings`.
-fn request(source_new: Clip, target: Clip, target_has_example: bool) -> Result<TransferRequest> {
+/// A request with Q_A the adult's walk and the default `PipelineSettings` (the demo
+/// cases are the project's defaults at work, mean-shift term included).
+fn request(
+    source_new: Clip,
+    target: Clip,
+    target_has_example: bool,
+) -> Result<TransferRequest, DemoError> {
     Ok(TransferRequest {
         source: asset("human_walk.bvh")?,
         source_new,
@@ -112,12 +122,12 @@ fn request(source_new: Clip, target: Clip, target_has_example: bool) -> Result<T
         target_has_example,
         pairs: Vec::new(),
         constraints: Vec::new(),
-        settings: settings(),
+        settings: PipelineSettings::default(),
     })
 }
 
 /// The request of one case (`CASES`). spider-march first synthesises spider-walk.
-pub fn case_request(case: &str) -> Result<TransferRequest> {
+pub fn case_request(case: &str) -> Result<TransferRequest, DemoError> {
     match case {
         "child-march" => request(asset("human_march.bvh")?, asset("child_walk.bvh")?, true),
         "dog-march" => request(asset("human_march.bvh")?, asset("dog_walk.bvh")?, true),
@@ -128,16 +138,13 @@ pub fn case_request(case: &str) -> Result<TransferRequest> {
             let walk = pipeline::run(&spider_walk()?, |_| ControlFlow::Continue(()))?.clip;
             spider_march(as_written(&walk)?)
         }
-        other => bail!(
-            "unknown demo case '{other}'; the cases are {} and all",
-            CASES.join(", ")
-        ),
+        other => Err(DemoError::UnknownCase(other.to_owned())),
     }
 }
 
 /// `clip` as it reads back from the BVH file the demo writes, so spider-march uses the
 /// same example whether spider-walk ran in this process or not.
-fn as_written(clip: &Clip) -> Result<Clip> {
+fn as_written(clip: &Clip) -> Result<Clip, DemoError> {
     Ok(bvh::parse(
         to_bvh_string_with(clip, RotationChannels::Three).as_bytes(),
         "spider-walk.bvh",
@@ -145,7 +152,7 @@ fn as_written(clip: &Clip) -> Result<Clip> {
 }
 
 /// The frame of Q_A' at which one of the human's knees is highest above the ground.
-fn highest_knee_frame(p: &Prepared) -> Result<usize> {
+fn highest_knee_frame(p: &Prepared) -> Result<usize, DemoError> {
     let a2 = &p.source_new_analysis;
     let mut best = (0, f64::MIN);
     for knee in ["LeftLeg", "RightLeg"] {
@@ -153,7 +160,7 @@ fn highest_knee_frame(p: &Prepared) -> Result<usize> {
             .source
             .markers
             .find(knee)
-            .with_context(|| format!("the human has no marker {knee}"))?;
+            .ok_or_else(|| DemoError::Rig(format!("the human has no marker {knee}")))?;
         for t in 0..a2.frames {
             let height = a2.markers[(3 * i + 1, t)];
             if height > best.1 {
@@ -166,14 +173,19 @@ fn highest_knee_frame(p: &Prepared) -> Result<usize> {
 
 /// Turns `joint` of body-DOF pose `q` by `delta` in its parent's frame (the world's,
 /// less heading, for the body root).
-fn rotate_joint(character: &Character, q: &mut [f64], joint: &str, delta: DQuat) -> Result<()> {
+fn rotate_joint(
+    character: &Character,
+    q: &mut [f64],
+    joint: &str,
+    delta: DQuat,
+) -> Result<(), DemoError> {
     let j = character
         .skeleton
         .find(joint)
-        .with_context(|| format!("the target has no joint {joint}"))?;
+        .ok_or_else(|| DemoError::Rig(format!("the target has no joint {joint}")))?;
     let d = character
         .rotation_dof(j)
-        .with_context(|| format!("joint {joint} has no rotation DOFs"))?;
+        .ok_or_else(|| DemoError::Rig(format!("joint {joint} has no rotation DOFs")))?;
     let turned = delta * character.joint_rotation(q, j);
     let relative = character.reference_rotations[j].inverse() * turned;
     let angles = character.orders[j].from_quat_near(relative, character.euler_angles(q, j));
@@ -185,7 +197,7 @@ fn rotate_joint(character: &Character, q: &mut [f64], joint: &str, delta: DQuat)
 
 /// dog-march plus, at the frame of the human's highest knee, the dog reared up on its
 /// hind legs: a subset constraint on the joints `REARED_PITCH_DEG` turns, weight 1.
-fn dog_march_pose() -> Result<TransferRequest> {
+fn dog_march_pose() -> Result<TransferRequest, DemoError> {
     let mut request = case_request("dog-march")?;
     let prepared = pipeline::prepare(&request)?;
     let frame = highest_knee_frame(&prepared)?;
@@ -211,9 +223,9 @@ fn dog_march_pose() -> Result<TransferRequest> {
 /// The crouch of `dog_crouch.bvh` in the target's body DOFs: analysed on a two-frame
 /// clip (eigen analysis needs two), the root height rescaled from the crouch's own body
 /// scale to the dog walk's.
-fn crouch_body_dofs(p: &Prepared, crouch: &Clip) -> Result<Vec<f64>> {
+fn crouch_body_dofs(p: &Prepared, crouch: &Clip) -> Result<Vec<f64>, DemoError> {
     let Some(first) = crouch.poses.first() else {
-        bail!("dog_crouch.bvh has no frame")
+        return Err(DemoError::Rig("dog_crouch.bvh has no frame".into()));
     };
     let still = Clip {
         poses: vec![first.clone(), first.clone()],
@@ -228,7 +240,7 @@ fn crouch_body_dofs(p: &Prepared, crouch: &Clip) -> Result<Vec<f64>> {
 
 /// Human sneaky walk onto the dog, with the crouch held at frame 0: every joint and the
 /// root height, weight 1 (paper §3, "Dog sneaky walk").
-fn dog_sneaky() -> Result<TransferRequest> {
+fn dog_sneaky() -> Result<TransferRequest, DemoError> {
     let mut request = request(asset("human_sneaky.bvh")?, asset("dog_walk.bvh")?, true)?;
     let prepared = pipeline::prepare(&request)?;
     let q = crouch_body_dofs(&prepared, &asset("dog_crouch.bvh")?)?;
@@ -251,19 +263,19 @@ fn spider_pairs() -> Vec<ManualPair> {
 }
 
 /// The human walk onto the spider's skeleton alone, through `SPIDER_PAIRS`.
-fn spider_walk() -> Result<TransferRequest> {
+fn spider_walk() -> Result<TransferRequest, DemoError> {
     let mut request = request(asset("human_walk.bvh")?, asset("spider.bvh")?, false)?;
     request.pairs = spider_pairs();
     Ok(request)
 }
 
 /// The human march onto the spider with `walk` (spider-walk's result) as its Q_B.
-fn spider_march(walk: Clip) -> Result<TransferRequest> {
+pub fn spider_march(walk: Clip) -> Result<TransferRequest, DemoError> {
     request(asset("human_march.bvh")?, walk, true)
 }
 
 /// The pose constraints of a request, one line each.
-fn describe_constraints(constraints: &[PoseConstraint]) -> Vec<String> {
+pub fn describe_constraints(constraints: &[PoseConstraint]) -> Vec<String> {
     constraints
         .iter()
         .map(|c| {
@@ -280,95 +292,4 @@ fn describe_constraints(constraints: &[PoseConstraint]) -> Vec<String> {
             )
         })
         .collect()
-}
-
-fn summary(case: &str, r: &TransferReport, target: &Skeleton) -> String {
-    let joints = target.joints.iter().filter(|j| !j.end_site).count();
-    let residual = r
-        .pose_constraint_residuals_rad
-        .iter()
-        .copied()
-        .reduce(f64::max);
-    format!(
-        "{case:<15} {} frames, {joints} joints, {} pairs, {:>3} iterations, E {:.5} -> {:.5}, {}{}, foot skate {} h/s, {:.2} s",
-        r.frames,
-        r.correspondence.len(),
-        r.iterations,
-        r.initial_objective,
-        r.objective.total,
-        if r.converged { "converged" } else { "NOT converged" },
-        residual.map_or(String::new(), |x| format!(", pose residual {x:.4} rad")),
-        r.foot_skate_h_per_sec
-            .mean
-            .map_or("n/a".into(), |m| format!("{m:.3}")),
-        r.timings_secs.total,
-    )
-}
-
-/// Runs one case into `dir` and returns its summary line and whether it converged;
-/// spider-march reads spider-walk's BVH there when this run wrote it.
-fn run_case(case: &str, dir: &Path, spider_walk_written: bool) -> Result<(String, bool)> {
-    println!("== {case}");
-    let started = Instant::now();
-    let request = if case == "spider-march" && spider_walk_written {
-        spider_march(load(&dir.join("spider-walk.bvh"), None, None, None)?)?
-    } else {
-        case_request(case)?
-    };
-    if case == "spider-walk" {
-        let pairs: Vec<String> = request
-            .pairs
-            .iter()
-            .map(|p| format!("{} <- {}", p.target, p.source))
-            .collect();
-        println!(
-            "manual pairs (spider <- human, sign +1, default gain): {}",
-            pairs.join(", ")
-        );
-    }
-    for c in describe_constraints(&request.constraints) {
-        println!("pose constraint: {c}");
-    }
-    let target = request.target.skeleton.clone();
-    let job = Job {
-        request,
-        outputs: vec![
-            dir.join(format!("{case}.glb")),
-            dir.join(format!("{case}.bvh")),
-        ],
-        report: Some(dir.join(format!("{case}.report.json"))),
-        quiet: false,
-        import_secs: started.elapsed().as_secs_f64(),
-        onto: None,
-    };
-    let r = run_job(&job)?;
-    Ok((summary(case, &r, &target), r.converged))
-}
-
-/// `demo CASE --out DIR`: exit code 0 when every case converged, 1 otherwise (the
-/// files are written either way).
-pub fn command(raw: &[String]) -> Result<i32> {
-    let mut a = Args::parse(raw, &[])?;
-    let out = PathBuf::from(a.required("out")?);
-    a.finish()?;
-    let [case] = a.positional() else {
-        bail!("demo takes one CASE\n\n{USAGE}")
-    };
-    let cases: Vec<&str> = match case.as_str() {
-        "all" => CASES.to_vec(),
-        c if CASES.contains(&c) => vec![c],
-        other => bail!("unknown demo case '{other}'\n\n{USAGE}"),
-    };
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let mut summaries = Vec::new();
-    for (k, case) in cases.iter().enumerate() {
-        let spider_walk_written = cases[..k].contains(&"spider-walk");
-        summaries.push(run_case(case, &out, spider_walk_written)?);
-    }
-    println!();
-    for (line, _) in &summaries {
-        println!("{line}");
-    }
-    let all_converged = summaries.iter().all(|(_, c)| *c);
-    Ok(if all_converged { 0 } else { 1 })
 }

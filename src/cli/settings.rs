@@ -1,0 +1,257 @@
+//! The pipeline settings as flags, and how they resolve: `--reference` picks the
+//! preset (`PipelineSettings::reference`), then every flag given overrides it, in
+//! whatever order the flags came.
+
+use crate::core::correspondence::CorrespondenceMode;
+use crate::core::locomotion::retime::Retiming;
+use crate::core::locomotion::Travel;
+use crate::core::pipeline::PipelineSettings;
+use crate::core::transfer::LinearSolver;
+use clap::{Args, ValueEnum};
+
+/// How markers are matched (`--mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Body structure first (limb pairs, spine, appendages), then motion: the default.
+    Structural,
+    /// The paper's eigenmotion matching (ALGORITHM.md §4).
+    Paper,
+    /// Eigenmotions of B turned into A's components before matching.
+    Aligned,
+}
+
+impl From<ModeArg> for CorrespondenceMode {
+    fn from(m: ModeArg) -> Self {
+        match m {
+            ModeArg::Structural => CorrespondenceMode::Structural,
+            ModeArg::Paper => CorrespondenceMode::Paper,
+            ModeArg::Aligned => CorrespondenceMode::Aligned,
+        }
+    }
+}
+
+/// When B' steps (`--retiming`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RetimingArg {
+    /// B' steps at B's cadence × cadence(A')/cadence(A) over A''s duration (default).
+    KeepDuration,
+    /// Keep A''s number of strides (the clip gets shorter or longer).
+    KeepSteps,
+    /// The paper's timing: frame t of B' is frame t of A'.
+    FrameByFrame,
+}
+
+impl From<RetimingArg> for Retiming {
+    fn from(r: RetimingArg) -> Self {
+        match r {
+            RetimingArg::KeepDuration => Retiming::KeepDuration,
+            RetimingArg::KeepSteps => Retiming::KeepSteps,
+            RetimingArg::FrameByFrame => Retiming::FrameByFrame,
+        }
+    }
+}
+
+/// Where B' goes (`--travel`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TravelArg {
+    /// speed(B) × speed(A')/speed(A), turning as A' turns, in place when A' is (default).
+    Analogy,
+    /// ALGORITHM.md §6's rule.
+    Reference,
+}
+
+impl From<TravelArg> for Travel {
+    fn from(t: TravelArg) -> Self {
+        match t {
+            TravelArg::Analogy => Travel::Analogy,
+            TravelArg::Reference => Travel::Reference,
+        }
+    }
+}
+
+/// The linear algebra of a solver step (`--linear-solver`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// Direct on small problems, iterative on large ones (default).
+    Auto,
+    /// Matrix-free preconditioned conjugate gradients: memory linear in frames.
+    Iterative,
+    /// Form and factor the normal matrix: exact steps, cubic in the unknowns.
+    Direct,
+}
+
+impl From<SolverArg> for LinearSolver {
+    fn from(s: SolverArg) -> Self {
+        match s {
+            SolverArg::Auto => LinearSolver::Auto,
+            SolverArg::Iterative => LinearSolver::Iterative,
+            SolverArg::Direct => LinearSolver::Direct,
+        }
+    }
+}
+
+/// The correspondence flags `correspond` and `transfer` share.
+#[derive(Clone, Debug, Default, Args)]
+pub struct CorrespondenceArgs {
+    /// Correspondence mode.
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub mode: Option<ModeArg>,
+    /// Minimum match score (default: 0.85 in paper/aligned mode, 0 in structural).
+    #[arg(long, value_name = "S", value_parser = finite)]
+    pub threshold: Option<f64>,
+}
+
+impl CorrespondenceArgs {
+    /// Applies the flags that were given onto `settings`.
+    pub fn apply(&self, settings: &mut PipelineSettings) {
+        if let Some(m) = self.mode {
+            settings.correspondence.mode = m.into();
+        }
+        if let Some(t) = self.threshold {
+            settings.correspondence.threshold = Some(t);
+        }
+    }
+}
+
+/// The transfer's settings as flags.
+#[derive(Clone, Debug, Default, Args)]
+pub struct TransferSettingsArgs {
+    /// Start from the paper's formulation as ALGORITHM.md fixes it (paper
+    /// correspondence, no mean-shift term, w_pose 100, w_reg 1e-3, frame-by-frame
+    /// timing, the §6 root speed, no foot planting); the other flags given override it,
+    /// in any order.
+    #[arg(long)]
+    pub reference: bool,
+    #[command(flatten)]
+    pub correspondence: CorrespondenceArgs,
+    /// Components L of the eigen analysis (default: ALGORITHM.md §3's rule on A').
+    #[arg(long, value_name = "L", value_parser = clap::value_parser!(u32).range(1..))]
+    pub components: Option<u32>,
+    /// Let the columns of F drift from orthogonal (they are kept orthogonal by default).
+    #[arg(long)]
+    pub no_orthogonal: bool,
+    /// Do not pin B''s feet in contact to the floor along its path.
+    #[arg(long)]
+    pub no_foot_planting: bool,
+    /// Weight W of the mean-shift analogy term (0 drops it, as the paper has none).
+    #[arg(long, value_name = "W", value_parser = finite)]
+    pub mean_shift: Option<f64>,
+    /// When B' steps.
+    #[arg(long, value_enum, value_name = "TIMING")]
+    pub retiming: Option<RetimingArg>,
+    /// Where B' goes.
+    #[arg(long, value_enum, value_name = "RULE")]
+    pub travel: Option<TravelArg>,
+    /// Hold every rotational DOF of B' within B's own range plus a margin.
+    #[arg(long)]
+    pub joint_limits: bool,
+    /// The linear algebra of a solver step.
+    #[arg(long, value_enum, value_name = "SOLVER")]
+    pub linear_solver: Option<SolverArg>,
+    /// Frames sampled for the solver's Hessian model (0: every frame).
+    #[arg(long, value_name = "N")]
+    pub hessian_frames: Option<usize>,
+}
+
+impl TransferSettingsArgs {
+    /// The settings these flags ask for: the preset, then each flag given.
+    pub fn resolve(&self) -> PipelineSettings {
+        let mut s = if self.reference {
+            PipelineSettings::reference()
+        } else {
+            PipelineSettings::default()
+        };
+        self.correspondence.apply(&mut s);
+        if let Some(l) = self.components {
+            s.components = Some(l as usize);
+        }
+        if self.no_orthogonal {
+            s.transfer.orthogonal = false;
+        }
+        if self.no_foot_planting {
+            s.foot_planting = false;
+        }
+        if let Some(w) = self.mean_shift {
+            s.transfer.w_mean_shift = w;
+        }
+        if let Some(r) = self.retiming {
+            s.retiming = r.into();
+        }
+        if let Some(t) = self.travel {
+            s.travel = t.into();
+        }
+        if self.joint_limits {
+            s.joint_limits = true;
+        }
+        if let Some(l) = self.linear_solver {
+            s.transfer.linear_solver = l.into();
+        }
+        if let Some(n) = self.hessian_frames {
+            s.transfer.hessian_frames = n;
+        }
+        s
+    }
+}
+
+/// A finite number.
+pub fn finite(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(format!("expected a number, found '{s}'")),
+    }
+}
+
+/// A positive finite number.
+pub fn positive(s: &str) -> Result<f64, String> {
+    match finite(s)? {
+        x if x > 0.0 => Ok(x),
+        _ => Err(format!("expected a number above 0, found '{s}'")),
+    }
+}
+
+/// `START:END` in seconds, 0 ≤ START < END.
+pub fn time_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("expected START:END in seconds, found '{s}'"))?;
+    let (a, b) = (finite(a)?, finite(b)?);
+    if !(b > a && a >= 0.0) {
+        return Err(format!("expected 0 ≤ START < END, found '{s}'"));
+    }
+    Ok((a, b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_override_the_reference_preset() {
+        let mut a = TransferSettingsArgs {
+            reference: true,
+            ..Default::default()
+        };
+        assert_eq!(a.resolve(), PipelineSettings::reference());
+        a.correspondence.mode = Some(ModeArg::Structural);
+        a.mean_shift = Some(0.5);
+        let s = a.resolve();
+        assert_eq!(s.correspondence.mode, CorrespondenceMode::Structural);
+        assert_eq!(s.transfer.w_mean_shift, 0.5);
+        // The rest of the preset stays.
+        assert_eq!(
+            s.transfer.w_pose,
+            PipelineSettings::reference().transfer.w_pose
+        );
+        assert!(!s.foot_planting);
+    }
+
+    #[test]
+    fn ranges_and_numbers_are_checked() {
+        assert_eq!(time_range("1.6:9.4"), Ok((1.6, 9.4)));
+        assert!(time_range("9:1").is_err());
+        assert!(time_range("-1:2").is_err());
+        assert!(time_range("1.6").is_err());
+        assert!(finite("inf").is_err());
+        assert!(positive("0").is_err());
+    }
+}

@@ -1,0 +1,93 @@
+//! The developer tools' arguments: `evaluate` (quality on ../shared/data) and `bench`
+//! (speed). Their work lives in `crate::evaluate` and `crate::bench`.
+
+use super::settings::ModeArg;
+use crate::core::pipeline::PipelineSettings;
+use anyhow::Result;
+use clap::Args;
+
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// The data set: the folder holding mocap/ (default: ../shared/data beside the
+    /// working directory or the repository).
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+    /// Print the tables as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Evaluate the paper's formulation (`transfer --reference`); --mode overrides its
+    /// correspondence mode.
+    #[arg(long)]
+    reference: bool,
+    /// Correspondence mode for the transfers.
+    #[arg(long, value_enum, value_name = "MODE")]
+    mode: Option<ModeArg>,
+    /// Only the correspondence tables (a quick look at the rigs), no transfers.
+    #[arg(long)]
+    correspondence_only: bool,
+}
+
+/// `evaluate`: the quality tables of README "Quality".
+pub fn evaluate(a: &EvaluateArgs) -> Result<i32> {
+    let dir = crate::evaluate::data_dir(a.data.clone())?;
+    let mut settings = if a.reference {
+        PipelineSettings::reference()
+    } else {
+        PipelineSettings::default()
+    };
+    if let Some(m) = a.mode {
+        settings.correspondence.mode = m.into();
+    }
+    let e = crate::evaluate::evaluate(&dir, &settings, a.correspondence_only, &mut |s| {
+        eprintln!("evaluating: {s}");
+    })?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&e)?);
+    } else {
+        crate::evaluate::print_tables(&e);
+    }
+    Ok(0)
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// The data set: the folder holding mocap/ (default: ../shared/data).
+    #[arg(long, value_name = "DIR")]
+    data: Option<String>,
+    /// Print the results as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Repeats of each timed case (the median is reported).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: Option<u32>,
+    /// The solver's scaling table: DOF and frame axes instead of the stage timings.
+    #[arg(long)]
+    scaling: bool,
+    /// With --scaling: the largest DOF count (default 500).
+    #[arg(long, value_name = "N", requires = "scaling", value_parser = clap::value_parser!(u32).range(1..))]
+    max_dofs: Option<u32>,
+    /// With --scaling: the largest frame count (default 30000).
+    #[arg(long, value_name = "N", requires = "scaling", value_parser = clap::value_parser!(u32).range(1..))]
+    max_frames: Option<u32>,
+}
+
+/// `bench`: clap has checked the flags above; `crate::bench::command` reads them back
+/// from their canonical `--flag value` form.
+pub fn bench(a: &BenchArgs) -> Result<i32> {
+    let mut raw: Vec<String> = Vec::new();
+    let mut value = |flag: &str, v: Option<String>| {
+        if let Some(v) = v {
+            raw.extend([format!("--{flag}"), v]);
+        }
+    };
+    value("data", a.data.clone());
+    value("repeat", a.repeat.map(|n| n.to_string()));
+    value("max-dofs", a.max_dofs.map(|n| n.to_string()));
+    value("max-frames", a.max_frames.map(|n| n.to_string()));
+    for (flag, on) in [("json", a.json), ("scaling", a.scaling)] {
+        if on {
+            raw.push(format!("--{flag}"));
+        }
+    }
+    crate::bench::command(&raw)
+}
