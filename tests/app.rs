@@ -7,10 +7,10 @@ mod common;
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
-use motion_analogies::app::scene::{Figure, PickKind};
-use motion_analogies::app::session::Slot;
-use motion_analogies::app::{App, AppOptions, Command};
-use motion_analogies::core::constraints::from_body_dofs;
+use motion_app::app::scene::{Figure, PickKind};
+use motion_app::app::session::Slot;
+use motion_app::app::{App, AppOptions, Command};
+use motion_engine::constraints::from_body_dofs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -322,7 +322,7 @@ fn an_export_re_imports_and_a_broken_drop_keeps_the_session() {
     h.state_mut().apply(Command::Export(out.clone()));
     step_until(&mut h, "the export", idle);
     let result = h.state().result_clip.clone().unwrap();
-    let back = motion_analogies::core::import::load_clip(&out, &Default::default()).unwrap();
+    let back = motion_engine::import::load_clip(&out, &Default::default()).unwrap();
     assert_eq!(back.frame_count(), result.frame_count());
     assert_eq!(back.skeleton.len(), result.skeleton.len());
 
@@ -516,13 +516,12 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
 fn a_saved_session_opens_to_the_same_work() {
     let mut h = demo("dog-march");
     h.state_mut().apply(Command::edit("pairs", |d| {
-        d.pairs
-            .push(motion_analogies::core::correspondence::ManualPair {
-                target: "Head.end".into(),
-                source: "Head.end".into(),
-                sign: Some(-1.0),
-                gain: Some(0.7),
-            })
+        d.pairs.push(motion_engine::correspondence::ManualPair {
+            target: "Head.end".into(),
+            source: "Head.end".into(),
+            sign: Some(-1.0),
+            gain: Some(0.7),
+        })
     }));
     h.state_mut().session.camera.yaw = 2.0;
     let dir = tempfile::tempdir().unwrap();
@@ -543,7 +542,7 @@ fn a_saved_session_opens_to_the_same_work() {
         saved.camera,
         "the session's camera, not a re-frame"
     );
-    let pairs: Vec<motion_analogies::core::correspondence::ManualPair> =
+    let pairs: Vec<motion_engine::correspondence::ManualPair> =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("pairs.json")).unwrap())
             .unwrap();
     assert_eq!(

@@ -4,9 +4,9 @@
 
 mod common;
 
-use motion_analogies::app::session::{Autosave, ClipSource, Session};
-use motion_analogies::core::constraints::PoseConstraint;
-use motion_analogies::core::correspondence::ManualPair;
+use motion_app::app::session::{Autosave, ClipSource, Session};
+use motion_engine::constraints::PoseConstraint;
+use motion_engine::correspondence::ManualPair;
 use std::io::Read;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};

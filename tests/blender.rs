@@ -17,14 +17,14 @@
 //! message.
 mod common;
 
-use motion_analogies::core::character::Character;
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::demo::{self, CASES};
-use motion_analogies::core::export::write_clip;
-use motion_analogies::core::import::{load_clip, ImportOptions};
-use motion_analogies::core::pipeline::{self, PipelineSettings, TransferRequest};
 use motion_analogies::evaluate;
 use motion_analogies::evaluate::load;
+use motion_engine::character::Character;
+use motion_engine::clip::Clip;
+use motion_engine::demo::{self, CASES};
+use motion_engine::export::write_clip;
+use motion_engine::import::{load_clip, ImportOptions};
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
 use serde_json::{json, Value};
 use std::collections::BTreeSet;
 use std::ops::ControlFlow;

@@ -3,8 +3,8 @@
 //! `transfer` with and without `--pairs`), and its errors (no manual pairs for a target
 //! without example motion, a truncated file, an unknown option).
 
-use motion_analogies::core::character::Character;
-use motion_analogies::core::import::{load_clip, ImportOptions};
+use motion_engine::character::Character;
+use motion_engine::import::{load_clip, ImportOptions};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -3,9 +3,9 @@
 
 mod common;
 
-use motion_analogies::core::import::{load_clip, ImportOptions};
-use motion_analogies::core::pipeline::{self, PipelineSettings, TransferRequest};
 use motion_analogies::evaluate;
+use motion_engine::import::{load_clip, ImportOptions};
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
 use std::ops::ControlFlow;
 
 #[test]

@@ -5,11 +5,11 @@
 //! `cargo test --test demo_assets -- --ignored` rewrites `assets/` (test
 //! `regenerate_assets`).
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::demo_assets;
-use motion_analogies::core::export::bvh::to_bvh_string;
-use motion_analogies::core::import::bvh;
-use motion_analogies::core::skeleton::Channel;
+use motion_engine::clip::Clip;
+use motion_engine::demo_assets;
+use motion_engine::export::bvh::to_bvh_string;
+use motion_engine::import::bvh;
+use motion_engine::skeleton::Channel;
 use std::path::PathBuf;
 
 fn assets_dir() -> PathBuf {

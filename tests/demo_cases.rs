@@ -3,10 +3,10 @@
 //! on B's skeleton as long as A', the dog holds its crouch, the spider walks, and
 //! `demo all` writes every file.
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::demo::{self, CASES};
-use motion_analogies::core::pipeline::{self, TransferOutcome, TransferRequest, DEFAULT_FPS};
-use motion_analogies::core::report::{self, TransferReport};
+use motion_engine::clip::Clip;
+use motion_engine::demo::{self, CASES};
+use motion_engine::pipeline::{self, TransferOutcome, TransferRequest, DEFAULT_FPS};
+use motion_engine::report::{self, TransferReport};
 use std::ops::ControlFlow;
 use std::time::Instant;
 

@@ -19,9 +19,9 @@
 
 mod common;
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::export::gltf::onto::{onto_glb, write_onto, OntoOptions};
-use motion_analogies::core::import::{load_clip, ImportOptions};
+use motion_engine::clip::Clip;
+use motion_engine::export::gltf::onto::{onto_glb, write_onto, OntoOptions};
+use motion_engine::import::{load_clip, ImportOptions};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -6,12 +6,12 @@
 //! there), as in tests/gltf_roundtrip.rs.
 mod common;
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::demo_assets;
-use motion_analogies::core::export::write_clip;
-use motion_analogies::core::import::{load_clip, ImportOptions};
-use motion_analogies::core::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
 use motion_analogies::evaluate;
+use motion_engine::clip::Clip;
+use motion_engine::demo_assets;
+use motion_engine::export::write_clip;
+use motion_engine::import::{load_clip, ImportOptions};
+use motion_engine::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
 use std::ops::ControlFlow;
 
 use std::time::Instant;

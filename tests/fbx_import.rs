@@ -9,8 +9,8 @@
 
 mod common;
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::import::{fbx, load_clip, ImportOptions};
+use motion_engine::clip::Clip;
+use motion_engine::import::{fbx, load_clip, ImportOptions};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -4,9 +4,9 @@
 
 mod common;
 use glam::{DMat4, DVec3, DVec4};
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::export::gltf as export;
-use motion_analogies::core::import::{bvh, gltf as import};
+use motion_engine::clip::Clip;
+use motion_engine::export::gltf as export;
+use motion_engine::import::{bvh, gltf as import};
 use std::path::{Path, PathBuf};
 
 const SMALL_BVH: &str = "HIERARCHY

@@ -16,8 +16,8 @@
 #![allow(clippy::disallowed_methods)]
 
 use base64::Engine as _;
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::import::{bvh, fbx, gltf, load_clip, ImportError, ImportOptions};
+use motion_engine::clip::Clip;
+use motion_engine::import::{bvh, fbx, gltf, load_clip, ImportError, ImportOptions};
 
 #[path = "hostile/fbx_cases.rs"]
 mod fbx_cases;

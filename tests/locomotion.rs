@@ -4,10 +4,10 @@
 
 mod common;
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
-use motion_analogies::core::report::{self, TransferReport};
 use motion_analogies::evaluate;
+use motion_engine::clip::Clip;
+use motion_engine::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
+use motion_engine::report::{self, TransferReport};
 use std::ops::ControlFlow;
 use std::path::Path;
 
@@ -28,7 +28,7 @@ fn report_of(o: &TransferOutcome) -> TransferReport {
     report::build(&o.prepared, &o.result, &o.clip, o.prepared.timings)
 }
 
-fn value(m: &motion_analogies::core::locomotion::gait::Measure, what: &str) -> f64 {
+fn value(m: &motion_engine::locomotion::gait::Measure, what: &str) -> f64 {
     m.value
         .unwrap_or_else(|| panic!("{what} is null: {:?}", m.reason))
 }
@@ -169,9 +169,9 @@ fn a_gltf_target_without_end_sites_has_its_feet_measured() {
     let Some(dir) = common::mocap_dir() else {
         return;
     };
-    let fox = motion_analogies::core::import::load_clip(
+    let fox = motion_engine::import::load_clip(
         &dir.join("quadruped/fox.glb"),
-        &motion_analogies::core::import::ImportOptions {
+        &motion_engine::import::ImportOptions {
             animation: Some("Walk".into()),
             ..Default::default()
         },

@@ -8,11 +8,11 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::import::{load_clip, ImportOptions};
-use motion_analogies::core::math::{Axis, EulerOrder};
-use motion_analogies::core::pipeline::{self, PipelineSettings, TransferRequest};
-use motion_analogies::core::skeleton::{Channel, Joint, Pose, Skeleton};
+use motion_engine::clip::Clip;
+use motion_engine::import::{load_clip, ImportOptions};
+use motion_engine::math::{Axis, EulerOrder};
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
+use motion_engine::skeleton::{Channel, Joint, Pose, Skeleton};
 use std::ops::ControlFlow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -497,7 +497,7 @@ fn the_solver_survives_more_components_than_dofs() {
             problem.eigenmotion[(r % l, t)] * (1.0 + r as f64) + 1e-3 * ((r * 31 + t) as f64).sin()
         });
         let result = catch_unwind(AssertUnwindSafe(|| {
-            motion_analogies::core::transfer::solve(&problem, |_| ControlFlow::Continue(()))
+            motion_engine::transfer::solve(&problem, |_| ControlFlow::Continue(()))
         }))
         .expect("the solver must not panic when L > d");
         let f = &result.solution.coordinations;
@@ -524,8 +524,8 @@ fn the_solver_survives_more_components_than_dofs() {
 /// the star's eight legs make four pairs.
 #[test]
 fn odd_rigs_get_their_limb_pairs() {
-    use motion_analogies::core::character::Character;
-    use motion_analogies::core::correspondence::structure::BodyStructure;
+    use motion_engine::character::Character;
+    use motion_engine::correspondence::structure::BodyStructure;
     let biped_clip = biped().clip("biped");
     let bipeds = [
         ("biped", biped_clip.clone(), 0),

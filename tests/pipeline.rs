@@ -6,17 +6,17 @@
 mod common;
 
 use glam::DQuat;
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::constraints::{ConstraintError, PoseConstraint};
-use motion_analogies::core::correspondence::{CorrespondenceError, ManualPair};
-use motion_analogies::core::demo_assets;
-use motion_analogies::core::pipeline::{
+use motion_analogies::evaluate;
+use motion_engine::clip::Clip;
+use motion_engine::constraints::{ConstraintError, PoseConstraint};
+use motion_engine::correspondence::{CorrespondenceError, ManualPair};
+use motion_engine::demo_assets;
+use motion_engine::pipeline::{
     self, PipelineError, PipelineSettings, TransferOutcome, TransferRequest, DEFAULT_FPS,
 };
-use motion_analogies::core::report;
-use motion_analogies::core::skeleton::Channel;
-use motion_analogies::core::transfer::{self, Coordinations, SolveResult, StopReason};
-use motion_analogies::evaluate;
+use motion_engine::report;
+use motion_engine::skeleton::Channel;
+use motion_engine::transfer::{self, Coordinations, SolveResult, StopReason};
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::sync::OnceLock;

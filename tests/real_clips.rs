@@ -1,8 +1,8 @@
 //! Import and analysis on the real motion capture in ../shared/data.
 mod common;
 
-use motion_analogies::core::character::Character;
-use motion_analogies::core::import::{load_clip, ImportOptions};
+use motion_engine::character::Character;
+use motion_engine::import::{load_clip, ImportOptions};
 
 #[test]
 fn every_bvh_in_the_data_set_loads() {

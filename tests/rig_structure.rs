@@ -4,12 +4,12 @@
 
 mod common;
 
-use motion_analogies::core::character::Character;
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::correspondence::Match;
-use motion_analogies::core::import::{load_clip, load_clip_with_animations, ImportOptions};
-use motion_analogies::core::pipeline::{self, PipelineSettings};
 use motion_analogies::evaluate::{rig_correspondence, rig_row, RIG_TAKES};
+use motion_engine::character::Character;
+use motion_engine::clip::Clip;
+use motion_engine::correspondence::Match;
+use motion_engine::import::{load_clip, load_clip_with_animations, ImportOptions};
+use motion_engine::pipeline::{self, PipelineSettings};
 use std::path::Path;
 
 fn load(path: &Path, animation: Option<&str>) -> Clip {
@@ -189,7 +189,7 @@ fn names_never_matter() {
 type Parts = (Vec<usize>, Vec<(usize, [usize; 2])>, Vec<(usize, usize)>);
 
 fn parts(clip: &Clip) -> Parts {
-    use motion_analogies::core::correspondence::structure::BodyStructure;
+    use motion_engine::correspondence::structure::BodyStructure;
     let (c, a) = Character::from_example(clip, 30.0).unwrap();
     let s = BodyStructure::new(&c, &a.markers);
     let pairs = s
@@ -294,7 +294,7 @@ fn backwards(clip: &Clip) -> Clip {
 
 /// Limb pairs with their sides, by joint index.
 fn sided_pairs(clip: &Clip) -> Vec<(usize, [usize; 2])> {
-    use motion_analogies::core::correspondence::structure::BodyStructure;
+    use motion_engine::correspondence::structure::BodyStructure;
     let (c, a) = Character::from_example(clip, 30.0).unwrap();
     BodyStructure::new(&c, &a.markers).limb_pairs
 }

@@ -1,7 +1,7 @@
 //! The viewport's WGSL parses and validates with naga (no GPU needed), and the entry
 //! points the pipelines name exist.
 
-use motion_analogies::render::viewport::{COMPOSITE_WGSL, SCENE_WGSL};
+use motion_app::render::viewport::{COMPOSITE_WGSL, SCENE_WGSL};
 
 fn validate(name: &str, source: &str, entry_points: &[&str]) {
     let module = naga::front::wgsl::parse_str(source)

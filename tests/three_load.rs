@@ -11,12 +11,12 @@
 mod common;
 
 use common::validator_dir;
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::demo::case_request;
-use motion_analogies::core::demo_assets::{child_walk, dog_walk, human_walk};
-use motion_analogies::core::export::gltf::to_glb;
-use motion_analogies::core::import::bvh;
-use motion_analogies::core::pipeline;
+use motion_engine::clip::Clip;
+use motion_engine::demo::case_request;
+use motion_engine::demo_assets::{child_walk, dog_walk, human_walk};
+use motion_engine::export::gltf::to_glb;
+use motion_engine::import::bvh;
+use motion_engine::pipeline;
 use serde_json::Value;
 use std::ops::ControlFlow;
 use std::process::Command;

@@ -4,5 +4,5 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = motion_analogies::core::import::fbx::parse(data, "fuzz.fbx", None);
+    let _ = motion_engine::import::fbx::parse(data, "fuzz.fbx", None);
 });

@@ -3,5 +3,5 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = motion_analogies::core::import::gltf::parse(data, "fuzz.glb", None, None);
+    let _ = motion_engine::import::gltf::parse(data, "fuzz.glb", None, None);
 });

@@ -4,12 +4,12 @@
 //! release build; a debug build prints a warning. A headless shell over `core`.
 
 use crate::args::Args;
-use crate::core::demo;
-use crate::core::export::write_clip;
-use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
-use crate::core::transfer;
 use crate::evaluate;
 use anyhow::{bail, Result};
+use motion_engine::demo;
+use motion_engine::export::write_clip;
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
+use motion_engine::transfer;
 use serde::Serialize;
 use std::ops::ControlFlow;
 use std::path::Path;
@@ -380,8 +380,8 @@ pub struct UiFrames {
 }
 
 fn ui_frames() -> Result<UiFrames> {
-    use crate::app::{App, AppOptions, FrameTimes};
     use eframe::egui;
+    use motion_app::app::{App, AppOptions, FrameTimes};
     let ctx = egui::Context::default();
     let mut app = App::with_context(
         ctx.clone(),
@@ -421,8 +421,8 @@ fn ui_frames() -> Result<UiFrames> {
             }
             if solves < 5 {
                 solves += 1;
-                app.apply(crate::app::Command::Reset);
-                app.apply(crate::app::Command::Solve);
+                app.apply(motion_app::app::Command::Reset);
+                app.apply(motion_app::app::Command::Solve);
             } else {
                 after_solve += 1;
             }

@@ -6,14 +6,14 @@
 //! (VmHWM reset before it) and the objective, so that a faster solve can be checked
 //! for reaching the same minimum.
 
-use crate::core::clip::Clip;
-use crate::core::math::Axis;
-use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
-use crate::core::skeleton::{Channel, Joint};
-use crate::core::transfer;
 use crate::evaluate;
 use anyhow::Result;
 use glam::{DQuat, DVec3};
+use motion_engine::clip::Clip;
+use motion_engine::math::Axis;
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
+use motion_engine::skeleton::{Channel, Joint};
+use motion_engine::transfer;
 use serde::Serialize;
 use std::ops::ControlFlow;
 use std::path::Path;
@@ -339,7 +339,7 @@ pub fn print(s: &Scaling) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::core::demo_assets;
+    use motion_engine::demo_assets;
 
     #[test]
     fn finger_chains_add_the_asked_dofs_and_repeats_continue_travel() {

@@ -3,18 +3,18 @@
 
 use super::progress::Progress;
 use super::settings::{positive, time_range, CorrespondenceArgs, TransferSettingsArgs};
-use crate::core::character::Character;
-use crate::core::clip::Clip;
-use crate::core::constraints::PoseConstraint;
-use crate::core::correspondence::ManualPair;
-use crate::core::export::gltf::onto::{default_name_for, OntoOptions};
-use crate::core::export::{self, is_gltf, OutputFormat};
-use crate::core::import::{describe_units, load_clip, load_clip_with_animations, ImportOptions};
-use crate::core::locomotion::gait::Measure;
-use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
-use crate::core::{demo, report};
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use motion_engine::character::Character;
+use motion_engine::clip::Clip;
+use motion_engine::constraints::PoseConstraint;
+use motion_engine::correspondence::ManualPair;
+use motion_engine::export::gltf::onto::{default_name_for, OntoOptions};
+use motion_engine::export::{self, is_gltf, OutputFormat};
+use motion_engine::import::{describe_units, load_clip, load_clip_with_animations, ImportOptions};
+use motion_engine::locomotion::gait::Measure;
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
+use motion_engine::{demo, report};
 use serde::Serialize;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -41,7 +41,7 @@ pub struct AppArgs {
 
 /// `app`: the window, on a demo case or a session file.
 pub fn app(a: AppArgs) -> Result<i32> {
-    let mut options = crate::app::AppOptions::demo_default();
+    let mut options = motion_app::app::AppOptions::demo_default();
     if let Some(case) = a.demo {
         options.demo = Some(case);
     }
@@ -54,7 +54,7 @@ pub fn app(a: AppArgs) -> Result<i32> {
     if a.no_autosave {
         options.autosave = None;
     }
-    crate::app::run_native(options)?;
+    motion_app::app::run_native(options)?;
     Ok(0)
 }
 

@@ -1,14 +1,14 @@
-//! `demo CASE --out DIR`: runs the paper's demo cases (`core::demo`) as `transfer` jobs
+//! `demo CASE --out DIR`: runs the paper's demo cases (`motion_engine::demo`) as `transfer` jobs
 //! into a folder, each written as CASE.glb, CASE.bvh and CASE.report.json.
 
 use super::commands::{run_job, Job};
-use crate::core::demo::{case_request, describe_constraints, spider_march, CASES};
-use crate::core::import::{load_clip, ImportOptions};
-use crate::core::report::TransferReport;
-use crate::core::skeleton::Skeleton;
 use anyhow::{Context, Result};
 use clap::builder::PossibleValuesParser;
 use clap::Args;
+use motion_engine::demo::{case_request, describe_constraints, spider_march, CASES};
+use motion_engine::import::{load_clip, ImportOptions};
+use motion_engine::report::TransferReport;
+use motion_engine::skeleton::Skeleton;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -105,7 +105,7 @@ pub fn run(a: &DemoArgs) -> Result<i32> {
     };
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    crate::core::export::check_writable(&a.out.join(format!("{}.glb", cases[0])))
+    motion_engine::export::check_writable(&a.out.join(format!("{}.glb", cases[0])))
         .with_context(|| format!("--out {}: cannot write into the folder", a.out.display()))?;
     let mut summaries = Vec::new();
     for (k, case) in cases.iter().enumerate() {

@@ -2,12 +2,12 @@
 //! preset (`PipelineSettings::reference`), then every flag given overrides it, in
 //! whatever order the flags came.
 
-use crate::core::correspondence::CorrespondenceMode;
-use crate::core::locomotion::retime::Retiming;
-use crate::core::locomotion::Travel;
-use crate::core::pipeline::PipelineSettings;
-use crate::core::transfer::LinearSolver;
 use clap::{Args, ValueEnum};
+use motion_engine::correspondence::CorrespondenceMode;
+use motion_engine::locomotion::retime::Retiming;
+use motion_engine::locomotion::Travel;
+use motion_engine::pipeline::PipelineSettings;
+use motion_engine::transfer::LinearSolver;
 
 /// How markers are matched (`--mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -2,9 +2,9 @@
 //! (speed). Their work lives in `crate::evaluate` and `crate::bench`.
 
 use super::settings::ModeArg;
-use crate::core::pipeline::PipelineSettings;
 use anyhow::Result;
 use clap::Args;
+use motion_engine::pipeline::PipelineSettings;
 
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {

@@ -5,10 +5,10 @@
 //! chest's rotation (their offsets fold with its mean rotation over the reference clip,
 //! so one edited skeleton serves every clip).
 
-use crate::core::clip::Clip;
-use crate::core::math::mean_rotation;
-use crate::core::skeleton::{Joint, Pose, Skeleton};
 use glam::DQuat;
+use motion_engine::clip::Clip;
+use motion_engine::math::mean_rotation;
+use motion_engine::skeleton::{Joint, Pose, Skeleton};
 
 pub const LEG_SCALE: f64 = 0.8;
 pub const ARM_SCALE: f64 = 1.2;

@@ -2,7 +2,7 @@
 //! correspondence itself never reads names): left/right × arm/leg, spine, head, tail.
 //! A dog's Arm chains are its front legs, so front legs are labelled arms.
 
-use crate::core::character::Character;
+use motion_engine::character::Character;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Part {

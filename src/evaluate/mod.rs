@@ -5,15 +5,15 @@
 pub mod edit;
 pub mod labels;
 
-use crate::core::character::Character;
-use crate::core::clip::Clip;
-use crate::core::correspondence::CorrespondenceMode;
-use crate::core::import::{load_clip, ImportOptions};
-use crate::core::locomotion::gait::{self, Gait, Measure};
-use crate::core::measures::{dtw_path, mean_marker_error};
-use crate::core::pipeline::{self, PipelineSettings, TransferRequest};
 use anyhow::{bail, Context, Result};
 use edit::SkeletonEdit;
+use motion_engine::character::Character;
+use motion_engine::clip::Clip;
+use motion_engine::correspondence::CorrespondenceMode;
+use motion_engine::import::{load_clip, ImportOptions};
+use motion_engine::locomotion::gait::{self, Gait, Measure};
+use motion_engine::measures::{dtw_path, mean_marker_error};
+use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
 use nalgebra::DMatrix;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -96,7 +96,7 @@ pub struct CorrespondenceRow {
 
 /// How many matches join markers of the same label, and of the same body part.
 fn label_agreement(
-    matches: &[crate::core::correspondence::Match],
+    matches: &[motion_engine::correspondence::Match],
     la: &[labels::Label],
     lb: &[labels::Label],
 ) -> (usize, usize) {
@@ -267,13 +267,13 @@ pub fn rig_correspondence(source: &Clip, target: &Clip, file_name: &str) -> Resu
     let lb = labels::marker_labels_on_rig(&cb, file_name);
     let (correct, part_correct) = label_agreement(&matches, &la, &lb);
     let moving = |c: &Character, x: &DMatrix<f64>| {
-        let side = crate::core::correspondence::MotionSide {
+        let side = motion_engine::correspondence::MotionSide {
             character: c,
             markers: x,
             fps: settings.fps,
         };
-        crate::core::correspondence::moving_markers(
-            &crate::core::correspondence::marker_energy(&side.centred()),
+        motion_engine::correspondence::moving_markers(
+            &motion_engine::correspondence::marker_energy(&side.centred()),
             settings.correspondence.min_energy_fraction,
         )
     };
@@ -472,7 +472,7 @@ pub fn locomotion_row(
     request: TransferRequest,
 ) -> Result<LocomotionRow> {
     let outcome = pipeline::run(&request, |_| std::ops::ControlFlow::Continue(()))?;
-    let r = crate::core::report::build(
+    let r = motion_engine::report::build(
         &outcome.prepared,
         &outcome.result,
         &outcome.clip,
@@ -552,7 +552,7 @@ pub fn locomotion_cases(dir: &Path) -> Result<Vec<(String, Result<TransferReques
         let r = request(bandai(dir, style)?, dog_walk(dir)?);
         cases.push((format!("human → dog, {style}"), Ok(r)));
     }
-    let mut child = crate::core::demo::case_request("child-march")?;
+    let mut child = motion_engine::demo::case_request("child-march")?;
     child.settings = PipelineSettings::default();
     cases.push(("demo human → child, march".into(), Ok(child)));
     let rigs = dir.join("../rigs");

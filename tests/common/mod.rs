@@ -103,8 +103,8 @@ pub fn validate_gltf(files: &[PathBuf]) {
 /// a joint is missing from `back` or a distance is not finite. Callers check frame
 /// counts and rates first (with their own tolerances).
 pub fn worst_joint_distance_m(
-    original: &motion_analogies::core::clip::Clip,
-    back: &motion_analogies::core::clip::Clip,
+    original: &motion_engine::clip::Clip,
+    back: &motion_engine::clip::Clip,
     skip_end_sites: bool,
 ) -> f64 {
     let (a, b) = (original.world_positions(), back.world_positions());

@@ -1,0 +1,77 @@
+//! What the eigenmotion panel shows, computed once per prepared problem with the
+//! core's PCA: the leading eigenmotion curves of A, A' and B (marker space, paper §2.1),
+//! their explained variance, and in aligned mode B's curves turned into A's components.
+
+use motion_engine::correspondence::eigen::alignment;
+use motion_engine::correspondence::{CorrespondenceMode, CorrespondenceSettings, MotionSide};
+use motion_engine::pca::Pca;
+use motion_engine::pipeline::Prepared;
+
+/// Curves shown per character.
+pub const SHOWN_COMPONENTS: usize = 3;
+
+pub struct EigenSeries {
+    pub name: String,
+    pub fps: f64,
+    /// One curve per leading component: eigenmotion value per frame.
+    pub curves: Vec<Vec<f64>>,
+    /// Share of the variance per component (all of them, for the bars).
+    pub explained: Vec<f64>,
+}
+
+pub struct EigenView {
+    pub series: Vec<EigenSeries>,
+    /// L, the components the transfer uses (of A').
+    pub components: usize,
+}
+
+fn series(name: &str, pca: &Pca, rows: Option<&nalgebra::DMatrix<f64>>, fps: f64) -> EigenSeries {
+    let n = rows.unwrap_or(&pca.eigenmotion);
+    let shown = SHOWN_COMPONENTS.min(n.nrows());
+    EigenSeries {
+        name: name.to_owned(),
+        fps,
+        curves: (0..shown)
+            .map(|r| n.row(r).iter().copied().collect())
+            .collect(),
+        explained: pca.explained(),
+    }
+}
+
+impl EigenView {
+    /// The view of `p`, prepared with the correspondence `settings` (whose aligned mode
+    /// fits with the same component count).
+    pub fn new(p: &Prepared, settings: &CorrespondenceSettings) -> EigenView {
+        let a = &p.source_analysis;
+        let pa = Pca::new(&a.markers);
+        let pn = Pca::new(&p.source_new_analysis.markers);
+        let mut out = vec![
+            series("A", &pa, None, a.fps),
+            series("A'", &pn, None, p.source_new_analysis.fps),
+        ];
+        if let Some(b) = &p.target_analysis {
+            let pb = Pca::new(&b.markers);
+            out.push(series("B", &pb, None, b.fps));
+            if settings.mode == CorrespondenceMode::Aligned {
+                let side = |c, m, fps| MotionSide {
+                    character: c,
+                    markers: m,
+                    fps,
+                };
+                let al = alignment(
+                    &side(&p.source, &a.markers, a.fps),
+                    &side(&p.target, &b.markers, b.fps),
+                    settings,
+                );
+                if let Some(al) = al {
+                    let rows = al.b_in_a_components();
+                    out.push(series("B aligned to A", &pb, Some(&rows), b.fps));
+                }
+            }
+        }
+        EigenView {
+            series: out,
+            components: p.problem.components(),
+        }
+    }
+}

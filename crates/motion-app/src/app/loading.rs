@@ -1,0 +1,135 @@
+//! Bringing clips into the slots: files (the same code path for a drop and for
+//! File → Open) and the built-in demo cases. Runs on a task thread; the session is
+//! only touched when a load succeeds.
+
+use super::session::{ClipOrigin, ClipSource, Document, Slot};
+use anyhow::{Context, Result};
+use motion_engine::clip::Clip;
+use motion_engine::import::{self, ImportOptions};
+use std::sync::Arc;
+
+/// A clip in a slot, with where it came from.
+#[derive(Clone)]
+pub struct LoadedClip {
+    pub clip: Arc<Clip>,
+    pub source: ClipSource,
+    /// The file's animation names (glTF), for the chooser.
+    pub animations: Vec<String>,
+    /// Body scale in metres (for the slot card and viewport spacing).
+    pub body_scale_m: f64,
+    pub dofs: usize,
+    /// What unit the file was read in, and why.
+    pub units: String,
+    /// How the clip walks (speed, stride period), for the card.
+    pub gait: Option<motion_engine::locomotion::gait::Gait>,
+}
+
+impl LoadedClip {
+    pub fn new(clip: Clip, source: ClipSource, animations: Vec<String>) -> LoadedClip {
+        let character =
+            motion_engine::character::Character::new(clip.skeleton.clone(), Some(&clip));
+        let fps = motion_engine::pipeline::DEFAULT_FPS;
+        let gait = character.analyze(&clip.resampled(fps)).ok().map(|a| {
+            let feet = motion_engine::locomotion::gait::find_feet(
+                &clip.skeleton,
+                &character.markers,
+                &a.markers,
+            );
+            motion_engine::locomotion::gait::measure(&a, &character.markers, &feet)
+        });
+        let units = match &source.origin {
+            super::session::ClipOrigin::File { path } => {
+                motion_engine::import::describe_units(path, &clip, source.metres_per_unit)
+            }
+            _ => "centimetres (the demo's own characters)".into(),
+        };
+        LoadedClip {
+            units,
+            gait,
+            body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
+            dofs: character.dof_count(),
+            clip: Arc::new(clip),
+            source,
+            animations,
+        }
+    }
+}
+
+/// Loads a file slot's clip with its overrides.
+pub fn load_file(source: &ClipSource) -> Result<LoadedClip> {
+    let ClipOrigin::File { path } = &source.origin else {
+        anyhow::bail!("{} is not a file", source.label());
+    };
+    let options = ImportOptions {
+        animation: source.animation.clone(),
+        metres_per_unit: source.metres_per_unit,
+        z_up: source.z_up,
+        ..ImportOptions::default()
+    };
+    let (clip, animations) = import::load_clip_with_animations(path, &options)?;
+    if clip.frame_count() == 0 {
+        anyhow::bail!("{}: the clip has no frames", path.display());
+    }
+    Ok(LoadedClip::new(clip, source.clone(), animations))
+}
+
+/// A demo case: its three clips and its document (pairs, constraints, settings).
+pub struct DemoCase {
+    pub case: String,
+    pub clips: [LoadedClip; 3],
+    pub document: Document,
+}
+
+pub fn load_demo(case: &str) -> Result<DemoCase> {
+    let request = motion_engine::demo::case_request(case)
+        .with_context(|| format!("loading the demo case {case}"))?;
+    let source = ClipSource::demo(case);
+    let clip = |c: Clip| LoadedClip::new(c, source.clone(), Vec::new());
+    Ok(DemoCase {
+        case: case.to_owned(),
+        document: Document {
+            target_has_example: request.target_has_example,
+            pairs: request.pairs,
+            constraints: request.constraints,
+            settings: request.settings,
+        },
+        clips: [
+            clip(request.source),
+            clip(request.source_new),
+            clip(request.target),
+        ],
+    })
+}
+
+/// Which slots `paths` go to: the first into `hovered` (or the first empty slot), the
+/// rest into the slots after it.
+pub fn assign_slots(hovered: Option<Slot>, empty: [bool; 3], count: usize) -> Vec<Slot> {
+    let start = hovered
+        .map(Slot::index)
+        .or_else(|| empty.iter().position(|&e| e))
+        .unwrap_or(0);
+    (0..count.min(3))
+        .map(|k| Slot::ALL[(start + k) % 3])
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dropped_files_fill_slots_from_the_one_under_the_pointer() {
+        assert_eq!(
+            assign_slots(Some(Slot::Target), [true; 3], 1),
+            [Slot::Target]
+        );
+        assert_eq!(
+            assign_slots(None, [false, true, true], 2),
+            [Slot::SourceNew, Slot::Target]
+        );
+        assert_eq!(
+            assign_slots(Some(Slot::SourceNew), [true; 3], 5),
+            [Slot::SourceNew, Slot::Target, Slot::Source]
+        );
+    }
+}

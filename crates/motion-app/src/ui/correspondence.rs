@@ -1,0 +1,160 @@
+//! The correspondence table: target marker, source marker, score, sign, gain,
+//! automatic or manual; sortable, with the score threshold that recomputes it. Edits
+//! of an automatic row become manual pairs (the CLI's pairs.json); deleting one leaves
+//! its target marker out of the automatic matches.
+
+use super::PairSort;
+use crate::app::{App, Command};
+use eframe::egui::{self, Ui};
+use motion_engine::correspondence::{ManualPair, Match};
+
+fn set_pair(pairs: &mut Vec<ManualPair>, pair: ManualPair) {
+    pairs.retain(|p| p.target != pair.target);
+    pairs.push(pair);
+}
+
+pub fn correspondence_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    let settings = &app.session.document.settings.correspondence;
+    ui.horizontal(|ui| {
+        ui.label("Score threshold");
+        let mut tau = settings.threshold();
+        if ui
+            .add(egui::Slider::new(&mut tau, 0.0..=1.0).step_by(0.01))
+            .on_hover_text("Automatic matches scoring below this are dropped")
+            .changed()
+        {
+            out.push(Command::edit("threshold", move |d| {
+                d.settings.correspondence.threshold = Some(tau)
+            }));
+        }
+    });
+    ui.horizontal(|ui| {
+        let pairing = &mut app.ui_state.pairing;
+        ui.toggle_value(pairing, "Pair markers")
+            .on_hover_text("Click a marker of A', then one of B', to pair them by hand");
+        if *pairing {
+            match app.pending_pair_source {
+                None => ui.label("Click a marker of A'…"),
+                Some(_) => ui.label("…now a marker of B'"),
+            };
+        }
+    });
+    ui.horizontal(|ui| {
+        if ui.button("Clear manual pairs").clicked() {
+            out.push(Command::edit("clear pairs", |d| d.pairs.clear()));
+        }
+        if !settings.excluded_targets.is_empty()
+            && ui
+                .button(format!(
+                    "Restore {} deleted",
+                    settings.excluded_targets.len()
+                ))
+                .clicked()
+        {
+            out.push(Command::edit("restore matches", |d| {
+                d.settings.correspondence.excluded_targets.clear()
+            }));
+        }
+    });
+    let Some(p) = app.prepared.clone() else {
+        if let Some(e) = &app.analysis_error {
+            ui.colored_label(ui.visuals().error_fg_color, e);
+        } else {
+            ui.weak("Load A, A' and B (or pair markers by hand for a target without an example).");
+        }
+        return;
+    };
+    let name_t = |m: &Match| p.target.markers.markers[m.target_marker].name.clone();
+    let name_s = |m: &Match| p.source.markers.markers[m.source_marker].name.clone();
+    let mut rows: Vec<&Match> = p.correspondence.matches.iter().collect();
+    match app.ui_state.pair_sort {
+        PairSort::Target => rows.sort_by_key(|m| name_t(m)),
+        PairSort::Source => rows.sort_by_key(|m| name_s(m)),
+        PairSort::ScoreDescending => rows.sort_by(|a, b| b.score.total_cmp(&a.score)),
+    }
+    ui.label(format!("{} matched markers", rows.len()));
+    egui::ScrollArea::vertical().show(ui, |ui| {
+        egui::Grid::new("pairs")
+            .striped(true)
+            .num_columns(7)
+            .show(ui, |ui| {
+                let sort = &mut app.ui_state.pair_sort;
+                if ui
+                    .selectable_label(*sort == PairSort::Target, "Target")
+                    .clicked()
+                {
+                    *sort = PairSort::Target;
+                }
+                if ui
+                    .selectable_label(*sort == PairSort::Source, "Source")
+                    .clicked()
+                {
+                    *sort = PairSort::Source;
+                }
+                if ui
+                    .selectable_label(*sort == PairSort::ScoreDescending, "Score")
+                    .clicked()
+                {
+                    *sort = PairSort::ScoreDescending;
+                }
+                ui.strong("Sign");
+                ui.strong("Gain");
+                ui.strong("Kind");
+                ui.label("");
+                ui.end_row();
+                for m in rows {
+                    let (t, s) = (name_t(m), name_s(m));
+                    let t_label = ui.label(&t);
+                    ui.label(&s);
+                    ui.label(format!("{:.2}", m.score));
+                    let sign_text = if m.sign > 0.0 { "+1" } else { "-1" };
+                    let flip = ManualPair {
+                        target: t.clone(),
+                        source: s.clone(),
+                        sign: Some(-m.sign),
+                        gain: Some(m.gain),
+                    };
+                    if ui
+                        .button(sign_text)
+                        .on_hover_text(format!("Flip the sign of {t}"))
+                        .clicked()
+                    {
+                        out.push(Command::edit("flip sign", move |d| {
+                            set_pair(&mut d.pairs, flip)
+                        }));
+                    }
+                    let mut gain = m.gain;
+                    if ui
+                        .add(egui::DragValue::new(&mut gain).range(0.0..=3.0).speed(0.01))
+                        .labelled_by(t_label.id)
+                        .changed()
+                    {
+                        let pair = ManualPair {
+                            target: t.clone(),
+                            source: s.clone(),
+                            sign: Some(m.sign),
+                            gain: Some(gain),
+                        };
+                        out.push(Command::edit(&format!("gain {t}"), move |d| {
+                            set_pair(&mut d.pairs, pair)
+                        }));
+                    }
+                    ui.label(if m.manual { "manual" } else { "auto" });
+                    if ui
+                        .button("Delete")
+                        .on_hover_text(format!("Delete the pair of {t}"))
+                        .clicked()
+                    {
+                        out.push(Command::edit("delete pair", move |d| {
+                            d.pairs.retain(|p| p.target != t);
+                            let ex = &mut d.settings.correspondence.excluded_targets;
+                            if !ex.contains(&t) {
+                                ex.push(t);
+                            }
+                        }));
+                    }
+                    ui.end_row();
+                }
+            });
+    });
+}

@@ -1,0 +1,166 @@
+//! The menu bar: files, session, export, undo, view options and the demo cases.
+
+use crate::app::{App, Command};
+use eframe::egui::{self, Ui};
+
+const CLIP_FILTER: &[&str] = &["bvh", "glb", "gltf", "fbx"];
+
+fn pick_files() -> Option<Vec<std::path::PathBuf>> {
+    rfd::FileDialog::new()
+        .add_filter("Motion clips", CLIP_FILTER)
+        .pick_files()
+}
+
+fn json_dialog(title: &str) -> rfd::FileDialog {
+    rfd::FileDialog::new()
+        .set_title(title)
+        .add_filter("JSON", &["json"])
+}
+
+pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+    egui::MenuBar::new().ui(ui, |ui| {
+        ui.menu_button("File", |ui| {
+            if ui.button("Open clips…").clicked() {
+                if let Some(paths) = pick_files() {
+                    out.push(Command::LoadFiles { slot: None, paths });
+                }
+            }
+            ui.separator();
+            if ui.button("Open session…").clicked() {
+                if let Some(p) = json_dialog("Open session").pick_file() {
+                    out.push(Command::OpenSession(p));
+                }
+            }
+            if ui.button("Save session…").clicked() {
+                if let Some(p) = json_dialog("Save session")
+                    .set_file_name("motion.session.json")
+                    .save_file()
+                {
+                    out.push(Command::SaveSession(p));
+                }
+            }
+            ui.separator();
+            let can_export = app.result_clip.is_some();
+            if ui
+                .add_enabled(can_export, egui::Button::new("Export B'…"))
+                .clicked()
+            {
+                if let Some(p) = rfd::FileDialog::new()
+                    .set_title("Export B'")
+                    .add_filter("glTF binary", &["glb"])
+                    .add_filter("glTF", &["gltf"])
+                    .add_filter("BVH", &["bvh"])
+                    .set_file_name("result.glb")
+                    .save_file()
+                {
+                    out.push(Command::Export(p));
+                }
+            }
+            export_options(ui, app);
+            ui.separator();
+            if ui.button("Load pairs…").clicked() {
+                if let Some(p) = json_dialog("Load pairs").pick_file() {
+                    out.push(Command::LoadPairs(p));
+                }
+            }
+            if ui.button("Save pairs…").clicked() {
+                if let Some(p) = json_dialog("Save pairs")
+                    .set_file_name("pairs.json")
+                    .save_file()
+                {
+                    out.push(Command::SavePairs(p));
+                }
+            }
+            if ui.button("Load constraints…").clicked() {
+                if let Some(p) = json_dialog("Load constraints").pick_file() {
+                    out.push(Command::LoadConstraints(p));
+                }
+            }
+            if ui.button("Save constraints…").clicked() {
+                if let Some(p) = json_dialog("Save constraints")
+                    .set_file_name("constraints.json")
+                    .save_file()
+                {
+                    out.push(Command::SaveConstraints(p));
+                }
+            }
+        });
+        ui.menu_button("Edit", |ui| {
+            if ui
+                .add_enabled(
+                    app.history.can_undo(),
+                    egui::Button::new("Undo").shortcut_text("Ctrl+Z"),
+                )
+                .clicked()
+            {
+                out.push(Command::Undo);
+            }
+            if ui
+                .add_enabled(
+                    app.history.can_redo(),
+                    egui::Button::new("Redo").shortcut_text("Ctrl+Shift+Z"),
+                )
+                .clicked()
+            {
+                out.push(Command::Redo);
+            }
+        });
+        ui.menu_button("View", |ui| {
+            let v = &mut app.session.view;
+            ui.checkbox(&mut v.show_examples, "Show examples A and B");
+            ui.checkbox(&mut v.show_markers, "Show markers");
+            ui.checkbox(&mut v.show_pair_lines, "Show pair lines");
+            ui.checkbox(&mut v.follow, "Walk in place");
+            if ui.button("Frame all (F)").clicked() {
+                app.ui_state.frame_all_requested = true;
+            }
+        });
+        ui.menu_button("Help", |ui| {
+            ui.menu_button("Examples", |ui| {
+                for case in motion_engine::demo::CASES {
+                    if ui.button(case).clicked() {
+                        out.push(Command::LoadDemo(case.to_owned()));
+                    }
+                }
+            });
+            ui.label("Drop BVH / glTF files on a slot to load them.");
+        });
+        ui.separator();
+        // The demo cases, one click away.
+        for case in motion_engine::demo::CASES {
+            if ui
+                .small_button(case)
+                .on_hover_text("Open this demo case")
+                .clicked()
+            {
+                out.push(Command::LoadDemo(case.to_owned()));
+            }
+        }
+    });
+}
+
+/// Export onto B's file (a glTF B only): the switch, the new animation's name, whether
+/// B's own animations stay, and the animations the file will hold.
+fn export_options(ui: &mut egui::Ui, app: &mut App) {
+    let b_is_gltf = app.slots[crate::app::session::Slot::Target.index()]
+        .as_ref()
+        .is_some_and(|b| match &b.source.origin {
+            crate::app::session::ClipOrigin::File { path } => motion_engine::export::is_gltf(path),
+            _ => false,
+        });
+    ui.add_enabled_ui(b_is_gltf, |ui| {
+        let s = &mut app.export_settings;
+        ui.checkbox(&mut s.onto_b, "onto B's file (.glb/.gltf)")
+            .on_hover_text("B's own file with B' added as one more animation: its meshes, materials, textures and animations kept");
+        if s.onto_b {
+            ui.horizontal(|ui| {
+                ui.label("Animation name");
+                ui.add(egui::TextEdit::singleline(&mut s.animation_name).hint_text("default").desired_width(120.0));
+            });
+            ui.checkbox(&mut s.keep_other_animations, "keep B's animations");
+        }
+    });
+    if let Some(names) = app.export_animation_names() {
+        ui.label(format!("The file will hold: {}", names.join(", ")));
+    }
+}

@@ -1,0 +1,287 @@
+//! The solver panel: components L, correspondence mode, weights, orthogonality, foot
+//! planting; Run / Stop / Reset; the objective per iteration while it streams.
+
+use crate::app::{App, Command};
+use eframe::egui::{self, Ui};
+use egui_plot::{Line, Plot, PlotPoints};
+use motion_engine::correspondence::CorrespondenceMode;
+use motion_engine::locomotion::gait::Measure;
+use motion_engine::locomotion::retime::Retiming;
+use motion_engine::report::LocomotionReport;
+
+fn weight_ui(
+    ui: &mut Ui,
+    label: &str,
+    value: f64,
+    out: &mut Vec<Command>,
+    set: fn(&mut motion_engine::pipeline::PipelineSettings, f64),
+) {
+    let name = ui.label(label);
+    let mut v = value;
+    let speed = value.abs().max(0.01) * 0.01;
+    if ui
+        .add(egui::DragValue::new(&mut v).range(0.0..=1e6).speed(speed))
+        .labelled_by(name.id)
+        .changed()
+    {
+        let label = label.to_owned();
+        out.push(Command::edit(&label, move |d| set(&mut d.settings, v)));
+    }
+    ui.end_row();
+}
+
+pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
+    ui.heading("Solver");
+    let s = &app.session.document.settings;
+    egui::Grid::new("solver settings")
+        .num_columns(2)
+        .show(ui, |ui| {
+            let l_label = ui.label("Components L");
+            ui.horizontal(|ui| {
+                let mut auto = s.components.is_none();
+                let shown = app.prepared.as_ref().map_or(4, |p| p.problem.components());
+                if ui.checkbox(&mut auto, "auto").changed() {
+                    let v = (!auto).then_some(shown);
+                    out.push(Command::edit("components", move |d| {
+                        d.settings.components = v
+                    }));
+                }
+                let mut l = s.components.unwrap_or(shown);
+                if ui
+                    .add_enabled(!auto, egui::DragValue::new(&mut l).range(1..=40))
+                    .labelled_by(l_label.id)
+                    .changed()
+                {
+                    out.push(Command::edit("components", move |d| {
+                        d.settings.components = Some(l)
+                    }));
+                }
+            });
+            ui.end_row();
+            let mode_label = ui.label("Matching mode");
+            let mode = s.correspondence.mode;
+            egui::ComboBox::new("mode", "")
+                .selected_text(mode.name())
+                .show_ui(ui, |ui| {
+                    for m in [
+                        CorrespondenceMode::Structural,
+                        CorrespondenceMode::Aligned,
+                        CorrespondenceMode::Paper,
+                    ] {
+                        if ui.selectable_label(m == mode, m.name()).clicked() && m != mode {
+                            out.push(Command::edit("mode", move |d| {
+                                d.settings.correspondence.mode = m
+                            }));
+                        }
+                    }
+                })
+                .response
+                .labelled_by(mode_label.id);
+            ui.end_row();
+            weight_ui(ui, "w pose", s.transfer.w_pose, out, |s, v| {
+                s.transfer.w_pose = v
+            });
+            weight_ui(ui, "w mean", s.transfer.w_mean, out, |s, v| {
+                s.transfer.w_mean = v
+            });
+            weight_ui(ui, "w reg", s.transfer.w_reg, out, |s, v| {
+                s.transfer.w_reg = v
+            });
+            weight_ui(ui, "w mean shift", s.transfer.w_mean_shift, out, |s, v| {
+                s.transfer.w_mean_shift = v
+            });
+            let it_label = ui.label("Max iterations");
+            let mut it = s.transfer.max_iterations;
+            if ui
+                .add(egui::DragValue::new(&mut it).range(1..=5000))
+                .labelled_by(it_label.id)
+                .changed()
+            {
+                out.push(Command::edit("max iterations", move |d| {
+                    d.settings.transfer.max_iterations = it
+                }));
+            }
+            ui.end_row();
+        });
+    let mut orthogonal = s.transfer.orthogonal;
+    if ui
+        .checkbox(&mut orthogonal, "Orthogonal coordinations")
+        .changed()
+    {
+        out.push(Command::edit("orthogonal", move |d| {
+            d.settings.transfer.orthogonal = orthogonal
+        }));
+    }
+    let mut planting = s.foot_planting;
+    if ui.checkbox(&mut planting, "Foot planting").changed() {
+        out.push(Command::edit("foot planting", move |d| {
+            d.settings.foot_planting = planting
+        }));
+    }
+    ui.horizontal(|ui| {
+        let timing_label = ui.label("Timing");
+        let retiming = s.retiming;
+        egui::ComboBox::new("retiming", "")
+            .selected_text(retiming_label(retiming))
+            .show_ui(ui, |ui| {
+                for r in Retiming::ALL {
+                    if ui
+                        .selectable_label(r == retiming, retiming_label(r))
+                        .clicked()
+                        && r != retiming
+                    {
+                        out.push(Command::edit("timing", move |d| d.settings.retiming = r));
+                    }
+                }
+            })
+            .response
+            .labelled_by(timing_label.id);
+    });
+    ui.horizontal(|ui| {
+        let solving = app.is_solving();
+        if ui.add_enabled(!solving, egui::Button::new("Run")).clicked() {
+            out.push(Command::Solve);
+        }
+        if ui.add_enabled(solving, egui::Button::new("Stop")).clicked() {
+            out.push(Command::Stop);
+        }
+        if ui
+            .add_enabled(!solving, egui::Button::new("Reset"))
+            .clicked()
+        {
+            out.push(Command::Reset);
+        }
+    });
+    if app.solution_stale && !app.is_solving() {
+        ui.colored_label(ui.visuals().warn_fg_color, "Edited since the last solve.");
+        if ui.button("Re-solve from the last solution").clicked() {
+            out.push(Command::Solve);
+        }
+    }
+    if let Some(e) = &app.solve_error {
+        ui.colored_label(ui.visuals().error_fg_color, e);
+    } else if let Some(e) = &app.analysis_error {
+        ui.colored_label(ui.visuals().error_fg_color, e);
+    }
+    if let Some(p) = &app.prepared {
+        ui.small(format!(
+            "{} DOFs × (L = {} + 1) unknowns: {} · {} tracked markers · {} constraints",
+            p.problem.dofs(),
+            p.problem.components(),
+            p.problem.unknowns(),
+            p.problem.tracked.len(),
+            p.problem.constraints.len()
+        ));
+    }
+    if let Some(r) = &app.last_solve {
+        ui.small(format!(
+            "Last solve: {} iterations in {:.2} s{}, E {:.4} -> {:.4}, {}",
+            r.iterations,
+            r.solve_secs,
+            if r.warm_started { " (warm start)" } else { "" },
+            r.initial_objective,
+            r.final_objective,
+            r.stop_reason
+        ));
+    }
+    if let Some(r) = &app.last_solve {
+        locomotion_ui(ui, &r.locomotion);
+    }
+    objective_plot_ui(ui, &app.objective_history);
+}
+
+/// Feet sliding slower than this (h/s, 4 cm/s on a 40 cm dog) do not show.
+const VISIBLE_SKATE_H_PER_SEC: f64 = 0.1;
+
+fn retiming_label(r: Retiming) -> &'static str {
+    match r {
+        Retiming::FrameByFrame => "A''s timing (paper)",
+        Retiming::KeepDuration => "B's cadence, A''s duration",
+        Retiming::KeepSteps => "B's cadence, A''s strides",
+    }
+}
+
+/// Speed, cadence and foot skate of B' beside what the analogy asks and what B does,
+/// with a warning colour where they are off.
+fn locomotion_ui(ui: &mut Ui, l: &LocomotionReport) {
+    let number = |m: &Measure| m.value.map_or("n/a".to_string(), |v| format!("{v:.2}"));
+    let off = |m: &Measure, target: &Measure| match (m.value, target.value) {
+        (Some(a), Some(b)) if b.abs() > 1e-9 => (a / b - 1.0).abs() > 0.1,
+        _ => false,
+    };
+    let line = |ui: &mut Ui, warn: bool, text: String| {
+        if warn {
+            ui.colored_label(ui.visuals().warn_fg_color, format!("Off: {text}"));
+        } else {
+            ui.small(text);
+        }
+    };
+    ui.label("Locomotion of B'");
+    line(
+        ui,
+        off(&l.speed_ratio, &l.speed_ratio_target),
+        format!(
+            "Speed {} h/s{}: {}× B's, the analogy asks {}×",
+            number(&l.result.speed_h_per_sec),
+            if l.in_place { " (in place)" } else { "" },
+            number(&l.speed_ratio),
+            number(&l.speed_ratio_target)
+        ),
+    );
+    line(
+        ui,
+        off(&l.cadence_ratio, &l.cadence_ratio_target),
+        format!(
+            "Cadence {} strides/s (stride {} s): {}× B's, the analogy asks {}×",
+            number(&l.result.cadence_hz),
+            number(&l.result.period_secs),
+            number(&l.cadence_ratio),
+            number(&l.cadence_ratio_target)
+        ),
+    );
+    let own = l.target.as_ref().map(|b| &b.foot_skate_h_per_sec);
+    // Off when above B's own by a fifth and above what shows at all (a synthetic B's
+    // own skate can be nil).
+    let skate_off = match (
+        l.result.foot_skate_h_per_sec.value,
+        own.and_then(|o| o.value),
+    ) {
+        (Some(s), Some(o)) => s > (1.2 * o).max(VISIBLE_SKATE_H_PER_SEC),
+        _ => false,
+    };
+    line(
+        ui,
+        skate_off,
+        format!(
+            "Foot skate {} h/s over {} feet (B's own {}){}",
+            number(&l.result.foot_skate_h_per_sec),
+            l.result.feet.len(),
+            own.map_or("n/a".into(), number),
+            l.result
+                .foot_skate_h_per_sec
+                .reason
+                .as_ref()
+                .map_or(String::new(), |r| format!(": {r}"))
+        ),
+    );
+    for note in &l.notes {
+        ui.small(note.as_str());
+    }
+}
+
+fn objective_plot_ui(ui: &mut Ui, history: &[f64]) {
+    ui.label("Objective per iteration (log10 E)");
+    let points: PlotPoints = history
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| **e > 0.0 && e.is_finite())
+        .map(|(i, e)| [i as f64, e.log10()])
+        .collect();
+    Plot::new("objective")
+        .height(140.0)
+        .allow_scroll(false)
+        .allow_zoom(false)
+        .allow_drag(false)
+        .x_axis_label("iteration")
+        .show(ui, |plot| plot.line(Line::new("E", points)));
+}

@@ -1,0 +1,358 @@
+//! Work off the UI thread. `SolveWorker` is the solver thread: a named thread owning a
+//! copy of the request, which prepares the problem (analysis and correspondence),
+//! then optionally solves it and streams every iterate. Lifecycle events go through a
+//! bounded channel; iterates go through a one-slot mailbox in which the newest wins, so
+//! a slow UI never holds the solver back. A cancel flag, also set in `Drop`, stops it
+//! within one iteration. `Task` runs one short job (an import, an export) on a named
+//! thread. The core knows nothing of threads: its solver reports through a callback.
+
+use crate::analysis::EigenView;
+use motion_engine::clip::Clip;
+use motion_engine::pipeline::{self, Prepared, TransferRequest};
+use motion_engine::transfer::{self, Coordinations, ObjectiveTerms, StopReason};
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, TryRecvError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Wakes the UI (egui's `request_repaint`) from a worker.
+pub type Wake = Arc<dyn Fn() + Send + Sync>;
+
+pub struct SolveJob {
+    pub request: TransferRequest,
+    /// Solve after preparing (otherwise only the analysis and correspondence).
+    pub solve: bool,
+    /// Start from this solution when its shape fits the new problem.
+    pub warm_start: Option<Coordinations>,
+}
+
+/// The newest iterate, with the whole objective history so far.
+#[derive(Clone)]
+pub struct Progress {
+    pub iteration: usize,
+    pub terms: ObjectiveTerms,
+    pub history: Vec<f64>,
+    pub solution: Coordinations,
+    /// Q_B' synthesised from this iterate.
+    pub clip: Arc<Clip>,
+}
+
+pub struct Finished {
+    pub solution: Coordinations,
+    pub clip: Arc<Clip>,
+    pub history: Vec<f64>,
+    pub iterations: usize,
+    pub stop_reason: StopReason,
+    pub converged: bool,
+    pub initial_objective: f64,
+    pub final_objective: f64,
+    pub warm_started: bool,
+    pub solve_secs: f64,
+    /// How B' steps and travels against the analogy, measured off the UI thread.
+    pub locomotion: motion_engine::report::LocomotionReport,
+}
+
+pub enum SolveEvent {
+    /// The prepared problem and what the eigenmotion panel shows of it (computed here,
+    /// off the UI thread).
+    Prepared(Arc<Prepared>, Box<EigenView>),
+    Finished(Box<Finished>),
+    Failed(String),
+}
+
+pub struct SolveWorker {
+    cancel: Arc<AtomicBool>,
+    events: Receiver<SolveEvent>,
+    latest: Arc<Mutex<Option<Progress>>>,
+    handle: Option<JoinHandle<()>>,
+    pub solving: bool,
+}
+
+/// Iterates are synthesised into a clip for the viewport at most this often; the
+/// objective history still gets every iterate.
+const CLIP_INTERVAL: Duration = Duration::from_millis(100);
+
+/// The newest iterate waiting for the preview thread, and whether the solve is over.
+#[derive(Default)]
+struct PreviewQueue {
+    state: Mutex<(Option<Pending>, bool)>,
+    ready: std::sync::Condvar,
+}
+
+struct Pending {
+    iteration: usize,
+    terms: ObjectiveTerms,
+    history: Vec<f64>,
+    solution: Coordinations,
+}
+
+impl PreviewQueue {
+    fn post(&self, p: Option<Pending>, done: bool) {
+        if let Ok(mut s) = self.state.lock() {
+            if p.is_some() {
+                s.0 = p;
+            }
+            s.1 |= done;
+        }
+        self.ready.notify_one();
+    }
+
+    /// The newest pending iterate, or `None` once the solve is over and nothing waits.
+    fn take(&self) -> Option<Pending> {
+        let mut s = self.state.lock().ok()?;
+        loop {
+            if let Some(p) = s.0.take() {
+                return Some(p);
+            }
+            if s.1 {
+                return None;
+            }
+            s = self.ready.wait(s).ok()?;
+        }
+    }
+}
+
+/// Synthesises streamed iterates for the viewport on a thread of its own, so that the
+/// solver never waits for it (a synthesis with planted feet costs more than an
+/// iteration). Previews show v + F n on B''s path; the feet are planted in the final
+/// clip.
+fn spawn_preview(
+    prepared: Arc<Prepared>,
+    queue: Arc<PreviewQueue>,
+    latest: Arc<Mutex<Option<Progress>>>,
+    wake: Wake,
+) -> JoinHandle<()> {
+    std::thread::Builder::new()
+        .name("preview".into())
+        .spawn(move || {
+            while let Some(p) = queue.take() {
+                let clip = Arc::new(pipeline::synthesize_with(&prepared, &p.solution, false));
+                if let Ok(mut slot) = latest.lock() {
+                    *slot = Some(Progress {
+                        iteration: p.iteration,
+                        terms: p.terms,
+                        history: p.history,
+                        solution: p.solution,
+                        clip,
+                    });
+                }
+                wake();
+            }
+        })
+        .expect("the OS can start a thread")
+}
+
+impl SolveWorker {
+    pub fn spawn(job: SolveJob, wake: Wake) -> SolveWorker {
+        let cancel = Arc::new(AtomicBool::new(false));
+        let latest = Arc::new(Mutex::new(None));
+        // Three events at most per job: prepared, then finished or failed.
+        let (tx, events) = sync_channel(4);
+        let solving = job.solve;
+        let handle = {
+            let (cancel, latest) = (cancel.clone(), latest.clone());
+            std::thread::Builder::new()
+                .name("solver".into())
+                .spawn(move || {
+                    let outcome = run(job, &cancel, &latest, &tx, &wake);
+                    if let Err(message) = outcome {
+                        let _ = tx.send(SolveEvent::Failed(message));
+                    }
+                    wake();
+                })
+                .expect("the OS can start a thread")
+        };
+        SolveWorker {
+            cancel,
+            events,
+            latest,
+            handle: Some(handle),
+            solving,
+        }
+    }
+
+    pub fn cancel(&self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+
+    pub fn is_cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+
+    /// Events since the last poll, and the newest iterate if there is a new one.
+    pub fn poll(&mut self) -> (Vec<SolveEvent>, Option<Progress>) {
+        let progress = self.latest.lock().map(|mut l| l.take()).unwrap_or(None);
+        let mut events = Vec::new();
+        loop {
+            match self.events.try_recv() {
+                Ok(e) => events.push(e),
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => {
+                    if let Some(h) = self.handle.take() {
+                        if let Err(panic) = h.join() {
+                            let why = panic
+                                .downcast_ref::<String>()
+                                .map(String::as_str)
+                                .or_else(|| panic.downcast_ref::<&str>().copied())
+                                .unwrap_or("unknown cause");
+                            events.push(SolveEvent::Failed(format!(
+                                "the solver stopped unexpectedly ({why}); the session is intact: \
+                                 reset and solve again"
+                            )));
+                        }
+                    }
+                    break;
+                }
+            }
+        }
+        (events, progress)
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.handle.is_none()
+    }
+
+    /// Waits for the thread to end (tests and headless runs).
+    pub fn join(&mut self) {
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl Drop for SolveWorker {
+    fn drop(&mut self) {
+        self.cancel();
+    }
+}
+
+fn run(
+    job: SolveJob,
+    cancel: &AtomicBool,
+    latest: &Arc<Mutex<Option<Progress>>>,
+    tx: &std::sync::mpsc::SyncSender<SolveEvent>,
+    wake: &Wake,
+) -> Result<(), String> {
+    let prepared = Arc::new(pipeline::prepare(&job.request).map_err(|e| e.to_string())?);
+    let eigen = EigenView::new(&prepared, &job.request.settings.correspondence);
+    let _ = tx.send(SolveEvent::Prepared(prepared.clone(), Box::new(eigen)));
+    wake();
+    if !job.solve || cancel.load(Ordering::Relaxed) {
+        return Ok(());
+    }
+    let problem = &prepared.problem;
+    let fits = |x: &Coordinations| {
+        x.mean_pose.len() == problem.dofs()
+            && x.coordinations.shape() == (problem.dofs(), problem.components())
+    };
+    let warm = job.warm_start.filter(fits);
+    let warm_started = warm.is_some();
+    let start = warm.unwrap_or_else(|| transfer::initial_guess(problem));
+    let started = Instant::now();
+    let mut history = Vec::new();
+    let mut last_clip = None::<Instant>;
+    let queue = Arc::new(PreviewQueue::default());
+    let preview = spawn_preview(
+        prepared.clone(),
+        queue.clone(),
+        latest.clone(),
+        wake.clone(),
+    );
+    let result = transfer::solve_from(problem, start, |it| {
+        history.push(it.terms.total);
+        if cancel.load(Ordering::Relaxed) {
+            return ControlFlow::Break(());
+        }
+        if last_clip.is_none_or(|t| t.elapsed() >= CLIP_INTERVAL) {
+            last_clip = Some(Instant::now());
+            queue.post(
+                Some(Pending {
+                    iteration: it.iteration,
+                    terms: it.terms,
+                    history: history.clone(),
+                    solution: it.solution.clone(),
+                }),
+                false,
+            );
+        }
+        ControlFlow::Continue(())
+    });
+    queue.post(None, true);
+    let _ = preview.join();
+    let final_objective = result.terms.total;
+    if !final_objective.is_finite() {
+        return Err(
+            "the solve diverged (the objective is not finite): lower the weights \
+                    or reset and solve again"
+                .into(),
+        );
+    }
+    let clip = Arc::new(pipeline::synthesize(&prepared, &result.solution));
+    let gait = motion_engine::report::result_gait(&prepared, &clip);
+    let locomotion = motion_engine::report::locomotion_report(&prepared, &gait, &clip);
+    let finished = Finished {
+        locomotion,
+        clip,
+        history: result.history.clone(),
+        iterations: result.iterations,
+        stop_reason: result.stop_reason,
+        converged: result.converged,
+        initial_objective: result.initial_terms.total,
+        final_objective,
+        warm_started,
+        solve_secs: started.elapsed().as_secs_f64(),
+        solution: result.solution,
+    };
+    let _ = tx.send(SolveEvent::Finished(Box::new(finished)));
+    Ok(())
+}
+
+/// One short job on a named thread; its result is polled by the UI.
+pub struct Task<T> {
+    pub label: String,
+    rx: Receiver<T>,
+    pub started: Instant,
+}
+
+impl<T: Send + 'static> Task<T> {
+    pub fn spawn(
+        thread_name: &str,
+        label: String,
+        wake: Wake,
+        job: impl FnOnce() -> T + Send + 'static,
+    ) -> Task<T> {
+        let (tx, rx) = sync_channel(1);
+        std::thread::Builder::new()
+            .name(thread_name.into())
+            .spawn(move || {
+                let _ = tx.send(job());
+                wake();
+            })
+            .expect("the OS can start a thread");
+        Task {
+            label,
+            rx,
+            started: Instant::now(),
+        }
+    }
+
+    /// The result once the job is done. A job that panicked reports `Err`.
+    pub fn poll(&self) -> Option<Result<T, String>> {
+        match self.rx.try_recv() {
+            Ok(v) => Some(Ok(v)),
+            Err(TryRecvError::Empty) => None,
+            Err(TryRecvError::Disconnected) => {
+                Some(Err(format!("{} stopped unexpectedly", self.label)))
+            }
+        }
+    }
+
+    /// Blocks until the job is done (tests and headless runs).
+    pub fn wait(&self) -> Result<T, String> {
+        self.rx
+            .recv()
+            .map_err(|_| format!("{} stopped unexpectedly", self.label))
+    }
+}

@@ -1,0 +1,266 @@
+//! Importers: BVH, glTF 2.0 (.gltf + .bin, .glb) and FBX into `Clip`s. Every failure is an
+//! `ImportError` naming the file, the line or JSON path, and what was expected; no input
+//! panics, and no input makes us allocate more than a small multiple of its size.
+
+pub mod bvh;
+pub mod fbx;
+pub mod gltf;
+
+use crate::clip::Clip;
+use std::path::Path;
+
+/// Files larger than this are refused before reading.
+pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
+/// Skeletons with more joints than this are refused.
+pub const MAX_JOINTS: usize = 4096;
+/// Hierarchies nested deeper than this are refused.
+pub const MAX_DEPTH: usize = 256;
+/// Clips with more frames than this are refused.
+pub const MAX_FRAMES: usize = 1_000_000;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error("{file}: cannot read the file: {message}")]
+    Io { file: String, message: String },
+    #[error("{file}, line {line}: {message}")]
+    Bvh {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{file}, {path}: {message}")]
+    Gltf {
+        file: String,
+        path: String,
+        message: String,
+    },
+    #[error("{file}: {message}")]
+    Fbx { file: String, message: String },
+    #[error("{file}: unknown file type; expected a .bvh, .gltf, .glb or .fbx file")]
+    UnknownFormat { file: String },
+    #[error("{file}: {message}")]
+    Range { file: String, message: String },
+}
+
+/// What the user can override about a file.
+#[derive(Clone, Debug, Default)]
+pub struct ImportOptions {
+    /// The glTF animation to take, by name (or by index as a number); the first when
+    /// absent.
+    pub animation: Option<String>,
+    /// Metres per file unit, overriding the format's default (BVH: centimetres).
+    pub metres_per_unit: Option<f64>,
+    /// Keep only this part of the clip, (start, end) in seconds; it must keep at least
+    /// two frames.
+    pub range_secs: Option<(f64, f64)>,
+    /// The file is Z-up: turn it to the engine's Y-up (`Clip::z_up_to_y_up`).
+    pub z_up: bool,
+}
+
+pub fn file_label(path: &Path) -> String {
+    path.display().to_string()
+}
+
+/// Reads a whole file, refusing sizes beyond `MAX_FILE_BYTES`.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
+    let file = file_label(path);
+    let meta = std::fs::metadata(path).map_err(|e| ImportError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    if !meta.is_file() {
+        return Err(ImportError::Io {
+            file,
+            message: "not a regular file (a device, pipe or folder cannot be imported)".into(),
+        });
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(ImportError::Io {
+            file,
+            message: format!(
+                "{} bytes is larger than the {MAX_FILE_BYTES}-byte limit",
+                meta.len()
+            ),
+        });
+    }
+    // Read at most the limit, whatever the size the file system reported.
+    use std::io::Read as _;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| ImportError::Io {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(ImportError::Io {
+            file,
+            message: format!("larger than the {MAX_FILE_BYTES}-byte limit"),
+        });
+    }
+    Ok(bytes)
+}
+
+/// Metres per unit assumed for a BVH whose body is implausible in centimetres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnitsGuess {
+    pub metres_per_unit: f64,
+    /// What was assumed and why, for the user.
+    pub reason: String,
+}
+
+/// CMU's BVH release measures in its own unit (SOURCES.md: 0.056444 m).
+pub const CMU_METRES_PER_UNIT: f64 = 0.056444;
+
+/// A BVH is read in centimetres unless its body says otherwise: an upright body (in its
+/// first frame at least 1.5 times as tall as it is wide or long, as a person stands)
+/// shorter than 80 cm in centimetres is a person in CMU units when it is 15
+/// to 50 units tall, in metres when it is 0.5 to 2.5 units tall. `None` when
+/// centimetres are plausible (any animal, any person of plausible height).
+pub fn units_guess(clip: &Clip) -> Option<UnitsGuess> {
+    let pose = clip.poses.first()?;
+    let world = clip.skeleton.world_transforms(pose);
+    let heights: Vec<f64> = world.iter().map(|w| w.position.y).collect();
+    let low = heights.iter().copied().fold(f64::INFINITY, f64::min);
+    let top = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max) - low;
+    let span = |f: fn(&glam::DVec3) -> f64| {
+        let v: Vec<f64> = world.iter().map(|w| f(&w.position)).collect();
+        v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - v.iter().copied().fold(f64::INFINITY, f64::min)
+    };
+    let wide = span(|p| p.x).max(span(|p| p.z));
+    let upright = top > 1e-9 && top >= 1.5 * wide;
+    if !upright || !(top.is_finite()) || top * 0.01 >= 0.8 {
+        return None;
+    }
+    let (metres_per_unit, unit) = if (15.0..=50.0).contains(&top) {
+        (CMU_METRES_PER_UNIT, "CMU units (0.0564 m)")
+    } else if (0.5..=2.5).contains(&top) {
+        (1.0, "metres")
+    } else {
+        return None;
+    };
+    Some(UnitsGuess {
+        metres_per_unit,
+        reason: format!(
+            "an upright body {top:.1} units tall would be {:.0} cm in centimetres; read as {unit}: {:.2} m (override with the units setting)",
+            top,
+            top * metres_per_unit
+        ),
+    })
+}
+
+/// What unit a loaded clip's file was read in, and why (`given`: the user's override).
+pub fn describe_units(path: &Path, clip: &Clip, given: Option<f64>) -> String {
+    let mpu = clip.skeleton.metres_per_unit;
+    if given.is_some() {
+        return format!("{mpu} m per unit, as given");
+    }
+    let bvh = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
+    match units_guess(clip) {
+        Some(g) if bvh && g.metres_per_unit == mpu => g.reason,
+        _ if bvh => "centimetres (the BVH default)".into(),
+        _ if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("fbx")) =>
+        {
+            format!("{mpu} m per unit (FBX: converted to metres from its UnitScaleFactor)")
+        }
+        _ => format!("{mpu} m per unit (glTF: metres)"),
+    }
+}
+
+/// Loads a clip from a BVH, glTF or GLB file, chosen by extension.
+pub fn load_clip(path: &Path, options: &ImportOptions) -> Result<Clip, ImportError> {
+    load_clip_with_animations(path, options).map(|(clip, _)| clip)
+}
+
+/// `load_clip`, and the file's animation names (glTF; none for BVH), from one read.
+pub fn load_clip_with_animations(
+    path: &Path,
+    options: &ImportOptions,
+) -> Result<(Clip, Vec<String>), ImportError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    let (mut clip, animations) = match ext.as_str() {
+        "bvh" => {
+            let bytes = read_bytes(path)?;
+            let mut clip = bvh::parse(&bytes, &file_label(path))?;
+            if let Some(guess) = units_guess(&clip) {
+                clip.skeleton.metres_per_unit = guess.metres_per_unit;
+            }
+            (clip, Vec::new())
+        }
+        "gltf" | "glb" => gltf::load_with_animations(path, options.animation.as_deref())?,
+        "fbx" => fbx::load_with_animations(path, options.animation.as_deref())?,
+        _ => {
+            return Err(ImportError::UnknownFormat {
+                file: file_label(path),
+            })
+        }
+    };
+    if let Some(m) = options.metres_per_unit {
+        clip.skeleton.metres_per_unit = m;
+    }
+    if options.z_up {
+        clip = clip.z_up_to_y_up();
+    }
+    if let Some((start, end)) = options.range_secs {
+        let kept = clip.trimmed_secs(start, end);
+        if kept.frame_count() < 2 {
+            return Err(ImportError::Range {
+                file: file_label(path),
+                message: format!(
+                    "the range {start}:{end} keeps {} frame(s) of a {:.2} s clip",
+                    kept.frame_count(),
+                    clip.duration_secs()
+                ),
+            });
+        }
+        clip = kept;
+    }
+    Ok((clip, animations))
+}
+
+#[cfg(test)]
+mod units_tests {
+    use super::*;
+
+    fn chain(offsets: &[[f64; 3]]) -> Clip {
+        let mut text = String::from("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n");
+        for (i, o) in offsets.iter().enumerate() {
+            text += &format!(
+                " JOINT J{i}\n {{\n OFFSET {} {} {}\n CHANNELS 3 Zrotation Xrotation Yrotation\n",
+                o[0], o[1], o[2]
+            );
+        }
+        text += " End Site\n {\n OFFSET 0 1 0\n }\n";
+        for _ in offsets {
+            text += " }\n";
+        }
+        text += "}\nMOTION\nFrames: 1\nFrame Time: 0.0333333\n";
+        text += &vec!["0"; 6 + 3 * offsets.len()].join(" ");
+        text += "\n";
+        bvh::parse(text.as_bytes(), "chain.bvh").unwrap()
+    }
+
+    #[test]
+    fn a_small_upright_body_is_a_person_in_cmu_units_or_metres() {
+        let person_cmu = chain(&[[0.0, -16.0, 0.0], [0.0, 26.0, 0.0]]);
+        let g = units_guess(&person_cmu).expect("30 units upright is not a 30 cm person");
+        assert_eq!(g.metres_per_unit, CMU_METRES_PER_UNIT);
+        let person_m = chain(&[[0.0, -0.9, 0.0], [0.0, 0.8, 0.0]]);
+        assert_eq!(units_guess(&person_m).map(|g| g.metres_per_unit), Some(1.0));
+        // A 20 cm tall, 40 cm long animal in centimetres stays in centimetres.
+        let animal = chain(&[[0.0, -10.0, 0.0], [0.0, 0.0, 40.0], [0.0, 10.0, 0.0]]);
+        assert_eq!(units_guess(&animal), None);
+        // So does a person of plausible height.
+        let tall = chain(&[[0.0, -90.0, 0.0], [0.0, 80.0, 0.0]]);
+        assert_eq!(units_guess(&tall), None);
+    }
+}

@@ -1,0 +1,45 @@
+//! The motion engine of Motion Analogies (Jain & Liu): everything the app and the
+//! command line do to motion, with no UI, no GPU and no threads of its own. The solver
+//! reports through a callback (the app's worker owns the thread); hot loops split work
+//! with scoped threads. Cargo enforces the boundary: this crate does not depend on
+//! egui, eframe, wgpu, winit or rfd.
+//!
+//! The stages, in the order `pipeline::run` chains them (ALGORITHM.md §1–§7):
+//! [`import`] reads clips, [`character`] finds the body and its DOFs, [`markers`] and
+//! [`pca`] give the eigen analysis, [`correspondence`] matches B's markers to A's,
+//! [`transfer`] solves for B's coordinations and mean pose, [`locomotion`] retimes and
+//! plants the feet, [`report`] measures the result and [`export`] writes it.
+//! [`demo`] holds the built-in demo cases on the project's own assets
+//! ([`demo_assets`] makes those assets).
+//!
+//! ```
+//! use motion_engine::{demo, pipeline};
+//! use std::ops::ControlFlow;
+//!
+//! let mut request = demo::case_request("child-march").unwrap();
+//! request.source_new = request.source_new.trimmed(0, 20);
+//! let outcome = pipeline::run(&request, |_| ControlFlow::Continue(())).unwrap();
+//! assert_eq!(outcome.clip.skeleton.len(), request.target.skeleton.len());
+//! ```
+
+pub mod body_root;
+pub mod character;
+pub mod clip;
+pub mod constraints;
+pub mod controls;
+pub mod correspondence;
+pub mod demo;
+pub mod demo_assets;
+pub mod export;
+pub mod import;
+pub mod limits;
+pub mod locomotion;
+pub mod markers;
+pub mod math;
+pub mod measures;
+pub mod mesh;
+pub mod pca;
+pub mod pipeline;
+pub mod report;
+pub mod skeleton;
+pub mod transfer;

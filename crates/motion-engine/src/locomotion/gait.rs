@@ -1,0 +1,463 @@
+//! What a clip's gait is, measured from its analysis alone (any rig, any take): its
+//! feet, its stride period, how fast it travels or, in place, how fast its stance feet
+//! sweep back, and how well its feet hold. The same rules measure A, A', B and B', so
+//! that B''s numbers can be read against B's own.
+
+use crate::character::ClipAnalysis;
+use crate::markers::{MarkerKind, MarkerSet};
+use crate::measures::CONTACT_HEIGHT_H;
+use crate::skeleton::Skeleton;
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+/// A leaf whose median height is below this many h can be a foot.
+pub const FOOT_HEIGHT_H: f64 = 0.25;
+/// ... if it also comes this close to the ground (5th percentile of its height, h).
+const FOOT_REACH_H: f64 = 0.1;
+/// Leaves whose common ancestor is nearer than this (h, both of them) are one foot
+/// (the toes of one paw, a heel and a toe).
+const SAME_FOOT_H: f64 = 0.35;
+/// Periods are searched between these (seconds).
+const MIN_PERIOD_SECS: f64 = 0.25;
+const MAX_PERIOD_SECS: f64 = 3.0;
+/// A clip whose root moves slower than this (h/s), or than this share of its stance
+/// feet's sweep, walks in place.
+pub const IN_PLACE_SPEED_H_PER_SEC: f64 = 0.05;
+const IN_PLACE_SHARE_OF_SWEEP: f64 = 0.25;
+
+/// A number, or why there is none.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Measure {
+    pub value: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+impl Measure {
+    pub fn of(value: f64) -> Measure {
+        Measure {
+            value: Some(value),
+            reason: None,
+        }
+    }
+
+    pub fn none(reason: impl Into<String>) -> Measure {
+        Measure {
+            value: None,
+            reason: Some(reason.into()),
+        }
+    }
+
+    pub fn from_option(value: Option<f64>, reason: impl FnOnce() -> String) -> Measure {
+        match value {
+            Some(v) if v.is_finite() => Measure::of(v),
+            _ => Measure::none(reason()),
+        }
+    }
+
+    /// `self / other`, or why not.
+    pub fn ratio(&self, other: &Measure, what: &str) -> Measure {
+        match (self.value, other.value) {
+            (Some(a), Some(b)) if b.abs() > 1e-9 => Measure::of(a / b),
+            (Some(_), Some(_)) => Measure::none(format!("{what}: the denominator is zero")),
+            _ => Measure::none(format!(
+                "{what}: {}",
+                self.reason
+                    .clone()
+                    .or_else(|| other.reason.clone())
+                    .unwrap_or_default()
+            )),
+        }
+    }
+}
+
+/// The feet of a character: leaf markers (end sites, or joints without children) that
+/// sit low and reach the ground in `analysis`, one per foot. Decided from the motion
+/// given (B's example, or its rest pose as a one-frame analysis), never from names.
+pub fn find_feet(skeleton: &Skeleton, markers: &MarkerSet, analysis: &DMatrix<f64>) -> Vec<usize> {
+    let k = analysis.ncols();
+    if k == 0 {
+        return Vec::new();
+    }
+    let has_marked_child = |j: usize| {
+        markers.markers.iter().any(|m| {
+            matches!(m.kind, MarkerKind::Joint | MarkerKind::EndSite)
+                && skeleton.joints[m.joint].parent == Some(j)
+        })
+    };
+    let height = |i: usize, q: f64| {
+        let mut y: Vec<f64> = analysis.row(3 * i + 1).iter().copied().collect();
+        percentile(&mut y, q)
+    };
+    let mut leaves: Vec<(usize, f64)> = markers
+        .markers
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| match m.kind {
+            MarkerKind::EndSite => true,
+            MarkerKind::Joint => !has_marked_child(m.joint),
+            MarkerKind::Midpoint { .. } => false,
+        })
+        .map(|(i, _)| (i, height(i, 0.5)))
+        .filter(|&(i, median)| median < FOOT_HEIGHT_H && height(i, 0.05) < FOOT_REACH_H)
+        .collect();
+    leaves.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    // Lowest first, so that each foot is represented by its lowest leaf.
+    let mut feet: Vec<usize> = Vec::new();
+    for (leaf, _) in leaves {
+        let same = feet
+            .iter()
+            .any(|&f| same_foot(skeleton, markers, analysis, f, leaf));
+        if !same {
+            feet.push(leaf);
+        }
+    }
+    feet.sort_unstable();
+    feet
+}
+
+/// Whether two leaf markers belong to one foot: their nearest common joint is close to
+/// both.
+fn same_foot(
+    skeleton: &Skeleton,
+    markers: &MarkerSet,
+    x: &DMatrix<f64>,
+    a: usize,
+    b: usize,
+) -> bool {
+    let ancestors = |mut j: usize| {
+        let mut v = vec![j];
+        while let Some(p) = skeleton.joints[j].parent {
+            v.push(p);
+            j = p;
+        }
+        v
+    };
+    let (pa, pb) = (
+        ancestors(markers.markers[a].joint),
+        ancestors(markers.markers[b].joint),
+    );
+    let Some(&common) = pa.iter().find(|j| pb.contains(j)) else {
+        return false;
+    };
+    let Some(c) = markers
+        .markers
+        .iter()
+        .position(|m| m.kind == MarkerKind::Joint && m.joint == common)
+    else {
+        return false;
+    };
+    let mean_distance = |i: usize| {
+        (0..x.ncols())
+            .map(|t| (x.fixed_view::<3, 1>(3 * i, t) - x.fixed_view::<3, 1>(3 * c, t)).norm())
+            .sum::<f64>()
+            / x.ncols() as f64
+    };
+    mean_distance(a) < SAME_FOOT_H && mean_distance(b) < SAME_FOOT_H
+}
+
+fn percentile(values: &mut [f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    values[((values.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The stride period of a clip in frames (fractional), from the autocorrelation summed
+/// over every centred marker coordinate: the first peak after it has gone negative.
+/// `None` when the clip is not periodic (or shorter than two periods).
+pub fn stride_period_frames(markers: &DMatrix<f64>, fps: f64) -> Option<f64> {
+    let k = markers.ncols();
+    let min_lag = ((MIN_PERIOD_SECS * fps).round() as usize).max(2);
+    let max_lag = ((MAX_PERIOD_SECS * fps).round() as usize).min(k / 2);
+    if k < 4 || max_lag <= min_lag + 1 {
+        return None;
+    }
+    let mean = markers.column_mean();
+    let centred: Vec<Vec<f64>> = (0..markers.nrows())
+        .map(|r| (0..k).map(|t| markers[(r, t)] - mean[r]).collect())
+        .collect();
+    let r = |lag: usize| -> f64 {
+        let s: f64 = centred
+            .iter()
+            .map(|x| (0..k - lag).map(|t| x[t] * x[t + lag]).sum::<f64>())
+            .sum();
+        s / (k - lag) as f64
+    };
+    let r0 = r(0);
+    if r0 <= 1e-18 {
+        return None;
+    }
+    let values: Vec<f64> = (0..=max_lag).map(|l| r(l) / r0).collect();
+    let mut seen_negative = false;
+    let mut best: Option<usize> = None;
+    for lag in min_lag..max_lag {
+        let v = values[lag];
+        if v < 0.0 {
+            seen_negative = true;
+        }
+        let is_peak = v >= values[lag - 1] && v >= values[lag + 1];
+        if seen_negative && v > 0.3 && is_peak && best.is_none_or(|b| v > values[b]) {
+            best = Some(lag);
+        } else if let Some(b) = best {
+            if v < values[b] - 0.2 {
+                break;
+            }
+        }
+    }
+    let lag = best?;
+    // Parabolic refinement of the peak.
+    let (a, b, c) = (values[lag - 1], values[lag], values[lag + 1]);
+    let denominator = a - 2.0 * b + c;
+    let shift = if denominator.abs() > 1e-12 {
+        (0.5 * (a - c) / denominator).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    };
+    Some(lag as f64 + shift)
+}
+
+/// One foot's measures over a clip.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FootMeasures {
+    pub marker: String,
+    /// Share of frames below the contact height (ALGORITHM.md §7).
+    pub contact_share: f64,
+    /// Mean horizontal speed while in contact (h/s), world frame.
+    pub skate_h_per_sec: Measure,
+    /// Lowest height over the clip (h above the ground).
+    pub lowest_height_h: f64,
+}
+
+/// The gait of one clip.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Gait {
+    pub period_secs: Measure,
+    /// Strides per second.
+    pub cadence_hz: Measure,
+    /// Mean speed of the root over the ground, averaged over a stride (h/s).
+    pub root_speed_h_per_sec: f64,
+    /// Mean speed of the stance feet relative to the root (h/s): the walking speed of
+    /// a treadmill clip.
+    pub stance_sweep_h_per_sec: Measure,
+    /// The clip does not travel (its root stays put while its feet step, or nothing
+    /// moves).
+    pub in_place: bool,
+    /// Walking speed: the root's when it travels, the stance feet's sweep in place.
+    pub speed_h_per_sec: Measure,
+    /// Speed × period (h).
+    pub stride_length_h: Measure,
+    pub feet: Vec<FootMeasures>,
+    /// Mean skate over the feet that touch the ground (h/s).
+    pub foot_skate_h_per_sec: Measure,
+    pub feet_in_contact: usize,
+    /// The lowest any foot goes (h above the ground).
+    pub lowest_foot_h: Measure,
+}
+
+/// Box average over `half` frames either side.
+pub(crate) fn smoothed(v: &[[f64; 2]], half: usize) -> Vec<[f64; 2]> {
+    let k = v.len();
+    (0..k)
+        .map(|t| {
+            let (a, b) = (t.saturating_sub(half), (t + half).min(k - 1));
+            let n = (b - a + 1) as f64;
+            (a..=b).fold([0.0, 0.0], |s, i| [s[0] + v[i][0] / n, s[1] + v[i][1] / n])
+        })
+        .collect()
+}
+
+/// Measures the gait of an analysed clip on its character's markers, with the feet
+/// given (from `find_feet` on the character's example).
+pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> Gait {
+    let fps = analysis.fps;
+    let k = analysis.frames;
+    let period = stride_period_frames(&analysis.markers, fps);
+    let period_secs = Measure::from_option(period.map(|p| p / fps), || {
+        "no stride period: the clip is not periodic or shorter than two strides".into()
+    });
+    let half = period.map_or((0.5 * fps) as usize, |p| (p / 2.0).round() as usize);
+    let root_speed = smoothed(&analysis.ground_velocity, half)
+        .iter()
+        .map(|v| v[0].hypot(v[1]))
+        .sum::<f64>()
+        / k.max(1) as f64;
+    let x = &analysis.markers;
+    let (mut sweep_sum, mut sweep_n) = (0.0, 0usize);
+    let mut foot_measures = Vec::new();
+    let (mut skate_sum, mut skate_n) = (0.0, 0usize);
+    let mut lowest = f64::INFINITY;
+    let world = world_ground_positions(analysis);
+    for &f in feet {
+        let y: Vec<f64> = x.row(3 * f + 1).iter().copied().collect();
+        let low = y.iter().copied().fold(f64::INFINITY, f64::min);
+        lowest = lowest.min(low);
+        let in_contact = |t: usize| y[t] < CONTACT_HEIGHT_H;
+        let contact_frames = (0..k).filter(|&t| in_contact(t)).count();
+        // Stance sweep from a per-foot floor, so that a foot that never quite reaches
+        // the clip's ground still shows its stance.
+        let mut sorted = y.clone();
+        let floor = percentile(&mut sorted, 0.05);
+        let (mut distance, mut time) = (0.0, 0.0);
+        for t in 1..k {
+            if in_contact(t - 1) && in_contact(t) {
+                let (a, b) = (world[t - 1][f], world[t][f]);
+                distance += (b[0] - a[0]).hypot(b[1] - a[1]);
+                time += 1.0 / fps;
+            }
+            if y[t - 1] < floor + CONTACT_HEIGHT_H && y[t] < floor + CONTACT_HEIGHT_H {
+                let dx = x[(3 * f, t)] - x[(3 * f, t - 1)];
+                let dz = x[(3 * f + 2, t)] - x[(3 * f + 2, t - 1)];
+                sweep_sum += dx.hypot(dz) * fps;
+                sweep_n += 1;
+            }
+        }
+        let skate = if time > 0.0 {
+            skate_sum += distance / time;
+            skate_n += 1;
+            Measure::of(distance / time)
+        } else {
+            Measure::none("the foot never comes below the contact height")
+        };
+        foot_measures.push(FootMeasures {
+            marker: markers.markers[f].name.clone(),
+            contact_share: contact_frames as f64 / k.max(1) as f64,
+            skate_h_per_sec: skate,
+            lowest_height_h: low,
+        });
+    }
+    let sweep = mean_over_feet(sweep_sum, sweep_n, feet, "no foot is ever in contact");
+    let sweep_value = sweep.value.unwrap_or(0.0);
+    let in_place = root_speed < IN_PLACE_SPEED_H_PER_SEC.max(IN_PLACE_SHARE_OF_SWEEP * sweep_value);
+    let speed = if in_place {
+        sweep.clone()
+    } else {
+        Measure::of(root_speed)
+    };
+    let stride_length_h = match (speed.value, period_secs.value) {
+        (Some(s), Some(p)) => Measure::of(s * p),
+        _ => Measure::none("needs both a speed and a stride period"),
+    };
+    let foot_skate = mean_over_feet(
+        skate_sum,
+        skate_n,
+        feet,
+        "no foot comes below the contact height",
+    );
+    Gait {
+        cadence_hz: Measure::from_option(period_secs.value.map(|p| 1.0 / p), || {
+            period_secs.reason.clone().unwrap_or_default()
+        }),
+        period_secs,
+        root_speed_h_per_sec: root_speed,
+        stance_sweep_h_per_sec: sweep,
+        in_place,
+        speed_h_per_sec: speed,
+        stride_length_h,
+        feet: foot_measures,
+        foot_skate_h_per_sec: foot_skate,
+        feet_in_contact: skate_n,
+        lowest_foot_h: if feet.is_empty() {
+            Measure::none("no feet found")
+        } else {
+            Measure::of(lowest)
+        },
+    }
+}
+
+/// `sum / n`, or why there is nothing to average: no feet, or `none_touch`.
+fn mean_over_feet(sum: f64, n: usize, feet: &[usize], none_touch: &str) -> Measure {
+    if n > 0 {
+        Measure::of(sum / n as f64)
+    } else if feet.is_empty() {
+        Measure::none("no feet found (no low leaf joint that reaches the ground)")
+    } else {
+        Measure::none(none_touch)
+    }
+}
+
+impl Gait {
+    /// A gait with nothing measured, each measure saying `why`.
+    pub fn unmeasured(why: &str) -> Gait {
+        let none = || Measure::none(why);
+        Gait {
+            period_secs: none(),
+            cadence_hz: none(),
+            root_speed_h_per_sec: 0.0,
+            stance_sweep_h_per_sec: none(),
+            in_place: true,
+            speed_h_per_sec: none(),
+            stride_length_h: none(),
+            feet: Vec::new(),
+            foot_skate_h_per_sec: none(),
+            feet_in_contact: 0,
+            lowest_foot_h: none(),
+        }
+    }
+}
+
+/// Every marker's horizontal world position per frame, in h (the analysis's travel
+/// frame turned back by the heading and moved by the root's ground position).
+fn world_ground_positions(a: &ClipAnalysis) -> Vec<Vec<[f64; 2]>> {
+    let m = a.markers.nrows() / 3;
+    (0..a.frames)
+        .map(|t| {
+            let back = a.heading[t] - a.travel_angle;
+            let (s, c) = back.sin_cos();
+            let g = a.root_ground[t];
+            (0..m)
+                .map(|i| {
+                    let (x, z) = (a.markers[(3 * i, t)], a.markers[(3 * i + 2, t)]);
+                    // R_y(back) applied to (x, 0, z).
+                    [x * c + z * s + g[0] / a.h, -x * s + z * c + g[1] / a.h]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Largest frame-to-frame change of any joint's local rotation (degrees), and the
+/// joint's index.
+pub fn max_joint_jump_deg(clip: &crate::clip::Clip) -> (f64, Option<usize>) {
+    let mut best = (0.0, None);
+    for t in 1..clip.poses.len() {
+        let (a, b) = (&clip.poses[t - 1].rotations, &clip.poses[t].rotations);
+        for j in 0..a.len().min(b.len()) {
+            let d = a[j].angle_between(b[j]).to_degrees();
+            if d > best.0 {
+                best = (d, Some(j));
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_a_fractional_period() {
+        let period = 19.4;
+        let x = DMatrix::from_fn(6, 300, |r, t| {
+            let phase = 2.0 * std::f64::consts::PI * t as f64 / period + r as f64;
+            phase.sin() + 0.3 * (2.0 * phase).cos()
+        });
+        let p = stride_period_frames(&x, 30.0).expect("periodic");
+        assert!((p - period).abs() < 0.15, "{p}");
+        let flat = DMatrix::from_element(6, 300, 1.0);
+        assert_eq!(stride_period_frames(&flat, 30.0), None);
+    }
+
+    #[test]
+    fn measures_say_why_they_are_missing() {
+        let m = Measure::none("no feet").ratio(&Measure::of(2.0), "speed ratio");
+        assert_eq!(m.value, None);
+        assert!(m.reason.unwrap().contains("no feet"));
+        assert_eq!(
+            Measure::of(3.0).ratio(&Measure::of(2.0), "r").value,
+            Some(1.5)
+        );
+    }
+}

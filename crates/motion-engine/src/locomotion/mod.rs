@@ -1,0 +1,283 @@
+//! Locomotion of Q_B': when it steps (re-timing to B's cadence), where it goes (the
+//! root path by the analogy of speeds), and that its feet hold (planting). It reads
+//! analyses and the transfer problem, never the pipeline, so the pipeline can call it
+//! without a cycle.
+//!
+//! The analogy (issue: locomotion): B' walks as much faster or slower than B as A'
+//! walks than A, `speed(B')/speed(B) = speed(A')/speed(A)`, with speeds measured as
+//! walking speeds (the root's over the ground, or for a clip in place the sweep of its
+//! stance feet), and B' steps at `cadence(B) · cadence(A')/cadence(A)`. When A' walks
+//! in place B' walks in place at its analogous treadmill speed; travel is never
+//! invented from nothing, nor lost.
+
+pub mod gait;
+pub mod planting;
+pub mod retime;
+
+use crate::character::{rotate_ground, ClipAnalysis};
+use crate::markers::MarkerSet;
+use crate::skeleton::Skeleton;
+use gait::{find_feet, measure, Gait, Measure};
+use nalgebra::DMatrix;
+use retime::{Retiming, TimeWarp};
+use serde::{Deserialize, Serialize};
+
+/// How B''s root moves over the ground.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Travel {
+    /// ALGORITHM.md §6: A''s ground velocity frame by frame, scaled by the ratio of B's
+    /// to A's mean root speeds.
+    Reference,
+    /// Walking speeds in analogy (in-place clips measured by their stance feet), A''s
+    /// velocity averaged over a stride so that B' does not lurge at A''s step rhythm,
+    /// turning as A' turns; in place when A' is.
+    #[default]
+    Analogy,
+}
+
+impl Travel {
+    pub fn name(self) -> &'static str {
+        match self {
+            Travel::Reference => "reference",
+            Travel::Analogy => "analogy",
+        }
+    }
+}
+
+/// The clips the plan is made from.
+pub struct GaitInputs<'a> {
+    pub source: &'a ClipAnalysis,
+    pub source_markers: &'a MarkerSet,
+    pub source_skeleton: &'a Skeleton,
+    pub source_new: &'a ClipAnalysis,
+    pub target: Option<&'a ClipAnalysis>,
+    pub target_markers: &'a MarkerSet,
+    pub target_skeleton: &'a Skeleton,
+    /// B's markers in its rest (or mean) pose, travel frame / h, one column: where its
+    /// feet are found when it has no example motion.
+    pub target_rest_markers: DMatrix<f64>,
+}
+
+/// How B' will step and travel, decided before the solve.
+#[derive(Clone, Debug)]
+pub struct LocomotionPlan {
+    /// The timing applied (frame by frame when the requested one was not possible).
+    pub retiming: Retiming,
+    pub travel: Travel,
+    /// Why the requested timing or travel could not be applied as asked.
+    pub notes: Vec<String>,
+    pub warp: TimeWarp,
+    pub source: Gait,
+    pub source_new: Gait,
+    pub target: Option<Gait>,
+    /// B's foot markers.
+    pub feet: Vec<usize>,
+    /// How B's feet step (duty, clearance) and B''s stride period.
+    pub stepping: planting::Stepping,
+    /// A's feet, for measuring A and A'.
+    pub source_feet: Vec<usize>,
+    /// Per output frame: the ground velocity B' walks at (B's travel frame, h_B/s).
+    /// When `in_place` it is the treadmill's: the feet sweep at it, the root stays.
+    pub velocity: Vec<[f64; 2]>,
+    /// Per output frame, the heading change since the first frame (radians).
+    pub turn: Vec<f64>,
+    pub in_place: bool,
+    /// speed(A')/speed(A): what speed(B')/speed(B) should be.
+    pub speed_ratio_target: Measure,
+    /// cadence(A')/cadence(A): what cadence(B')/cadence(B) should be.
+    pub cadence_ratio_target: Measure,
+}
+
+impl LocomotionPlan {
+    pub fn new(inputs: &GaitInputs, retiming: Retiming, travel: Travel) -> LocomotionPlan {
+        let mut notes = Vec::new();
+        let source_feet = find_feet(
+            inputs.source_skeleton,
+            inputs.source_markers,
+            &inputs.source.markers,
+        );
+        let feet = find_feet(
+            inputs.target_skeleton,
+            inputs.target_markers,
+            inputs
+                .target
+                .map_or(&inputs.target_rest_markers, |b| &b.markers),
+        );
+        let source = measure(inputs.source, inputs.source_markers, &source_feet);
+        let source_new = measure(inputs.source_new, inputs.source_markers, &source_feet);
+        let target = inputs
+            .target
+            .map(|b| measure(b, inputs.target_markers, &feet));
+        let mut stepping = match inputs.target {
+            Some(b) => planting::Stepping::of_example(
+                &feet
+                    .iter()
+                    .map(|&f| b.markers.row(3 * f + 1).iter().copied().collect())
+                    .collect::<Vec<_>>(),
+            ),
+            None => planting::Stepping::default(),
+        };
+        let a2 = inputs.source_new;
+        let fps = a2.fps;
+        let frames = |g: &Gait| g.period_secs.value.map(|p| p * fps);
+        let periods = (
+            frames(&source),
+            frames(&source_new),
+            target.as_ref().and_then(frames),
+        );
+        let (applied, warp) = match (retiming, periods) {
+            (Retiming::FrameByFrame, _) => (Retiming::FrameByFrame, TimeWarp::identity(a2.frames)),
+            (_, (Some(pa), Some(pa2), Some(pb))) => {
+                (retiming, TimeWarp::new(retiming, a2.frames, pa2, pa / pb))
+            }
+            (_, (pa, pa2, pb)) => {
+                let missing: Vec<&str> = [(pa, "A"), (pa2, "A'"), (pb, "B")]
+                    .iter()
+                    .filter(|(p, _)| p.is_none())
+                    .map(|(_, n)| *n)
+                    .collect();
+                notes.push(format!(
+                    "B' steps at A''s timing (frame by frame): no stride period in {}{}",
+                    missing.join(", "),
+                    if inputs.target.is_none() {
+                        " (B has no example motion)"
+                    } else {
+                        ""
+                    }
+                ));
+                (Retiming::FrameByFrame, TimeWarp::identity(a2.frames))
+            }
+        };
+        stepping.period = periods.1.map(|p| p / warp.rate);
+        let speed_ratio_target = source_new
+            .speed_h_per_sec
+            .ratio(&source.speed_h_per_sec, "speed(A')/speed(A)");
+        let cadence_ratio_target = source_new
+            .cadence_hz
+            .ratio(&source.cadence_hz, "cadence(A')/cadence(A)");
+        let turn_a2: Vec<f64> = a2.heading.iter().map(|h| h - a2.heading[0]).collect();
+        let turn = warp.path(&turn_a2);
+        let (velocity, in_place) = match travel {
+            Travel::Reference => (reference_velocity(inputs, &warp), false),
+            Travel::Analogy => analogy_velocity(
+                inputs,
+                &warp,
+                &source,
+                &source_new,
+                target.as_ref(),
+                &mut notes,
+            ),
+        };
+        LocomotionPlan {
+            retiming: applied,
+            travel,
+            notes,
+            warp,
+            source,
+            source_new,
+            target,
+            feet,
+            stepping,
+            source_feet,
+            velocity,
+            turn,
+            in_place,
+            speed_ratio_target,
+            cadence_ratio_target,
+        }
+    }
+
+    /// The root's ground position (file units) and heading per output frame, and
+    /// the path the feet are planted along (the same, unless B' walks in place).
+    pub fn root_path(&self, h: f64, fps: f64, travel_angle: f64) -> RootPath {
+        let mut walked = Vec::with_capacity(self.velocity.len());
+        let mut pos = [0.0, 0.0];
+        for (t, v) in self.velocity.iter().enumerate() {
+            walked.push(pos);
+            let w = rotate_ground(*v, self.turn[t]);
+            pos = [pos[0] + w[0] * h / fps, pos[1] + w[1] * h / fps];
+        }
+        let ground = if self.in_place {
+            vec![[0.0, 0.0]; walked.len()]
+        } else {
+            walked.clone()
+        };
+        RootPath {
+            ground,
+            feet_path: walked,
+            heading: self.turn.iter().map(|t| travel_angle + t).collect(),
+        }
+    }
+}
+
+/// Where B''s root goes, and the path its planted feet hold still on.
+pub struct RootPath {
+    pub ground: Vec<[f64; 2]>,
+    pub feet_path: Vec<[f64; 2]>,
+    pub heading: Vec<f64>,
+}
+
+/// u_B'(t) = u_A'(t) · (mean speed of B / mean speed of A), travel frame, h/s.
+fn reference_velocity(inputs: &GaitInputs, warp: &TimeWarp) -> Vec<[f64; 2]> {
+    let speed_a = inputs.source.mean_speed_h_per_sec();
+    let ratio = match inputs.target {
+        Some(b) if speed_a > 1e-9 => b.mean_speed_h_per_sec() / speed_a,
+        _ => 1.0,
+    };
+    warp.path(&inputs.source_new.ground_velocity)
+        .iter()
+        .map(|u| [u[0] * ratio, u[1] * ratio])
+        .collect()
+}
+
+fn analogy_velocity(
+    inputs: &GaitInputs,
+    warp: &TimeWarp,
+    source: &Gait,
+    source_new: &Gait,
+    target: Option<&Gait>,
+    notes: &mut Vec<String>,
+) -> (Vec<[f64; 2]>, bool) {
+    let frames = warp.frames();
+    // speed(B') / speed(A'), h_B/s per h_A/s.
+    let scale = match (
+        target.and_then(|b| b.speed_h_per_sec.value),
+        source.speed_h_per_sec.value,
+    ) {
+        (Some(b), Some(a)) if a > 1e-6 => b / a,
+        (None, _) if inputs.target.is_none() => {
+            notes.push(
+                "B has no example motion: B' walks as fast as A' in body heights per second".into(),
+            );
+            1.0
+        }
+        _ => {
+            notes.push(
+                "no walking speed in A or B: B' walks as fast as A' in body heights per second"
+                    .into(),
+            );
+            1.0
+        }
+    };
+    let speed_a2 = source_new.speed_h_per_sec.value.unwrap_or(0.0);
+    if source_new.in_place {
+        notes.push(format!(
+            "A' walks in place: so does B' (its stance feet sweep at {:.2} h/s)",
+            speed_a2 * scale
+        ));
+        return (vec![[0.0, speed_a2 * scale]; frames], true);
+    }
+    let a2 = inputs.source_new;
+    let half = source_new
+        .period_secs
+        .value
+        .map_or((0.5 * a2.fps) as usize, |p| {
+            (p * a2.fps / 2.0).round() as usize
+        });
+    let averaged: Vec<[f64; 2]> = gait::smoothed(&a2.ground_velocity, half)
+        .iter()
+        .map(|v| [v[0] * scale, v[1] * scale])
+        .collect();
+    (warp.path(&averaged), false)
+}

@@ -1,0 +1,657 @@
+//! Foot planting (ALGORITHM.md §8: "a small IK clean-up"), after the root has its
+//! path. Each contact of a foot of Q_B' is pinned to one place on the floor, its mean
+//! position over the contact along the path B' travels, so the legs sweep back under
+//! the moving body at the travel speed (stride length = speed / cadence) even where
+//! v + F n swings them less. Between two contacts the correction is blended from the
+//! one that ends to the one that begins, so the swing carries the foot forward without
+//! a jump. A damped least-squares IK on the last joints of each leg reaches the
+//! targets; pose-constrained DOFs are left alone. Nothing here knows names.
+
+use crate::limits::JointLimits;
+use crate::measures::CONTACT_HEIGHT_H;
+use crate::transfer::kinematics::{BodyKinematics, FrameKinematics};
+use crate::transfer::problem::DofConstraint;
+use glam::{DQuat, DVec3};
+use nalgebra::{DMatrix, DVector};
+
+/// Rotational DOFs nearest the foot that the IK may move (three joints).
+const LEG_DOFS: usize = 9;
+const IK_ITERATIONS: usize = 12;
+/// Levenberg damping of each IK step.
+const IK_DAMPING: f64 = 1e-3;
+/// Weight of the pull back to the solved pose (per DOF, against h² of foot error): it
+/// fixes the legs' redundant directions, so the answer does not depend on the start.
+const IK_POSE_PULL: f64 = 1e-4;
+/// Largest change of one DOF in one IK step (radians): no flips through a singular,
+/// stretched leg.
+const IK_MAX_STEP: f64 = 0.2;
+/// A foot is in contact below its own lowest height plus this multiple of the contact
+/// height, so a paw that never quite reaches the common floor still plants.
+const PIN_MARGIN: f64 = 2.0;
+/// Contacts shorter than this (frames) are not pinned.
+const MIN_CONTACT_FRAMES: usize = 3;
+/// A stance frame whose foot the IK leaves farther than this (h) from its anchor is
+/// out of the leg's reach: the contact is shortened there and planned again, at most
+/// `MAX_TRIM_PASSES` times.
+const REACH_TOLERANCE_H: f64 = 0.01;
+const MAX_TRIM_PASSES: usize = 3;
+/// A foot whose fore-aft range is below this (h) does not sweep: its height decides
+/// its contacts.
+const MIN_SWEEP_H: f64 = 0.03;
+
+/// Where B' is, frame by frame: the root's ground position (file units), heading
+/// (radians, world) and the constants that turn travel-frame points into the world.
+pub struct Path<'a> {
+    pub ground: &'a [[f64; 2]],
+    pub heading: &'a [f64],
+    /// Body scale h_B (file units) and B's travel angle.
+    pub h: f64,
+    pub travel_angle: f64,
+}
+
+impl Path<'_> {
+    /// Horizontal world position (units of h) of a travel-frame point at frame t.
+    fn to_world(&self, t: usize, x: DVec3) -> [f64; 2] {
+        let r = DQuat::from_rotation_y(self.heading[t] - self.travel_angle) * x;
+        [
+            r.x + self.ground[t][0] / self.h,
+            r.z + self.ground[t][1] / self.h,
+        ]
+    }
+
+    fn to_travel(&self, t: usize, w: [f64; 2], y: f64) -> DVec3 {
+        let x = DQuat::from_rotation_y(self.travel_angle - self.heading[t])
+            * DVec3::new(
+                w[0] - self.ground[t][0] / self.h,
+                0.0,
+                w[1] - self.ground[t][1] / self.h,
+            );
+        DVec3::new(x.x, y, x.z)
+    }
+}
+
+/// The contacts of one foot: half-open frame ranges. With `duty` (the share of the
+/// time the foot is down in B's own gait) and the stride `period` of B' (frames), the
+/// foot is down in the lowest `duty` of the frames of each stride around it, so B'
+/// keeps B's rhythm of support even where v + F n lifts the paws less or their height
+/// drifts; otherwise, below its lowest height plus `PIN_MARGIN` contact heights.
+pub fn contacts(heights: &[f64], duty: Option<f64>, period: Option<f64>) -> Vec<(usize, usize)> {
+    let k = heights.len();
+    let mut sorted = heights.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let Some(&lowest) = sorted.get(k / 20) else {
+        return Vec::new();
+    };
+    let down: Vec<bool> = match (duty, period) {
+        (Some(d), Some(p)) if p >= 4.0 => {
+            let half = (p / 2.0).round() as usize;
+            (0..k)
+                .map(|t| {
+                    let (a, b) = (t.saturating_sub(half), (t + half).min(k - 1));
+                    let mut window = heights[a..=b].to_vec();
+                    window.sort_by(f64::total_cmp);
+                    let q =
+                        window[((window.len() - 1) as f64 * d.clamp(0.0, 1.0)).round() as usize];
+                    heights[t] < q || heights[t] <= window[0]
+                })
+                .collect()
+        }
+        _ => heights
+            .iter()
+            .map(|&y| y < lowest + PIN_MARGIN * CONTACT_HEIGHT_H)
+            .collect(),
+    };
+    // A lift shorter than half of B's swing is a wobble within one stance, not a step.
+    let min_swing = match (duty, period) {
+        (Some(d), Some(p)) => (0.5 * (1.0 - d) * p).max(1.0),
+        _ => 1.0,
+    };
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    let mut t = 0;
+    while t < k {
+        if !down[t] {
+            t += 1;
+            continue;
+        }
+        let start = t;
+        while t < k && down[t] {
+            t += 1;
+        }
+        match out.last_mut() {
+            Some(last) if ((start - last.1) as f64) < min_swing => last.1 = t,
+            _ => out.push((start, t)),
+        }
+    }
+    out.retain(|&(a, b)| b - a >= MIN_CONTACT_FRAMES);
+    out
+}
+
+/// The contacts of one foot of B' from how it sweeps: a foot is down while it moves
+/// back under the body, so each stride's contact is centred where the foot moves back
+/// fastest (relative to the body, along the travel direction `fore_aft`) and lasts
+/// `duty` of the stride `period`, as in B's own gait. `None` when the foot does not
+/// sweep fore and aft (then its height decides, `contacts`).
+pub fn contacts_by_sweep(fore_aft: &[f64], duty: f64, period: f64) -> Option<Vec<(usize, usize)>> {
+    let k = fore_aft.len();
+    if k < 5 || period < 4.0 {
+        return None;
+    }
+    let range = fore_aft.iter().copied().fold(f64::MIN, f64::max)
+        - fore_aft.iter().copied().fold(f64::MAX, f64::min);
+    if range < MIN_SWEEP_H {
+        return None;
+    }
+    let velocity: Vec<f64> = (0..k)
+        .map(|t| {
+            let (a, b) = (t.saturating_sub(2), (t + 2).min(k - 1));
+            (fore_aft[b] - fore_aft[a]) / (b - a) as f64
+        })
+        .collect();
+    let fastest = velocity.iter().copied().fold(0.0, f64::min);
+    let mut candidates: Vec<usize> = (1..k - 1)
+        .filter(|&t| {
+            velocity[t] < 0.3 * fastest
+                && velocity[t] <= velocity[t - 1]
+                && velocity[t] <= velocity[t + 1]
+        })
+        .collect();
+    candidates.sort_by(|&a, &b| velocity[a].total_cmp(&velocity[b]));
+    let mut centres: Vec<usize> = Vec::new();
+    for c in candidates {
+        if centres
+            .iter()
+            .all(|&x| (x as f64 - c as f64).abs() > 0.6 * period)
+        {
+            centres.push(c);
+        }
+    }
+    centres.sort_unstable();
+    if centres.is_empty() {
+        return None;
+    }
+    let half = 0.5 * duty.clamp(0.05, 0.95) * period;
+    let min_swing = (0.5 * (1.0 - duty) * period).max(1.0).round() as usize;
+    let mut spans: Vec<(usize, usize)> = centres
+        .iter()
+        .map(|&c| {
+            let a = (c as f64 - half).round().max(0.0) as usize;
+            let b = ((c as f64 + half).round() as usize + 1).min(k);
+            (a, b)
+        })
+        .collect();
+    // Neighbouring strides keep a swing between them.
+    for i in 1..spans.len() {
+        let (prev_end, next_start) = (spans[i - 1].1, spans[i].0);
+        if next_start < prev_end + min_swing {
+            let middle = (prev_end + next_start) / 2;
+            spans[i - 1].1 = middle.saturating_sub(min_swing / 2).max(spans[i - 1].0 + 1);
+            spans[i].0 = (middle + min_swing.div_ceil(2)).min(spans[i].1 - 1);
+        }
+    }
+    spans.retain(|&(a, b)| b > a + MIN_CONTACT_FRAMES);
+    Some(spans)
+}
+
+fn smoothstep(s: f64) -> f64 {
+    let s = s.clamp(0.0, 1.0);
+    s * s * (3.0 - 2.0 * s)
+}
+
+/// How B's own feet step, per foot: what B' copies.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Stepping {
+    /// Share of the time each foot is down in B's gait.
+    pub duty: Vec<Option<f64>>,
+    /// How high each foot lifts in B's swings (median apex above its stance, h).
+    pub clearance: Vec<Option<f64>>,
+    /// Stride period of B' (its frames).
+    pub period: Option<f64>,
+}
+
+impl Stepping {
+    /// Measured on B's example: `heights[f]` is foot f's height per frame (h).
+    pub fn of_example(heights: &[Vec<f64>]) -> Stepping {
+        let mut s = Stepping::default();
+        for y in heights {
+            let spans = contacts(y, None, None);
+            let down: usize = spans.iter().map(|c| c.1 - c.0).sum();
+            s.duty.push(Some(down as f64 / y.len().max(1) as f64));
+            let stance = spans
+                .iter()
+                .flat_map(|&(a, b)| y[a..b].iter().copied())
+                .fold(f64::INFINITY, f64::min);
+            let mut apexes: Vec<f64> = spans
+                .windows(2)
+                .map(|w| y[w[0].1..w[1].0].iter().copied().fold(f64::MIN, f64::max) - stance)
+                .collect();
+            s.clearance.push((!apexes.is_empty()).then(|| {
+                apexes.sort_by(f64::total_cmp);
+                apexes[apexes.len() / 2]
+            }));
+        }
+        s
+    }
+}
+
+/// Pins planted feet of body DOFs `q` (d × K) walking along `path`. Returns the
+/// corrected body DOFs, standing on B's floor.
+pub fn plant_feet(
+    kin: &BodyKinematics,
+    q: &DMatrix<f64>,
+    feet: &[usize],
+    steps: &Stepping,
+    path: &Path,
+    constraints: &[DofConstraint],
+    limits: Option<&JointLimits>,
+) -> DMatrix<f64> {
+    let k = q.ncols();
+    if feet.is_empty() || k < 2 {
+        return q.clone();
+    }
+    let mut fk = FrameKinematics::default();
+    let mut heights: Vec<f64> = Vec::new();
+    let original: Vec<Vec<DVec3>> = (0..k)
+        .map(|t| {
+            kin.forward(q.column(t).as_slice(), &mut fk);
+            heights.extend(fk.markers.iter().map(|x| x.y));
+            feet.iter().map(|&f| fk.markers[f]).collect()
+        })
+        .collect();
+    heights.sort_by(f64::total_cmp);
+    let floor = heights[((heights.len() - 1) as f64 * 0.02).round() as usize];
+    let mut spans: Vec<Vec<(usize, usize)>> = (0..feet.len())
+        .map(|fi| {
+            let y: Vec<f64> = original.iter().map(|o| o[fi].y).collect();
+            let duty = steps.duty.get(fi).copied().flatten();
+            let fore_aft: Vec<f64> = original.iter().map(|o| o[fi].z).collect();
+            match (duty, steps.period) {
+                (Some(d), Some(p)) => contacts_by_sweep(&fore_aft, d, p),
+                _ => None,
+            }
+            .unwrap_or_else(|| contacts(&y, duty, steps.period))
+        })
+        .collect();
+    let legs = leg_dofs(kin, &q.column(0).clone_owned(), feet);
+    let plan = Plan {
+        original: &original,
+        path,
+        floor,
+        clearance: &steps.clearance,
+    };
+    let mut out = q.clone();
+    for pass in 0..=MAX_TRIM_PASSES {
+        let offsets: Vec<Vec<Option<DVec3>>> = (0..feet.len())
+            .map(|fi| plan.offsets(fi, &spans[fi]))
+            .collect();
+        let (planted, errors) = track(
+            kin,
+            q,
+            &original,
+            &offsets,
+            floor,
+            feet,
+            &legs,
+            constraints,
+            limits,
+        );
+        out = planted;
+        // Where a leg cannot reach its anchor, the stance is shorter: its ends are
+        // given to the swings around it, and the anchors are placed again.
+        let mut trimmed = false;
+        for (fi, foot_spans) in spans.iter_mut().enumerate() {
+            for span in foot_spans.iter_mut() {
+                let bad = |t: usize| errors[fi][t] > REACH_TOLERANCE_H;
+                while span.1 > span.0 + MIN_CONTACT_FRAMES && bad(span.0) {
+                    span.0 += 1;
+                    trimmed = true;
+                }
+                while span.1 > span.0 + MIN_CONTACT_FRAMES && bad(span.1 - 1) {
+                    span.1 -= 1;
+                    trimmed = true;
+                }
+            }
+        }
+        if !trimmed || pass == MAX_TRIM_PASSES {
+            break;
+        }
+    }
+    // Stand on the floor: B's ground is where its planted feet are.
+    for t in 0..k {
+        out[(0, t)] -= floor;
+    }
+    out
+}
+
+/// What the targets of a foot are made from.
+struct Plan<'a> {
+    original: &'a [Vec<DVec3>],
+    path: &'a Path<'a>,
+    floor: f64,
+    clearance: &'a [Option<f64>],
+}
+
+impl Plan<'_> {
+    /// Per frame, the travel-frame offset that takes the solved foot `fi` to its
+    /// target: pinned to one anchor per contact, carried over the ground between them.
+    fn offsets(&self, fi: usize, spans: &[(usize, usize)]) -> Vec<Option<DVec3>> {
+        let (original, path, floor) = (self.original, self.path, self.floor);
+        let mut row = vec![None; original.len()];
+        let anchors: Vec<[f64; 2]> = spans
+            .iter()
+            .map(|&(start, end)| {
+                let n = (end - start) as f64;
+                (start..end).fold([0.0, 0.0], |a, s| {
+                    let w = path.to_world(s, original[s][fi]);
+                    [a[0] + w[0] / n, a[1] + w[1] / n]
+                })
+            })
+            .collect();
+        for (&(start, end), &anchor) in spans.iter().zip(&anchors) {
+            for t in start..end {
+                row[t] = Some(path.to_travel(t, anchor, floor) - original[t][fi]);
+            }
+        }
+        blend_swings(&mut row, spans);
+        let clearance = self.clearance.get(fi).copied().flatten().unwrap_or(0.0);
+        for (i, pair) in spans.windows(2).enumerate() {
+            let swing = Swing {
+                from: anchors[i],
+                to: anchors[i + 1],
+                last_down: pair[0].1 - 1,
+                next_down: pair[1].0,
+                clearance,
+                floor,
+            };
+            for t in swing.last_down + 1..swing.next_down {
+                let target = swing.at(t, path, original[t][fi].y + row[t].unwrap_or_default().y);
+                row[t] = Some(target - original[t][fi]);
+            }
+        }
+        row
+    }
+}
+
+/// The IK over the clip: each frame starts from the solved pose plus the previous
+/// frame's correction, so the legs follow their targets continuously. Returns the
+/// corrected DOFs and, per foot and frame, how far the foot stays from its target (h).
+#[allow(clippy::too_many_arguments)]
+fn track(
+    kin: &BodyKinematics,
+    q: &DMatrix<f64>,
+    original: &[Vec<DVec3>],
+    offsets: &[Vec<Option<DVec3>>],
+    floor: f64,
+    feet: &[usize],
+    legs: &[Vec<usize>],
+    constraints: &[DofConstraint],
+    limits: Option<&JointLimits>,
+) -> (DMatrix<f64>, Vec<Vec<f64>>) {
+    let k = q.ncols();
+    let mut out = q.clone();
+    let mut errors = vec![vec![0.0; k]; feet.len()];
+    let mut correction = DVector::<f64>::zeros(q.nrows());
+    let mut fk = FrameKinematics::default();
+    for (t, mut column) in out.column_iter_mut().enumerate() {
+        let targets: Vec<(usize, DVec3)> = offsets
+            .iter()
+            .enumerate()
+            .filter_map(|(fi, row)| {
+                row[t].map(|o| {
+                    let mut x = original[t][fi] + o;
+                    x.y = x.y.max(floor);
+                    (fi, x)
+                })
+            })
+            .collect();
+        if targets.is_empty() {
+            continue;
+        }
+        // A pose constraint at this frame wins over planting for the DOFs it holds.
+        let held: Vec<usize> = constraints
+            .iter()
+            .filter(|c| c.frame == t)
+            .flat_map(|c| c.values.iter().map(|v| v.0))
+            .collect();
+        let solved = column.clone_owned();
+        let mut start = &solved + &correction;
+        for &d in &held {
+            start[d] = solved[d];
+        }
+        let planted = leg_ik(kin, &solved, &start, &targets, feet, legs, &held, limits);
+        kin.forward(planted.as_slice(), &mut fk);
+        for &(fi, x) in &targets {
+            errors[fi][t] = (fk.markers[feet[fi]] - x).length();
+        }
+        correction = &planted - &solved;
+        column.copy_from(&planted);
+    }
+    (out, errors)
+}
+
+/// Fills the frames between contacts: the offset eases from the end of one contact to
+/// the start of the next (constant before the first and after the last).
+fn blend_swings(row: &mut [Option<DVec3>], spans: &[(usize, usize)]) {
+    let k = row.len();
+    let Some(&(first, _)) = spans.first() else {
+        return;
+    };
+    let last_end = spans.last().map_or(0, |s| s.1);
+    let start_offset = row[first].unwrap_or_default();
+    for slot in row.iter_mut().take(first) {
+        *slot = Some(start_offset);
+    }
+    let end_offset = row[last_end - 1].unwrap_or_default();
+    for slot in row.iter_mut().take(k).skip(last_end) {
+        *slot = Some(end_offset);
+    }
+    for pair in spans.windows(2) {
+        let (a, b) = (pair[0].1 - 1, pair[1].0);
+        let (oa, ob) = (row[a].unwrap_or_default(), row[b].unwrap_or_default());
+        for (t, slot) in row.iter_mut().enumerate().take(b).skip(a + 1) {
+            let s = smoothstep((t - a) as f64 / (b - a) as f64);
+            *slot = Some(oa + (ob - oa) * s);
+        }
+    }
+}
+
+/// A foot's way from one contact to the next: over the ground from the one anchor to
+/// the other, easing out and in (so it neither slides as it lifts nor as it lands),
+/// and lifted at least to B's own clearance at its middle (a half sine) or as high as
+/// v + F n carries it.
+struct Swing {
+    from: [f64; 2],
+    to: [f64; 2],
+    last_down: usize,
+    next_down: usize,
+    clearance: f64,
+    floor: f64,
+}
+
+impl Swing {
+    /// The travel-frame target at frame t, given the height the blended solve gives.
+    fn at(&self, t: usize, path: &Path, solved_height: f64) -> DVec3 {
+        let u = (t - self.last_down) as f64 / (self.next_down - self.last_down) as f64;
+        let s = smoothstep(u);
+        let w = [
+            self.from[0] + (self.to[0] - self.from[0]) * s,
+            self.from[1] + (self.to[1] - self.from[1]) * s,
+        ];
+        let lift = self.floor + self.clearance * (std::f64::consts::PI * u).sin();
+        path.to_travel(t, w, solved_height.max(lift))
+    }
+}
+
+/// Per foot, the rotational DOFs its IK may move: the last `LEG_DOFS` of its chain
+/// that no other foot's chain shares (a leg moves, not the spine both legs hang
+/// from), less the body root's.
+fn leg_dofs(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Vec<usize>> {
+    let mut fk = FrameKinematics::default();
+    kin.forward(q.as_slice(), &mut fk);
+    let chains: Vec<Vec<usize>> = feet
+        .iter()
+        .map(|&f| {
+            let mut v = Vec::new();
+            kin.marker_jacobian(&fk, f, |d, _, axis| {
+                // The body root's rotation (DOFs 1..4) belongs to the whole body.
+                if axis.is_some() && !(1..4).contains(&d) {
+                    v.push(d);
+                }
+            });
+            v
+        })
+        .collect();
+    chains
+        .iter()
+        .map(|chain| {
+            let own: Vec<usize> = chain
+                .iter()
+                .copied()
+                .filter(|d| chains.iter().filter(|c| c.contains(d)).count() == 1)
+                .collect();
+            own[own.len().saturating_sub(LEG_DOFS)..].to_vec()
+        })
+        .collect()
+}
+
+/// Damped Gauss–Newton on the leg DOFs so that each targeted foot reaches its target,
+/// staying near the solved pose `solved`; starts from `start`.
+#[allow(clippy::too_many_arguments)]
+fn leg_ik(
+    kin: &BodyKinematics,
+    solved: &DVector<f64>,
+    start: &DVector<f64>,
+    targets: &[(usize, DVec3)],
+    feet: &[usize],
+    legs: &[Vec<usize>],
+    held: &[usize],
+    limits: Option<&JointLimits>,
+) -> DVector<f64> {
+    let mut q = start.clone();
+    let mut fk = FrameKinematics::default();
+    for _ in 0..IK_ITERATIONS {
+        kin.forward(q.as_slice(), &mut fk);
+        let mut dofs: Vec<usize> = Vec::new();
+        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+        for &(fi, target) in targets {
+            let marker = feet[fi];
+            let mut leg = Vec::new();
+            kin.marker_jacobian(&fk, marker, |d, j, axis| {
+                if axis.is_some() && legs[fi].contains(&d) && !held.contains(&d) {
+                    leg.push((d, j));
+                }
+            });
+            for &(d, _) in &leg {
+                if !dofs.contains(&d) {
+                    dofs.push(d);
+                }
+            }
+            let x = fk.markers[marker];
+            rows.push((leg.iter().map(|&(d, j)| (d, j.x)).collect(), x.x - target.x));
+            rows.push((leg.iter().map(|&(d, j)| (d, j.y)).collect(), x.y - target.y));
+            rows.push((leg.iter().map(|&(d, j)| (d, j.z)).collect(), x.z - target.z));
+        }
+        if dofs.is_empty() {
+            return q;
+        }
+        let mut jac = DMatrix::<f64>::zeros(rows.len(), dofs.len());
+        let mut r = DVector::<f64>::zeros(rows.len());
+        for (i, (entries, value)) in rows.iter().enumerate() {
+            r[i] = *value;
+            for &(d, v) in entries {
+                if let Some(c) = dofs.iter().position(|&x| x == d) {
+                    jac[(i, c)] += v;
+                }
+            }
+        }
+        let mut a = jac.transpose() * &jac;
+        let mut g = jac.transpose() * r;
+        for (i, &d) in dofs.iter().enumerate() {
+            a[(i, i)] += IK_DAMPING + IK_POSE_PULL;
+            g[i] += IK_POSE_PULL * (q[d] - solved[d]);
+        }
+        if g.norm() < 1e-9 {
+            break;
+        }
+        let Some(ch) = a.cholesky() else { break };
+        let mut step = ch.solve(&g);
+        let largest = step.amax();
+        if largest > IK_MAX_STEP {
+            step *= IK_MAX_STEP / largest;
+        }
+        for (c, &d) in dofs.iter().enumerate() {
+            q[d] -= step[c];
+            if let Some(l) = limits {
+                q[d] = l.clamp_dof(d, q[d]);
+            }
+        }
+    }
+    q
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contacts_are_the_low_stretches() {
+        let mut y = vec![0.3; 40];
+        for v in y.iter_mut().take(15).skip(5) {
+            *v = 0.0;
+        }
+        y[25] = 0.0; // too short to plant
+        assert_eq!(contacts(&y, None, None), vec![(5, 15)]);
+        // A one-frame wobble inside a stance does not split it.
+        let mut strides: Vec<f64> = (0..80)
+            .map(|t| if t % 20 < 12 { 0.0 } else { 0.3 })
+            .collect();
+        strides[25] = 0.3;
+        assert_eq!(
+            contacts(&strides, Some(0.6), Some(20.0)),
+            vec![(0, 12), (20, 32), (40, 52), (60, 72)]
+        );
+        // In each stride of 20 frames, the lowest half.
+        let wave: Vec<f64> = (0..60)
+            .map(|t| (2.0 * std::f64::consts::PI * t as f64 / 20.0).sin() + 0.01 * t as f64)
+            .collect();
+        let spans = contacts(&wave, Some(0.5), Some(20.0));
+        assert_eq!(spans.len(), 3, "{spans:?}");
+        for (a, b) in spans {
+            assert!((6..=12).contains(&(b - a)), "{a}..{b}");
+        }
+    }
+
+    #[test]
+    fn a_sweeping_foot_is_down_while_it_moves_back() {
+        // z = −sin: the foot moves back fastest at t = 20 n.
+        let z: Vec<f64> = (0..80)
+            .map(|t| -0.2 * (2.0 * std::f64::consts::PI * t as f64 / 20.0).sin())
+            .collect();
+        let spans = contacts_by_sweep(&z, 0.6, 20.0).expect("it sweeps");
+        assert!(spans.len() >= 3, "{spans:?}");
+        for &(a, b) in &spans {
+            let centre = (a + b - 1) as f64 / 2.0;
+            let phase = centre % 20.0;
+            assert!(!(1.5..=18.5).contains(&phase), "{spans:?}");
+            assert!(
+                (10..=14).contains(&(b - a)) || a == 0 || b == 80,
+                "{spans:?}"
+            );
+        }
+        assert_eq!(contacts_by_sweep(&[0.0; 80], 0.6, 20.0), None);
+    }
+
+    #[test]
+    fn swings_blend_between_contacts() {
+        let mut row = vec![None; 10];
+        row[1] = Some(DVec3::X);
+        row[2] = Some(DVec3::X);
+        row[7] = Some(DVec3::Z);
+        row[8] = Some(DVec3::Z);
+        blend_swings(&mut row, &[(1, 3), (7, 9)]);
+        assert_eq!(row[0], Some(DVec3::X));
+        assert_eq!(row[9], Some(DVec3::Z));
+        let mid = row[4].unwrap();
+        assert!(mid.x > 0.5 && mid.z > 0.0 && mid.z < 0.5, "{mid}");
+        assert!(row.iter().all(|o| o.is_some()));
+    }
+}

@@ -1,0 +1,493 @@
+//! The whole transfer, stage by stage (ALGORITHM.md §1–§7): characters and analyses,
+//! correspondence, the transfer problem, and the synthesis of Q_B' from a solution.
+//! `run` chains the stages for the command line; the app's worker calls `prepare` and
+//! `transfer::solve` itself so that it can stream iterates and start from the previous
+//! solution. Every solve prepares again: an edit redoes the analysis and the
+//! correspondence, and only the solution is carried over (as a warm start).
+
+use crate::character::{AnalysisError, Character, ClipAnalysis};
+use crate::clip::Clip;
+use crate::constraints::{to_dof_constraints, ConstraintError, PoseConstraint};
+use crate::controls::Followers;
+use crate::correspondence::{
+    automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
+    ManualPair, MotionSide,
+};
+use crate::limits::JointLimits;
+use crate::locomotion::gait::FOOT_HEIGHT_H;
+use crate::locomotion::planting::{plant_feet, Path};
+use crate::locomotion::retime::Retiming;
+use crate::locomotion::{GaitInputs, LocomotionPlan, Travel};
+use crate::pca::Pca;
+use crate::transfer::kinematics::BodyKinematics;
+use crate::transfer::{Coordinations, TrackedMarker, TransferProblem, TransferSettings};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Common analysis rate (ALGORITHM.md §1).
+pub const DEFAULT_FPS: f64 = 30.0;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PipelineSettings {
+    pub fps: f64,
+    pub correspondence: CorrespondenceSettings,
+    /// Components L; the rule of ALGORITHM.md §3 on Q_A' when `None`.
+    pub components: Option<usize>,
+    pub transfer: TransferSettings,
+    /// Pin B''s feet in contact to the floor along its path (`locomotion::planting`);
+    /// off in the reference (ALGORITHM.md §6 has no planting).
+    pub foot_planting: bool,
+    /// When B' steps: at B's cadence scaled by A''s (the default) or frame by frame as
+    /// A' does (the reference).
+    #[serde(default)]
+    pub retiming: Retiming,
+    /// Where B' goes: walking speeds in analogy (the default) or §6's rule.
+    #[serde(default)]
+    pub travel: Travel,
+    /// Hold each rotational DOF of B' within B's own range plus a margin
+    /// (`limits`). Off by default: measured on the evaluation it raised the
+    /// ground-truth error 0.0332 → 0.0345 h and paw skate (old / proud / tired) 0.092 /
+    /// 0.132 / 0.148 → 0.105 / 0.231 / 0.197 h/s, while lowering the largest joint
+    /// turn 50 → 36°. The violations are reported either way.
+    #[serde(default)]
+    pub joint_limits: bool,
+}
+
+impl Default for PipelineSettings {
+    fn default() -> Self {
+        PipelineSettings {
+            fps: DEFAULT_FPS,
+            correspondence: CorrespondenceSettings::default(),
+            components: None,
+            transfer: TransferSettings::default(),
+            foot_planting: true,
+            retiming: Retiming::default(),
+            travel: Travel::default(),
+            joint_limits: false,
+        }
+    }
+}
+
+impl PipelineSettings {
+    /// The paper's formulation as ALGORITHM.md fixes it: paper-mode correspondence, no
+    /// mean-shift term, w_pose 100, w_reg 1e-3, frame-by-frame timing, the §6 root speed
+    /// and no foot planting.
+    pub fn reference() -> PipelineSettings {
+        let mut s = PipelineSettings::default();
+        s.correspondence.mode = crate::correspondence::CorrespondenceMode::Paper;
+        s.transfer.w_mean_shift = 0.0;
+        s.transfer.w_pose = 100.0;
+        s.transfer.w_reg = 1e-3;
+        s.foot_planting = false;
+        s.retiming = Retiming::FrameByFrame;
+        s.travel = Travel::Reference;
+        s.joint_limits = false;
+        s
+    }
+}
+
+/// The inputs of one transfer.
+#[derive(Clone, Debug)]
+pub struct TransferRequest {
+    /// Q_A: the source's example motion.
+    pub source: Clip,
+    /// Q_A': the source's new motion.
+    pub source_new: Clip,
+    /// B: its example motion Q_B, or only its skeleton (`target_has_example` false).
+    pub target: Clip,
+    pub target_has_example: bool,
+    pub pairs: Vec<ManualPair>,
+    pub constraints: Vec<PoseConstraint>,
+    pub settings: PipelineSettings,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+    #[error(transparent)]
+    Correspondence(#[from] CorrespondenceError),
+    #[error(transparent)]
+    Constraint(#[from] ConstraintError),
+    #[error("the source example and the source's new motion are on different skeletons ({a} and {b} joints); Q_A and Q_A' must share one")]
+    SourceSkeletons { a: usize, b: usize },
+    #[error("the target has no example motion and no manual pairs were given: without Q_B only manual pairs can say which markers correspond (give --pairs)")]
+    NoPairsWithoutExample,
+    #[error("no target marker is matched to a source marker ({mode} mode, threshold {threshold}); lower the threshold or add manual pairs")]
+    NoMatches { mode: &'static str, threshold: f64 },
+    #[error("the target has no degrees of freedom below its body root")]
+    NoTargetDofs,
+    #[error(
+        "the source's new motion does not move (all its DOFs are constant); nothing to transfer"
+    )]
+    StaticSource,
+}
+
+/// Wall time of each stage, seconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Timings {
+    pub import: f64,
+    pub pca: f64,
+    pub correspondence: f64,
+    pub solve: f64,
+    pub export: f64,
+    pub total: f64,
+}
+
+/// Everything computed before the solve.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    pub source: Character,
+    pub target: Character,
+    pub source_analysis: ClipAnalysis,
+    /// Q_A' as B' is timed (`locomotion::retime`): its poses and markers at B''s
+    /// frames.
+    pub source_new_analysis: ClipAnalysis,
+    pub target_analysis: Option<ClipAnalysis>,
+    /// DOF-space eigen analysis of Q_A', truncated to L.
+    pub source_new_dof_pca: Pca,
+    pub correspondence: Correspondence,
+    pub problem: TransferProblem,
+    pub target_clip: Clip,
+    pub source_new_name: String,
+    pub correspondence_mode: &'static str,
+    pub foot_planting: bool,
+    /// When B' steps and where it goes.
+    pub locomotion: LocomotionPlan,
+    /// B's joint ranges (when B has an example): reported against, and held to when
+    /// `apply_limits`.
+    pub limits: Option<JointLimits>,
+    pub apply_limits: bool,
+    /// Joints outside B's body that follow a body joint in B's example (IK targets,
+    /// foot controls); B' keeps them with their leaders.
+    pub followers: Followers,
+    pub timings: Timings,
+}
+
+impl Prepared {
+    /// Body scale h_B of the target.
+    pub fn target_scale(&self) -> f64 {
+        self.target_analysis
+            .as_ref()
+            .map_or(self.target.example_scale, |a| a.h)
+    }
+
+    pub fn problem_mode_name(&self) -> &'static str {
+        self.correspondence_mode
+    }
+
+    pub fn target_travel_angle(&self) -> f64 {
+        self.target_analysis
+            .as_ref()
+            .map_or(0.0, |a| a.travel_angle)
+    }
+}
+
+fn mean_of_rows(m: &DMatrix<f64>) -> DVector<f64> {
+    m.column_mean()
+}
+
+/// B's mean pose v_B: the mean body DOFs of Q_B, or the rest pose.
+fn target_mean_pose(target: &Character, analysis: Option<&ClipAnalysis>) -> DVector<f64> {
+    match analysis {
+        Some(a) => mean_of_rows(&a.body_dofs),
+        None => {
+            let world = target.skeleton.world_transforms(&target.fixed_pose);
+            let (h, ground) =
+                crate::character::body_scale(std::slice::from_ref(&world), target.body_root);
+            let mut v = DVector::zeros(target.dof_count());
+            v[0] = (world[target.body_root].position.y - ground) / h.max(1e-9);
+            v
+        }
+    }
+}
+
+/// Correspondence for a request: automatic (when B has an example) with manual pairs
+/// overriding.
+pub fn correspond(
+    source: &Character,
+    source_analysis: &ClipAnalysis,
+    target: &Character,
+    target_analysis: Option<&ClipAnalysis>,
+    pairs: &[ManualPair],
+    settings: &CorrespondenceSettings,
+) -> Result<Correspondence, PipelineError> {
+    let auto = match target_analysis {
+        Some(b) => {
+            let a_side = MotionSide {
+                character: source,
+                markers: &source_analysis.markers,
+                fps: source_analysis.fps,
+            };
+            let b_side = MotionSide {
+                character: target,
+                markers: &b.markers,
+                fps: b.fps,
+            };
+            automatic(&a_side, &b_side, settings)
+        }
+        None if pairs.is_empty() => return Err(PipelineError::NoPairsWithoutExample),
+        None => Correspondence::default(),
+    };
+    let c = with_manual_pairs(auto, pairs, source, target)?;
+    if c.matches.is_empty() {
+        return Err(PipelineError::NoMatches {
+            mode: settings.mode.name(),
+            threshold: settings.threshold(),
+        });
+    }
+    Ok(c)
+}
+
+/// Tracked markers of the transfer: B' marker i moves like s ρ (x_A',j − x̄_A',j).
+fn tracked_markers(
+    correspondence: &Correspondence,
+    source_analysis: &ClipAnalysis,
+    source_new: &ClipAnalysis,
+    target_analysis: Option<&ClipAnalysis>,
+) -> Vec<TrackedMarker> {
+    let mean_new = source_new.markers.column_mean();
+    let mean_a = source_analysis.markers.column_mean();
+    let mean_b = target_analysis.map(|b| b.markers.column_mean());
+    correspondence
+        .matches
+        .iter()
+        .map(|m| {
+            let j = m.source_marker;
+            let k = source_new.frames;
+            let sg = m.sign * m.gain;
+            let target = DMatrix::from_fn(3, k, |r, t| {
+                sg * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r])
+            });
+            let mean_target = mean_b.as_ref().map(|mb| {
+                let i = m.target_marker;
+                let mut t = [0, 1, 2]
+                    .map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]));
+                // A foot keeps its mean height: B stands on the same ground whatever A
+                // does with the marker it follows (a human's hands lifting in a march
+                // must not lift a dog's front paws off the floor).
+                if mb[3 * i + 1] < FOOT_HEIGHT_H {
+                    t[1] = mb[3 * i + 1];
+                }
+                t
+            });
+            TrackedMarker {
+                marker: m.target_marker,
+                weight: m.score.max(1e-3),
+                target,
+                mean_target,
+            }
+        })
+        .collect()
+}
+
+/// All stages before the solve.
+pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
+    let started = Instant::now();
+    let s = &request.settings;
+    if request.source.skeleton.len() != request.source_new.skeleton.len() {
+        return Err(PipelineError::SourceSkeletons {
+            a: request.source.skeleton.len(),
+            b: request.source_new.skeleton.len(),
+        });
+    }
+    let source_clip = request.source.resampled(s.fps);
+    let source_new_clip = request.source_new.resampled(s.fps);
+    let target_clip = request.target.resampled(s.fps);
+    let source = Character::new(source_clip.skeleton.clone(), Some(&source_clip));
+    let target_example = request.target_has_example.then_some(&target_clip);
+    let target = Character::new(target_clip.skeleton.clone(), target_example);
+    if target.dof_count() <= 1 {
+        return Err(PipelineError::NoTargetDofs);
+    }
+    let source_analysis = source.analyze(&source_clip)?;
+    let source_new_analysis = source.analyze(&source_new_clip)?;
+    let target_analysis = target_example.map(|c| target.analyze(c)).transpose()?;
+    let dof_pca_full = Pca::new(&source_new_analysis.body_dofs);
+    if dof_pca_full.total_variance() <= 1e-18 {
+        return Err(PipelineError::StaticSource);
+    }
+    let l = s
+        .components
+        .unwrap_or_else(|| s.correspondence.components.count(&dof_pca_full))
+        // No more components than either side has DOFs: F is d_B × L with orthogonal
+        // columns, so L > d_B cannot be honoured.
+        .min(target.dof_count())
+        .clamp(1, dof_pca_full.variances.len());
+    let mut source_new_dof_pca = dof_pca_full.truncated(l);
+    let pca_done = Instant::now();
+    let correspondence = correspond(
+        &source,
+        &source_analysis,
+        &target,
+        target_analysis.as_ref(),
+        &request.pairs,
+        &s.correspondence,
+    )?;
+    let correspondence_done = Instant::now();
+    let mean_pose_b = target_mean_pose(&target, target_analysis.as_ref());
+    let h_b = target_analysis
+        .as_ref()
+        .map_or(target.example_scale, |a| a.h);
+    let c_b = target_analysis.as_ref().map_or(0.0, |a| a.travel_angle);
+    let kinematics = BodyKinematics::new(&target, h_b, c_b);
+    let locomotion = LocomotionPlan::new(
+        &GaitInputs {
+            source: &source_analysis,
+            source_markers: &source.markers,
+            source_skeleton: &source.skeleton,
+            source_new: &source_new_analysis,
+            target: target_analysis.as_ref(),
+            target_markers: &target.markers,
+            target_skeleton: &target.skeleton,
+            target_rest_markers: rest_markers(&kinematics, &mean_pose_b),
+        },
+        s.retiming,
+        s.travel,
+    );
+    let source_new_analysis = locomotion.warp.analysis(&source_new_analysis);
+    source_new_dof_pca.eigenmotion = locomotion.warp.content(&source_new_dof_pca.eigenmotion);
+    let constraints = to_dof_constraints(
+        &request.constraints,
+        &target,
+        source_new_analysis.frames,
+        mean_pose_b.as_slice(),
+    )?;
+    let problem = TransferProblem {
+        kinematics,
+        eigenmotion: source_new_dof_pca.eigenmotion.clone(),
+        tracked: tracked_markers(
+            &correspondence,
+            &source_analysis,
+            &source_new_analysis,
+            target_analysis.as_ref(),
+        ),
+        mean_pose_b,
+        constraints,
+        settings: s.transfer.clone(),
+    };
+    let limits = target_analysis.as_ref().map(|b| {
+        let mut l = JointLimits::learn(&target, &b.body_dofs);
+        l.admit(&problem.constraints);
+        l
+    });
+    let followers = target_analysis
+        .as_ref()
+        .map_or_else(Followers::default, |b| {
+            Followers::learn(&target, &target_clip, b.h)
+        });
+    let timings = Timings {
+        pca: (pca_done - started).as_secs_f64(),
+        correspondence: (correspondence_done - pca_done).as_secs_f64(),
+        ..Timings::default()
+    };
+    Ok(Prepared {
+        source,
+        target,
+        source_analysis,
+        source_new_analysis,
+        target_analysis,
+        source_new_dof_pca,
+        correspondence,
+        problem,
+        target_clip,
+        source_new_name: request.source_new.name.clone(),
+        correspondence_mode: s.correspondence.mode.name(),
+        foot_planting: s.foot_planting,
+        limits,
+        apply_limits: s.joint_limits,
+        followers,
+        locomotion,
+        timings,
+    })
+}
+
+/// B's markers (travel frame / h) in pose `q`, one column.
+fn rest_markers(kinematics: &BodyKinematics, q: &DVector<f64>) -> DMatrix<f64> {
+    let mut fk = crate::transfer::kinematics::FrameKinematics::default();
+    kinematics.forward(q.as_slice(), &mut fk);
+    DMatrix::from_iterator(
+        3 * fk.markers.len(),
+        1,
+        fk.markers.iter().flat_map(|x| [x.x, x.y, x.z]),
+    )
+}
+
+/// Q_B' on B's skeleton from a solution (any iterate), at the common rate.
+pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
+    synthesize_with(p, x, p.foot_planting)
+}
+
+/// `synthesize`, planting the feet or not (a quick preview of an iterate).
+pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
+    let mut q = x.motion(&p.problem.eigenmotion);
+    let limits = p.limits.as_ref().filter(|_| p.apply_limits);
+    if let Some(limits) = limits {
+        limits.clamp(&mut q);
+    }
+    let h_b = p.target_scale();
+    let fps = p.source_new_analysis.fps;
+    let path = p.locomotion.root_path(h_b, fps, p.target_travel_angle());
+    let q = if plant {
+        let feet_path = Path {
+            ground: &path.feet_path,
+            heading: &path.heading,
+            h: h_b,
+            travel_angle: p.target_travel_angle(),
+        };
+        plant_feet(
+            &p.problem.kinematics,
+            &q,
+            &p.locomotion.feet,
+            &p.locomotion.stepping,
+            &feet_path,
+            &p.problem.constraints,
+            limits,
+        )
+    } else {
+        q
+    };
+    let poses = (0..q.ncols())
+        .map(|t| {
+            let col: Vec<f64> = q.column(t).iter().copied().collect();
+            let mut pose =
+                p.target
+                    .pose_from_body_dofs(&col, path.heading[t], path.ground[t], h_b, 0.0);
+            p.followers.apply(&p.target.skeleton, &mut pose);
+            pose
+        })
+        .collect();
+    Clip {
+        name: format!("{} as {}", p.source_new_name, p.target_clip.name),
+        skeleton: p.target.skeleton.clone(),
+        fps,
+        poses,
+        mesh: p.target_clip.mesh.clone(),
+    }
+}
+
+/// The outcome of `run`: the prepared problem, the solve and Q_B'.
+pub struct TransferOutcome {
+    pub prepared: Prepared,
+    pub result: crate::transfer::SolveResult,
+    pub clip: Clip,
+}
+
+/// Prepare, solve (reporting every iterate to `progress`, which may cancel) and
+/// synthesise Q_B'. `timings` of the outcome cover pca, correspondence and solve.
+pub fn run(
+    request: &TransferRequest,
+    progress: impl FnMut(&crate::transfer::Iterate) -> std::ops::ControlFlow<()>,
+) -> Result<TransferOutcome, PipelineError> {
+    let mut prepared = prepare(request)?;
+    let started = Instant::now();
+    let result = crate::transfer::solve(&prepared.problem, progress);
+    let clip = synthesize(&prepared, &result.solution);
+    prepared.timings.solve = started.elapsed().as_secs_f64();
+    Ok(TransferOutcome {
+        prepared,
+        result,
+        clip,
+    })
+}

@@ -1,0 +1,274 @@
+//! Forward kinematics of a character's markers in its travel frame, from body DOFs,
+//! with the analytic Jacobian (ALGORITHM.md §5): for a rotational DOF with world axis
+//! ω at joint position p, ∂x/∂θ = ω × (x − p) for every marker x below that joint;
+//! ∂x/∂(root height) = +Y. Lengths are in units of the character's body scale h.
+
+use crate::character::{Character, DofKind};
+use glam::{DQuat, DVec3};
+
+/// What moves one joint: its rotation DOFs and translation DOFs.
+#[derive(Clone, Debug)]
+struct JointDofs {
+    rotation: Option<usize>,
+    rotation_count: usize,
+    translation: Option<usize>,
+}
+
+/// Precomputed kinematic structure of a character's body (the body root and below).
+#[derive(Clone, Debug)]
+pub struct BodyKinematics {
+    /// Joints of the body, parents first.
+    joints: Vec<usize>,
+    /// Position in `joints` of each joint's parent within the body (None for the root).
+    parent_slot: Vec<Option<usize>>,
+    dofs: Vec<JointDofs>,
+    translations_h: Vec<DVec3>,
+    fixed_rotations: Vec<DQuat>,
+    reference: Vec<DQuat>,
+    orders: Vec<crate::math::EulerOrder>,
+    world_scale: Vec<f64>,
+    /// Markers: (slot of carrying joint, point in joint / h · scale).
+    markers: Vec<(usize, DVec3)>,
+    /// For each marker, the slots of the joints from the root down to its joint.
+    chains: Vec<Vec<usize>>,
+    root_rotation: DQuat,
+    dof_count: usize,
+}
+
+/// Marker positions and the per-DOF derivatives needed for the Jacobian at one frame.
+#[derive(Clone, Debug, Default)]
+pub struct FrameKinematics {
+    pub markers: Vec<DVec3>,
+    /// Per joint slot: world position and, per rotation channel, world axis.
+    positions: Vec<DVec3>,
+    axes: Vec<[DVec3; 3]>,
+    /// Per joint slot: world direction per translation axis.
+    translation_axes: Vec<[DVec3; 3]>,
+}
+
+impl BodyKinematics {
+    /// `h` is the body scale to measure in; `travel_angle` the constant travel rotation.
+    pub fn new(character: &Character, h: f64, travel_angle: f64) -> BodyKinematics {
+        let sk = &character.skeleton;
+        let root = character.body_root;
+        let joints: Vec<usize> = (0..sk.len())
+            .filter(|&j| sk.is_descendant(j, root))
+            .collect();
+        let slot_of = |j: usize| joints.iter().position(|&x| x == j);
+        let mut world_scale_all = vec![1.0; sk.len()];
+        for (j, joint) in sk.joints.iter().enumerate() {
+            world_scale_all[j] = joint.parent.map_or(1.0, |p| world_scale_all[p]) * joint.scale;
+        }
+        let parent_slot: Vec<Option<usize>> = joints
+            .iter()
+            .map(|&j| {
+                if j == root {
+                    None
+                } else {
+                    sk.joints[j].parent.and_then(slot_of)
+                }
+            })
+            .collect();
+        let dofs = joints
+            .iter()
+            .map(|&j| JointDofs {
+                rotation: character.rotation_dof(j),
+                rotation_count: character.rotation_channels[j],
+                translation: character.dofs.iter().position(
+                    |d| matches!(d, DofKind::Translation { joint, axis: 0 } if *joint == j),
+                ),
+            })
+            .collect();
+        let translations_h = joints
+            .iter()
+            .map(|&j| character.fixed_pose.translations[j] / h)
+            .collect();
+        let markers: Vec<(usize, DVec3)> = character
+            .markers
+            .markers
+            .iter()
+            .map(|m| {
+                (
+                    slot_of(m.joint).unwrap_or(0),
+                    m.point_in_joint * world_scale_all[m.joint] / h,
+                )
+            })
+            .collect();
+        let chains = markers
+            .iter()
+            .map(|&(slot, _)| {
+                let mut chain = vec![slot];
+                while let Some(p) = parent_slot[*chain.last().unwrap()] {
+                    chain.push(p);
+                }
+                chain.reverse();
+                chain
+            })
+            .collect();
+        BodyKinematics {
+            fixed_rotations: joints
+                .iter()
+                .map(|&j| character.fixed_pose.rotations[j])
+                .collect(),
+            reference: joints
+                .iter()
+                .map(|&j| character.reference_rotations[j])
+                .collect(),
+            orders: joints.iter().map(|&j| character.orders[j]).collect(),
+            world_scale: joints
+                .iter()
+                .map(|&j| sk.joints[j].parent.map_or(1.0, |p| world_scale_all[p]))
+                .collect(),
+            joints,
+            parent_slot,
+            dofs,
+            translations_h,
+            markers,
+            chains,
+            root_rotation: DQuat::from_rotation_y(travel_angle),
+            dof_count: character.dof_count(),
+        }
+    }
+
+    pub fn marker_count(&self) -> usize {
+        self.markers.len()
+    }
+
+    pub fn dof_count(&self) -> usize {
+        self.dof_count
+    }
+
+    /// Forward kinematics at body DOFs `q`.
+    pub fn forward(&self, q: &[f64], out: &mut FrameKinematics) {
+        let n = self.joints.len();
+        out.positions.resize(n, DVec3::ZERO);
+        out.axes.resize(n, [DVec3::ZERO; 3]);
+        out.translation_axes.resize(n, [DVec3::ZERO; 3]);
+        let mut rotations = vec![DQuat::IDENTITY; n];
+        for s in 0..n {
+            let (base_rotation, base_position) = match self.parent_slot[s] {
+                Some(p) => (rotations[p], out.positions[p]),
+                None => (self.root_rotation, DVec3::new(0.0, q[0], 0.0)),
+            };
+            let mut t = self.translations_h[s];
+            if let Some(d) = self.dofs[s].translation {
+                t = DVec3::new(q[d], q[d + 1], q[d + 2]);
+                let sc = self.world_scale[s];
+                out.translation_axes[s] = [
+                    base_rotation * DVec3::X * sc,
+                    base_rotation * DVec3::Y * sc,
+                    base_rotation * DVec3::Z * sc,
+                ];
+            }
+            out.positions[s] = if self.parent_slot[s].is_some() {
+                base_position + base_rotation * (t * self.world_scale[s])
+            } else {
+                base_position
+            };
+            let local = match self.dofs[s].rotation {
+                Some(d) => {
+                    let mut angles = [0.0; 3];
+                    for (k, a) in angles
+                        .iter_mut()
+                        .enumerate()
+                        .take(self.dofs[s].rotation_count)
+                    {
+                        *a = q[d + k];
+                    }
+                    let frame = base_rotation * self.reference[s];
+                    let axes = self.orders[s].channel_axes(angles);
+                    out.axes[s] = axes.map(|a| frame * a);
+                    self.reference[s] * self.orders[s].to_quat(angles)
+                }
+                None => self.fixed_rotations[s],
+            };
+            rotations[s] = base_rotation * local;
+        }
+        out.markers.clear();
+        out.markers.extend(
+            self.markers
+                .iter()
+                .map(|&(s, p)| out.positions[s] + rotations[s] * p),
+        );
+    }
+
+    /// The non-zero columns of ∂x_marker/∂q after `forward`, outermost DOF first:
+    /// calls `f(dof, ∂x/∂q_dof, axis)` where `axis` is the world rotation axis of a
+    /// rotational DOF. For DOFs a before b on the chain the second derivative is
+    /// ∂²x/∂q_a∂q_b = ω_a × ∂x/∂q_b (zero when a is not rotational), which the objective
+    /// uses for its exact Hessian.
+    pub fn marker_jacobian(
+        &self,
+        frame: &FrameKinematics,
+        marker: usize,
+        mut f: impl FnMut(usize, DVec3, Option<DVec3>),
+    ) {
+        let x = frame.markers[marker];
+        f(0, DVec3::Y, None);
+        for &s in &self.chains[marker] {
+            if let Some(d) = self.dofs[s].translation {
+                for k in 0..3 {
+                    f(d + k, frame.translation_axes[s][k], None);
+                }
+            }
+            if let Some(d) = self.dofs[s].rotation {
+                let r = x - frame.positions[s];
+                for k in 0..self.dofs[s].rotation_count {
+                    let w = frame.axes[s][k];
+                    f(d + k, w.cross(r), Some(w));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::demo_assets;
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let clip = demo_assets::dog_walk();
+        let ch = Character::new(clip.skeleton.clone(), Some(&clip));
+        let analysis = ch.analyze(&clip).unwrap();
+        let kin = BodyKinematics::new(&ch, analysis.h, analysis.travel_angle);
+        let mut q: Vec<f64> = analysis.body_dofs.column(7).iter().copied().collect();
+        for (i, v) in q.iter_mut().enumerate() {
+            *v += 0.05 * ((i * 37 % 11) as f64 / 11.0 - 0.5);
+        }
+        let mut fk = FrameKinematics::default();
+        kin.forward(&q, &mut fk);
+        // FK in the travel frame reproduces the analysed markers at the clip's own DOFs.
+        let mut fk0 = FrameKinematics::default();
+        let q0: Vec<f64> = analysis.body_dofs.column(7).iter().copied().collect();
+        kin.forward(&q0, &mut fk0);
+        for (i, x) in fk0.markers.iter().enumerate() {
+            let a = DVec3::new(
+                analysis.markers[(3 * i, 7)],
+                analysis.markers[(3 * i + 1, 7)],
+                analysis.markers[(3 * i + 2, 7)],
+            );
+            assert!((*x - a).length() < 1e-9, "marker {i}: {x:?} vs {a:?}");
+        }
+        let eps = 1e-6;
+        let mut worst: f64 = 0.0;
+        for m in 0..kin.marker_count() {
+            let mut analytic = vec![DVec3::ZERO; q.len()];
+            kin.marker_jacobian(&fk, m, |d, v, _| analytic[d] += v);
+            for d in 0..q.len() {
+                let mut qp = q.clone();
+                qp[d] += eps;
+                let mut fp = FrameKinematics::default();
+                kin.forward(&qp, &mut fp);
+                let mut qm = q.clone();
+                qm[d] -= eps;
+                let mut fm = FrameKinematics::default();
+                kin.forward(&qm, &mut fm);
+                let numeric = (fp.markers[m] - fm.markers[m]) / (2.0 * eps);
+                worst = worst.max((numeric - analytic[d]).length());
+            }
+        }
+        assert!(worst < 1e-6, "largest Jacobian error {worst}");
+    }
+}
