@@ -21,13 +21,26 @@ pub enum DofKind {
     RootHeight,
     /// Euler channel `channel` (0..3, in the joint's order) of a joint, radians from its
     /// reference rotation. For the body root, of the heading-free rotation.
-    Rotation { joint: usize, channel: usize },
+    Rotation {
+        /// The joint.
+        joint: usize,
+        /// Its Euler channel, 0..3 in the joint's order.
+        channel: usize,
+    },
     /// A varying position channel below the body root, in units of h.
-    Translation { joint: usize, axis: usize },
+    Translation {
+        /// The joint.
+        joint: usize,
+        /// The axis, 0..3 for x, y, z.
+        axis: usize,
+    },
 }
 
+/// A skeleton made a character for the transfer (ALGORITHM.md §1): its body root, its
+/// DOFs with their reference rotations and Euler orders, and its markers.
 #[derive(Clone, Debug)]
 pub struct Character {
+    /// The joints, as the clip gave them.
     pub skeleton: Skeleton,
     /// The root of the deforming body, below static, armature, up-axis and control
     /// joints (see `body_root.rs`).
@@ -37,12 +50,14 @@ pub struct Character {
     pub reference_rotations: Vec<DQuat>,
     /// Euler order per joint for DOF angles (its file order, Z X Y otherwise).
     pub orders: Vec<EulerOrder>,
+    /// The body DOFs, in the order of a pose vector q.
     pub dofs: Vec<DofKind>,
     /// Rotation DOFs per joint: its rotation channels (a hinge has one), 3 for the
     /// body root, 0 for joints without DOFs (ALGORITHM.md §1: a DOF is one channel).
     pub rotation_channels: Vec<usize>,
     /// Local transforms of joints above the body root and of joints without DOFs.
     pub fixed_pose: Pose,
+    /// The marker set on this skeleton (ALGORITHM.md §2).
     pub markers: MarkerSet,
     /// Body scale of the example clip (or of the rest pose), in file units.
     pub example_scale: f64,
@@ -51,10 +66,13 @@ pub struct Character {
 /// One clip analysed on a character (ALGORITHM.md §1–§2).
 #[derive(Clone, Debug)]
 pub struct ClipAnalysis {
+    /// Frame rate of the analysed clip.
     pub fps: f64,
+    /// Frames of the analysed clip.
     pub frames: usize,
     /// Body scale h in file units.
     pub h: f64,
+    /// Height of the ground under the body in the example (file units).
     pub ground_height: f64,
     /// Smoothed, unwrapped heading ψ(t) in radians.
     pub heading: Vec<f64>,
@@ -71,6 +89,7 @@ pub struct ClipAnalysis {
 }
 
 impl ClipAnalysis {
+    /// Mean horizontal speed of the body root, in body scales h per second.
     pub fn mean_speed_h_per_sec(&self) -> f64 {
         if self.ground_velocity.is_empty() {
             return 0.0;
@@ -83,24 +102,39 @@ impl ClipAnalysis {
     }
 }
 
+/// Why a clip could not be analysed on a character.
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
+    /// The clip's skeleton is not the character's.
     #[error("clip '{clip}' is on a skeleton of {got} joints, but the character has {expected}")]
     SkeletonMismatch {
+        /// The clip's name.
         clip: String,
+        /// Joints of the clip's skeleton.
         got: usize,
+        /// Joints of the character's skeleton.
         expected: usize,
     },
+    /// Too few frames for eigen analysis.
     #[error(
         "clip '{clip}' has {frames} frame(s); at least {needed} are needed for eigen analysis"
     )]
     TooShort {
+        /// The clip's name.
         clip: String,
+        /// Frames the clip has.
         frames: usize,
+        /// Frames needed.
         needed: usize,
     },
+    /// The clip cannot be analysed (no body scale, no DOFs, a non-finite pose…).
     #[error("clip '{clip}': {message}")]
-    Degenerate { clip: String, message: String },
+    Degenerate {
+        /// The clip's name.
+        clip: String,
+        /// What is wrong with it.
+        message: String,
+    },
 }
 
 fn heading_of(world: &[WorldTransform], root: usize, prev: f64) -> f64 {
@@ -245,6 +279,7 @@ impl Character {
         Ok((character, analysis))
     }
 
+    /// DOFs d of a pose vector q (`dofs.len()`).
     pub fn dof_count(&self) -> usize {
         self.dofs.len()
     }

@@ -4,22 +4,28 @@ use crate::mesh::SkinnedMesh;
 use crate::skeleton::{Pose, Skeleton, WorldTransform};
 use glam::DVec3;
 
+/// A motion: a skeleton with one pose per frame at a fixed rate.
 #[derive(Clone, Debug)]
 pub struct Clip {
     /// A display name (file stem and animation name).
     pub name: String,
+    /// The joints and their rest transforms.
     pub skeleton: Skeleton,
+    /// Frames per second.
     pub fps: f64,
+    /// One local pose per frame.
     pub poses: Vec<Pose>,
     /// The skinned mesh of a glTF character, kept for display and export.
     pub mesh: Option<SkinnedMesh>,
 }
 
 impl Clip {
+    /// Frames in the clip.
     pub fn frame_count(&self) -> usize {
         self.poses.len()
     }
 
+    /// Seconds from the first frame to the last (0 for fewer than two frames).
     pub fn duration_secs(&self) -> f64 {
         if self.poses.len() < 2 {
             0.0
@@ -28,6 +34,7 @@ impl Clip {
         }
     }
 
+    /// World transforms of every joint at `frame`.
     pub fn world_transforms(&self, frame: usize) -> Vec<WorldTransform> {
         self.skeleton.world_transforms(&self.poses[frame])
     }

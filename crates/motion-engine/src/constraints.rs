@@ -10,11 +10,16 @@ use glam::DQuat;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// A pose held at one frame of B' (one entry of `constraints.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PoseConstraint {
+    /// The frame of B' (of Q_A', as B' is timed).
     pub frame: usize,
+    /// Weight of the term in the objective (default 1).
     #[serde(default = "one")]
     pub weight: f64,
+    /// Angles in degrees per joint name, in that joint's channel order; the joints left
+    /// out are free.
     pub joints: BTreeMap<String, Vec<f64>>,
     /// Body-root height above the ground in units of h, when held too.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -25,27 +30,55 @@ fn one() -> f64 {
     1.0
 }
 
+/// Why a pose constraint does not fit the target.
 #[derive(Debug, thiserror::Error)]
 pub enum ConstraintError {
+    /// The frame is past the end of the clip.
     #[error("constraint {index}: frame {frame} is outside the clip (frames 0 to {last})")]
     FrameOutOfRange {
+        /// The constraint's index in the list.
         index: usize,
+        /// The frame it asks for.
         frame: usize,
+        /// The last frame there is.
         last: usize,
     },
+    /// The target has no joint of that name.
     #[error("constraint {index}: the target has no joint named '{joint}'")]
-    UnknownJoint { index: usize, joint: String },
+    UnknownJoint {
+        /// The constraint's index in the list.
+        index: usize,
+        /// The joint name it gives.
+        joint: String,
+    },
+    /// The joint has no rotation DOF.
     #[error("constraint {index}: joint '{joint}' has no rotation DOFs to constrain")]
-    NoDofs { index: usize, joint: String },
+    NoDofs {
+        /// The constraint's index in the list.
+        index: usize,
+        /// The joint name it gives.
+        joint: String,
+    },
+    /// The joint is given more or fewer angles than it has rotation channels.
     #[error("constraint {index}: joint '{joint}' needs {expected} angles (its rotation channels), found {found}")]
     WrongAngleCount {
+        /// The constraint's index in the list.
         index: usize,
+        /// The joint name.
         joint: String,
+        /// Its rotation channels.
         expected: usize,
+        /// Angles given.
         found: usize,
     },
+    /// A weight, angle or height that cannot be used.
     #[error("constraint {index}: {message}")]
-    BadValue { index: usize, message: String },
+    BadValue {
+        /// The constraint's index in the list.
+        index: usize,
+        /// What is wrong (a weight or angle that is not finite…).
+        message: String,
+    },
 }
 
 /// The rotation axes of a joint's channels in file order (three for joints whose

@@ -18,15 +18,19 @@ const FOLLOW_TOLERANCE_H: f64 = 0.05;
 /// One joint outside the body and the body joint it follows.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Follower {
+    /// The joint outside the body.
     pub joint: usize,
+    /// The body joint it follows.
     pub leader: usize,
     /// Its mean placement in the leader's frame (file units; rotation leader→joint).
     offset: DVec3,
     rotation: DQuat,
 }
 
+/// Every follower of a character, found on its example.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Followers {
+    /// The followers, each once.
     pub list: Vec<Follower>,
 }
 

@@ -15,12 +15,14 @@ const MIN_MARGIN_RAD: f64 = 0.1745;
 /// Per body DOF, the range Q_B' may use (`None` for DOFs that are not rotations).
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointLimits {
+    /// (low, high) in radians per body DOF, in the order of `Character::dofs`.
     pub range: Vec<Option<(f64, f64)>>,
 }
 
 /// How far one joint of B' went beyond B's range before it was held.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LimitViolation {
+    /// The joint's name.
     pub joint: String,
     /// Largest excess over the limit, degrees.
     pub max_excess_deg: f64,

@@ -8,32 +8,43 @@ use glam::DVec3;
 /// Bones shorter than this many h get no midpoint marker.
 pub const MIN_MIDPOINT_BONE_H: f64 = 0.05;
 
+/// Where on the skeleton a marker sits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MarkerKind {
+    /// At a joint.
     Joint,
+    /// At an end site (the tip of a limb, the head, a tail).
     EndSite,
     /// Midpoint of the bone from the marker's joint to `child`.
     Midpoint {
+        /// The bone's child joint.
         child: usize,
     },
 }
 
+/// One marker: a point fixed in a joint's frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Marker {
     /// `JOINT`, `JOINT.end` or `PARENT~CHILD`.
     pub name: String,
     /// The joint whose frame carries the marker.
     pub joint: usize,
+    /// The point in the joint's frame (file units).
     pub point_in_joint: DVec3,
+    /// What the marker sits at.
     pub kind: MarkerKind,
 }
 
+/// The markers of one character, in a fixed order (the rows of its marker matrices).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MarkerSet {
+    /// The markers: joints, then end sites, then bone midpoints.
     pub markers: Vec<Marker>,
 }
 
 impl MarkerSet {
+    /// The marker set of `skeleton` below `body_root`, with body scale `h` (file units)
+    /// deciding which bones are long enough for a midpoint.
     pub fn new(skeleton: &Skeleton, body_root: usize, h: f64) -> MarkerSet {
         let mut markers = Vec::new();
         for (j, joint) in skeleton.joints.iter().enumerate() {
@@ -76,18 +87,22 @@ impl MarkerSet {
         MarkerSet { markers }
     }
 
+    /// Markers in the set.
     pub fn len(&self) -> usize {
         self.markers.len()
     }
 
+    /// Whether the set has no marker.
     pub fn is_empty(&self) -> bool {
         self.markers.is_empty()
     }
 
+    /// The index of the marker named `name`.
     pub fn find(&self, name: &str) -> Option<usize> {
         self.markers.iter().position(|m| m.name == name)
     }
 
+    /// World position of every marker, given the joints' world transforms.
     pub fn positions(&self, world: &[WorldTransform]) -> Vec<DVec3> {
         self.markers
             .iter()

@@ -10,12 +10,16 @@ use std::f64::consts::PI;
 /// One principal axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Axis {
+    /// The x axis (a character's left in the demo assets).
     X,
+    /// The y axis: up.
     Y,
+    /// The z axis (a character's forward in the demo assets).
     Z,
 }
 
 impl Axis {
+    /// 0, 1 or 2.
     pub fn index(self) -> usize {
         match self {
             Axis::X => 0,
@@ -24,6 +28,7 @@ impl Axis {
         }
     }
 
+    /// The unit vector along the axis.
     pub fn unit(self) -> DVec3 {
         match self {
             Axis::X => DVec3::X,
@@ -32,6 +37,7 @@ impl Axis {
         }
     }
 
+    /// `X`, `Y` or `Z`, as BVH channel names spell it.
     pub fn letter(self) -> char {
         match self {
             Axis::X => 'X',
@@ -40,6 +46,7 @@ impl Axis {
         }
     }
 
+    /// The axis of a letter (either case); `None` for any other.
     pub fn from_letter(c: char) -> Option<Axis> {
         match c.to_ascii_uppercase() {
             'X' => Some(Axis::X),
@@ -49,6 +56,7 @@ impl Axis {
         }
     }
 
+    /// The rotation by `angle` radians about this axis.
     pub fn rotation(self, angle: f64) -> DQuat {
         DQuat::from_axis_angle(self.unit(), angle)
     }
@@ -68,10 +76,12 @@ impl EulerOrder {
         a != b && b != c && a != c
     }
 
+    /// The three letters, `ZXY` for example.
     pub fn name(self) -> String {
         self.0.iter().map(|a| a.letter()).collect()
     }
 
+    /// The rotation of three angles (radians) in this order.
     pub fn to_quat(self, angles: [f64; 3]) -> DQuat {
         self.0[0].rotation(angles[0])
             * self.0[1].rotation(angles[1])

@@ -4,8 +4,10 @@
 use crate::skeleton::WorldTransform;
 use glam::{Mat4, Vec3};
 
+/// A skinned mesh: primitives bound to a skeleton through skin joint slots.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SkinnedMesh {
+    /// The triangle lists, each with its own colour.
     pub primitives: Vec<MeshPrimitive>,
     /// For each skin joint slot, the index of the skeleton joint it drives.
     pub skin_joints: Vec<usize>,
@@ -13,13 +15,18 @@ pub struct SkinnedMesh {
     pub inverse_bind_matrices: Vec<[f32; 16]>,
 }
 
+/// One triangle list with per-vertex skinning.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MeshPrimitive {
+    /// Vertex positions in bind space.
     pub positions: Vec<[f32; 3]>,
+    /// Vertex normals in bind space.
     pub normals: Vec<[f32; 3]>,
+    /// Three vertex indices per triangle.
     pub indices: Vec<u32>,
     /// Skin joint slots (indices into `SkinnedMesh::skin_joints`).
     pub joints: Vec<[u16; 4]>,
+    /// Skin weights of `joints`, summing to one per vertex.
     pub weights: Vec<[f32; 4]>,
     /// Base colour, linear RGBA.
     pub color: [f32; 4],

@@ -7,8 +7,11 @@ use serde::{Deserialize, Serialize};
 /// How many components to keep (ALGORITHM.md §3).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ComponentRule {
+    /// Keep the fewest leading components that hold this share of the variance...
     pub variance_fraction: f64,
+    /// ...but at least this many...
     pub min: usize,
+    /// ...and at most this many (and never more than there are).
     pub max: usize,
 }
 
@@ -23,6 +26,7 @@ impl Default for ComponentRule {
 }
 
 impl ComponentRule {
+    /// Components L for `pca` by this rule.
     pub fn count(&self, pca: &Pca) -> usize {
         let total: f64 = pca.variances.iter().sum();
         let mut acc = 0.0;
@@ -41,6 +45,7 @@ impl ComponentRule {
 /// `X = mean·1ᵀ + basis · eigenmotion`, components sorted by decreasing variance.
 #[derive(Clone, Debug)]
 pub struct Pca {
+    /// The mean column.
     pub mean: DVector<f64>,
     /// Orthonormal columns (one per component).
     pub basis: DMatrix<f64>,
@@ -53,6 +58,22 @@ pub struct Pca {
 impl Pca {
     /// Full eigen analysis of the columns of `x` (rows are coordinates). Uses the
     /// smaller of the two Gram matrices.
+    ///
+    /// ```
+    /// use motion_engine::pca::Pca;
+    /// use nalgebra::DMatrix;
+    ///
+    /// // Points on a line through (1, 2) along (3, 4)/5: one component holds it all.
+    /// let x = DMatrix::from_fn(2, 5, |r, c| [1.0, 2.0][r] + [3.0, 4.0][r] * (c as f64 - 2.0));
+    /// let pca = Pca::new(&x);
+    /// assert!((pca.mean[0] - 1.0).abs() < 1e-12 && (pca.mean[1] - 2.0).abs() < 1e-12);
+    /// assert!(pca.variances[0] > 1e6 * pca.variances.get(1).copied().unwrap_or(0.0).max(1e-300));
+    /// let axis = pca.basis.column(0);
+    /// assert!((axis[0].abs() - 0.6).abs() < 1e-9 && (axis[1].abs() - 0.8).abs() < 1e-9);
+    /// // X = mean·1ᵀ + basis · eigenmotion.
+    /// let back = &pca.basis * &pca.eigenmotion;
+    /// assert!((back[(1, 4)] + 2.0 - x[(1, 4)]).abs() < 1e-9);
+    /// ```
     pub fn new(x: &DMatrix<f64>) -> Pca {
         let (rows, cols) = x.shape();
         let mean = if cols == 0 {
@@ -98,6 +119,7 @@ impl Pca {
         }
     }
 
+    /// Sum of `variances`.
     pub fn total_variance(&self) -> f64 {
         self.variances.iter().sum()
     }

@@ -28,12 +28,18 @@ use std::time::Instant;
 /// Common analysis rate (ALGORITHM.md §1).
 pub const DEFAULT_FPS: f64 = 30.0;
 
+/// The settings of a whole transfer: analysis rate, correspondence, components, the
+/// solver's terms and the locomotion rules. `Default` is the project's measured best;
+/// `reference()` is the paper's formulation as ALGORITHM.md fixes it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PipelineSettings {
+    /// Common rate the clips are resampled to before analysis (ALGORITHM.md §1).
     pub fps: f64,
+    /// How markers are matched (ALGORITHM.md §4).
     pub correspondence: CorrespondenceSettings,
     /// Components L; the rule of ALGORITHM.md §3 on Q_A' when `None`.
     pub components: Option<usize>,
+    /// Terms, weights and solver of the space-time transfer (ALGORITHM.md §5).
     pub transfer: TransferSettings,
     /// Pin B''s feet in contact to the floor along its path (`locomotion::planting`);
     /// off in the reference (ALGORITHM.md §6 has no planting).
@@ -96,28 +102,51 @@ pub struct TransferRequest {
     pub source_new: Clip,
     /// B: its example motion Q_B, or only its skeleton (`target_has_example` false).
     pub target: Clip,
+    /// Whether `target` carries an example motion Q_B (else only manual pairs match).
     pub target_has_example: bool,
+    /// Manual marker pairs, applied over (or, without Q_B, instead of) the automatic ones.
     pub pairs: Vec<ManualPair>,
+    /// Poses B' must hold at given frames (paper §3, "Dog march with pose").
     pub constraints: Vec<PoseConstraint>,
+    /// The settings of every stage.
     pub settings: PipelineSettings,
 }
 
+/// Why a transfer could not be prepared.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
+    /// A clip could not be analysed (its skeleton, DOFs or motion).
     #[error(transparent)]
     Analysis(#[from] AnalysisError),
+    /// The correspondence could not be formed (bad manual pairs, no markers).
     #[error(transparent)]
     Correspondence(#[from] CorrespondenceError),
+    /// A pose constraint names a joint or frame B does not have.
     #[error(transparent)]
     Constraint(#[from] ConstraintError),
+    /// Q_A and Q_A' are on skeletons of different sizes.
     #[error("the source example and the source's new motion are on different skeletons ({a} and {b} joints); Q_A and Q_A' must share one")]
-    SourceSkeletons { a: usize, b: usize },
+    SourceSkeletons {
+        /// Joints of Q_A's skeleton.
+        a: usize,
+        /// Joints of Q_A''s skeleton.
+        b: usize,
+    },
+    /// B has no example motion and no manual pair was given.
     #[error("the target has no example motion and no manual pairs were given: without Q_B only manual pairs can say which markers correspond (give --pairs)")]
     NoPairsWithoutExample,
+    /// Nothing was matched at this mode and threshold.
     #[error("no target marker is matched to a source marker ({mode} mode, threshold {threshold}); lower the threshold or add manual pairs")]
-    NoMatches { mode: &'static str, threshold: f64 },
+    NoMatches {
+        /// The correspondence mode's name.
+        mode: &'static str,
+        /// The score threshold used.
+        threshold: f64,
+    },
+    /// B has no DOF below its body root to drive.
     #[error("the target has no degrees of freedom below its body root")]
     NoTargetDofs,
+    /// Q_A' holds still: every DOF is constant.
     #[error(
         "the source's new motion does not move (all its DOFs are constant); nothing to transfer"
     )]
@@ -127,41 +156,59 @@ pub enum PipelineError {
 /// Wall time of each stage, seconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Timings {
+    /// Reading the clips (filled in by the caller, which does the import).
     pub import: f64,
+    /// Characters, marker analyses and eigen analysis.
     pub pca: f64,
+    /// Matching B's markers to A's.
     pub correspondence: f64,
+    /// The space-time solve.
     pub solve: f64,
+    /// Writing the outputs (filled in by the caller).
     pub export: f64,
+    /// From the first import to the last write.
     pub total: f64,
 }
 
 /// Everything computed before the solve.
 #[derive(Clone, Debug)]
 pub struct Prepared {
+    /// A, built from Q_A.
     pub source: Character,
+    /// B, built from its clip (with or without example motion).
     pub target: Character,
+    /// Q_A resampled and analysed (markers, DOFs, body scale h_A).
     pub source_analysis: ClipAnalysis,
     /// Q_A' as B' is timed (`locomotion::retime`): its poses and markers at B''s
     /// frames.
     pub source_new_analysis: ClipAnalysis,
+    /// Q_B analysed, when B has an example motion.
     pub target_analysis: Option<ClipAnalysis>,
     /// DOF-space eigen analysis of Q_A', truncated to L.
     pub source_new_dof_pca: Pca,
+    /// Which marker of B follows which of A, with sign and gain.
     pub correspondence: Correspondence,
+    /// The solver's problem: tracked markers, eigenmotion n_A'(t), weights.
     pub problem: TransferProblem,
+    /// B's clip as given (skeleton, rest pose, mesh), from which Q_B' is built.
     pub target_clip: Clip,
+    /// Q_A''s clip name (names the exported animation).
     pub source_new_name: String,
+    /// The correspondence mode's name, for the report.
     pub correspondence_mode: &'static str,
+    /// Whether B''s contact feet are pinned to the floor after the solve.
     pub foot_planting: bool,
     /// When B' steps and where it goes.
     pub locomotion: LocomotionPlan,
     /// B's joint ranges (when B has an example): reported against, and held to when
     /// `apply_limits`.
     pub limits: Option<JointLimits>,
+    /// Whether B' is held within `limits`.
     pub apply_limits: bool,
     /// Joints outside B's body that follow a body joint in B's example (IK targets,
     /// foot controls); B' keeps them with their leaders.
     pub followers: Followers,
+    /// Wall time of the stages so far.
     pub timings: Timings,
 }
 
@@ -173,10 +220,13 @@ impl Prepared {
             .map_or(self.target.example_scale, |a| a.h)
     }
 
+    /// The correspondence mode the problem was built with, for the report.
     pub fn problem_mode_name(&self) -> &'static str {
         self.correspondence_mode
     }
 
+    /// B's travel direction in its example (radians about +Y; 0 without an example), the
+    /// frame B''s root path is laid out in.
     pub fn target_travel_angle(&self) -> f64 {
         self.target_analysis
             .as_ref()
@@ -469,13 +519,34 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
 
 /// The outcome of `run`: the prepared problem, the solve and Q_B'.
 pub struct TransferOutcome {
+    /// Everything computed before the solve.
     pub prepared: Prepared,
+    /// The solver's result: coordinations F, mean pose v, objective history, stop reason.
     pub result: crate::transfer::SolveResult,
+    /// Q_B': the synthesised clip on B's skeleton.
     pub clip: Clip,
 }
 
 /// Prepare, solve (reporting every iterate to `progress`, which may cancel) and
 /// synthesise Q_B'. `timings` of the outcome cover pca, correspondence and solve.
+///
+/// ```
+/// use motion_engine::{demo, pipeline};
+/// use std::ops::ControlFlow;
+///
+/// // The child-march demo case on the first 20 frames of the human's march.
+/// let mut request = demo::case_request("child-march").unwrap();
+/// request.source_new = request.source_new.trimmed(0, 20);
+/// let mut iterates = 0;
+/// let outcome = pipeline::run(&request, |_| {
+///     iterates += 1;
+///     ControlFlow::Continue(())
+/// })
+/// .unwrap();
+/// assert!(iterates > 0);
+/// assert_eq!(outcome.clip.skeleton.len(), request.target.skeleton.len());
+/// assert!(outcome.result.history.last() <= outcome.result.history.first());
+/// ```
 pub fn run(
     request: &TransferRequest,
     progress: impl FnMut(&crate::transfer::Iterate) -> std::ops::ControlFlow<()>,

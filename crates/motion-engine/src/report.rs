@@ -9,13 +9,20 @@ use crate::transfer::{SolveResult, StopReason};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
+/// One match of the correspondence, by marker name.
 #[derive(Clone, Debug, Serialize)]
 pub struct MatchReport {
+    /// B's marker.
     pub target_marker: String,
+    /// The marker of A it follows.
     pub source_marker: String,
+    /// Match score (the mode's similarity; 1 for a manual pair).
     pub score: f64,
+    /// +1 or −1: whether B's marker moves with A's or mirrored.
     pub sign: f64,
+    /// Scale from A's marker motion to B's (ALGORITHM.md §4, capped at `MAX_GAIN`).
     pub gain: f64,
+    /// Given by the user (a manual pair) rather than found.
     pub manual: bool,
 }
 
@@ -28,7 +35,9 @@ pub struct FootSkate {
     pub mean: Option<f64>,
     /// Feet found on B, and how many of them touch the ground in B'.
     pub feet: usize,
+    /// Feet of B that touch the ground somewhere in B'.
     pub feet_in_contact: usize,
+    /// Why `mean` is `null`, when it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
 }
@@ -36,52 +45,87 @@ pub struct FootSkate {
 /// How B' steps and travels against the analogy (issue: locomotion).
 #[derive(Clone, Debug, Serialize)]
 pub struct LocomotionReport {
+    /// The retiming applied (`Retiming::name`).
     pub retiming: &'static str,
+    /// The travel rule applied (`Travel::name`).
     pub travel: &'static str,
+    /// What could not be done as asked, one sentence each.
     pub notes: Vec<String>,
     /// A' frames per B' frame.
     pub time_rate: f64,
+    /// Whether B' walks in place (as A' does).
     pub in_place: bool,
+    /// Gait of Q_A.
     pub source: Gait,
+    /// Gait of Q_A'.
     pub source_new: Gait,
+    /// Gait of Q_B, when B has an example motion.
     pub target: Option<Gait>,
+    /// Gait of Q_B'.
     pub result: Gait,
     /// speed(B')/speed(B), and what the analogy asks: speed(A')/speed(A).
     pub speed_ratio: Measure,
+    /// speed(A')/speed(A): the ratio the analogy asks of B.
     pub speed_ratio_target: Measure,
     /// cadence(B')/cadence(B), and cadence(A')/cadence(A).
     pub cadence_ratio: Measure,
+    /// cadence(A')/cadence(A): the ratio the analogy asks of B.
     pub cadence_ratio_target: Measure,
     /// Largest frame-to-frame change of one joint's rotation in B' (degrees).
     pub max_joint_jump_deg: f64,
+    /// The joint of `max_joint_jump_deg`.
     pub max_joint_jump_joint: Option<String>,
 }
 
+/// The report of one transfer (ALGORITHM.md §7): objective, convergence, timings,
+/// the correspondence and the locomotion of B'.
 #[derive(Clone, Debug, Serialize)]
 pub struct TransferReport {
+    /// The objective's terms at the solution.
     pub objective: ObjectiveTerms,
+    /// The objective at the start.
     pub initial_objective: f64,
+    /// The objective after each iteration.
     pub objective_per_iteration: Vec<f64>,
+    /// Iterations the solver took.
     pub iterations: usize,
+    /// Whether the solver met its tolerance (else it stopped for `stop_reason`).
     pub converged: bool,
+    /// Why the solver stopped.
     pub stop_reason: StopReason,
+    /// Norm of the objective's gradient at the solution, projected on the tangent space of
+    /// the orthogonality constraints when they are kept.
     pub projected_gradient_norm: f64,
+    /// Wall time of the stages.
     pub timings_secs: Timings,
+    /// Components L of the eigenmotion.
     pub components: usize,
+    /// Unknowns of the solve: d_B (L + 1).
     pub unknowns: usize,
+    /// Residuals of the objective.
     pub residuals: usize,
+    /// Largest |cos| between two columns of F (about 1e-15 when they are kept orthogonal).
     pub max_abs_cos_between_columns: f64,
+    /// Per pose constraint, the largest difference of one of its DOFs from the pose in
+    /// B' (radians; the root height DOF is left out).
     pub pose_constraint_residuals_rad: Vec<f64>,
+    /// Foot skate of B'.
     pub foot_skate_h_per_sec: FootSkate,
+    /// How B' steps and travels against the analogy.
     pub locomotion: LocomotionReport,
     /// Joints of v + F n beyond B's own range plus a margin before they were held
     /// (ALGORITHM.md has no limits; `limits`), the worst first; empty when
     /// every joint stays within or B has no example.
     pub joint_limit_violations: Vec<crate::limits::LimitViolation>,
+    /// Frames of Q_B'.
     pub frames: usize,
+    /// Frame rate of Q_B'.
     pub fps: f64,
+    /// DOFs of B that the solve drives.
     pub target_dofs: usize,
+    /// The correspondence mode's name.
     pub correspondence_mode: &'static str,
+    /// Every match, by marker name.
     pub correspondence: Vec<MatchReport>,
 }
 
@@ -101,7 +145,7 @@ pub fn match_reports(p: &Prepared) -> Vec<MatchReport> {
         .collect()
 }
 
-/// Per constraint, the largest |q(t_c)[d] − q_c[d]| over its rotational DOFs.
+/// Per constraint, the largest `|q(t_c)[d] − q_c[d]|` over its rotational DOFs.
 pub fn pose_constraint_residuals(p: &Prepared, result: &SolveResult) -> Vec<f64> {
     p.problem
         .constraints
@@ -132,6 +176,7 @@ pub fn result_gait(p: &Prepared, clip: &Clip) -> Gait {
     g
 }
 
+/// How B' steps and travels (the `locomotion` section of the report).
 pub fn locomotion_report(p: &Prepared, result: &Gait, clip: &Clip) -> LocomotionReport {
     let plan = &p.locomotion;
     let (jump, joint) = gait::max_joint_jump_deg(clip);
@@ -183,6 +228,8 @@ fn foot_skate(p: &Prepared, g: &Gait) -> FootSkate {
     }
 }
 
+/// The report of a solved transfer: `p` prepared it, `result` is the solve, `clip` is
+/// Q_B', `timings` the stages' wall times.
 pub fn build(p: &Prepared, result: &SolveResult, clip: &Clip, timings: Timings) -> TransferReport {
     let gait = result_gait(p, clip);
     TransferReport {

@@ -9,13 +9,18 @@ use serde::{Deserialize, Serialize};
 /// One scalar channel of a joint, in file order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Channel {
+    /// A translation along the axis (file units).
     Position(Axis),
+    /// A rotation about the axis (radians in a `Pose`; BVH files give degrees).
     Rotation(Axis),
 }
 
+/// One joint of a skeleton: its name, parent, rest transform and animated channels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Joint {
+    /// The joint's name, unique in its skeleton.
     pub name: String,
+    /// Its parent's index; `None` for a root. Parents come before their children.
     pub parent: Option<usize>,
     /// Rest translation in the parent's frame, in the file's units.
     pub offset: DVec3,
@@ -64,6 +69,7 @@ impl Joint {
         Some(EulerOrder([axes[0], axes[1], axes[2]]))
     }
 
+    /// Whether any channel is a translation.
     pub fn has_position_channels(&self) -> bool {
         self.channels
             .iter()
@@ -71,8 +77,10 @@ impl Joint {
     }
 }
 
+/// Joints in parent-before-child order, with the file's unit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Skeleton {
+    /// The joints.
     pub joints: Vec<Joint>,
     /// Metres per file unit (0.01 for centimetre BVH, 1 for glTF).
     pub metres_per_unit: f64,
@@ -81,36 +89,45 @@ pub struct Skeleton {
 /// A joint's world placement.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WorldTransform {
+    /// World position (file units).
     pub position: DVec3,
+    /// World rotation.
     pub rotation: DQuat,
+    /// World uniform scale.
     pub scale: f64,
 }
 
 impl WorldTransform {
+    /// The world origin.
     pub const IDENTITY: WorldTransform = WorldTransform {
         position: DVec3::ZERO,
         rotation: DQuat::IDENTITY,
         scale: 1.0,
     };
 
+    /// `point_in_joint` (in this joint's frame, file units) in the world.
     pub fn transform_point(&self, point_in_joint: DVec3) -> DVec3 {
         self.position + self.rotation * (point_in_joint * self.scale)
     }
 }
 
 impl Skeleton {
+    /// Joints in the skeleton.
     pub fn len(&self) -> usize {
         self.joints.len()
     }
 
+    /// Whether the skeleton has no joint.
     pub fn is_empty(&self) -> bool {
         self.joints.is_empty()
     }
 
+    /// The index of the joint named `name`.
     pub fn find(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// The joints whose parent is `joint`.
     pub fn children(&self, joint: usize) -> impl Iterator<Item = usize> + '_ {
         self.joints
             .iter()
@@ -189,7 +206,9 @@ impl Skeleton {
 /// Local transforms of every joint at one frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pose {
+    /// Translation of every joint in its parent's frame (file units).
     pub translations: Vec<DVec3>,
+    /// Rotation of every joint in its parent's frame.
     pub rotations: Vec<DQuat>,
 }
 

@@ -177,8 +177,11 @@ pub fn aligned(
 
 /// The aligned mode's fit of A's leading eigenmotions to B's over one gait cycle.
 pub struct Alignment {
+    /// The eigen analysis of A's markers.
     pub pca_a: Pca,
+    /// The eigen analysis of B's markers.
     pub pca_b: Pca,
+    /// Components compared.
     pub components: usize,
     /// R with N_B ≈ R N_A (phase-shifted): B's components in terms of A's.
     pub rotation: DMatrix<f64>,

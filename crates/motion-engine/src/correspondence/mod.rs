@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 /// Gains are capped here (ALGORITHM.md §4).
 pub const MAX_GAIN: f64 = 3.0;
 
+/// How B's markers are matched to A's (ALGORITHM.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum CorrespondenceMode {
@@ -32,6 +33,7 @@ pub enum CorrespondenceMode {
 }
 
 impl CorrespondenceMode {
+    /// The mode of its `name`; `None` for any other word.
     pub fn parse(s: &str) -> Option<CorrespondenceMode> {
         match s {
             "paper" => Some(CorrespondenceMode::Paper),
@@ -41,6 +43,7 @@ impl CorrespondenceMode {
         }
     }
 
+    /// The mode's name, as the command line and the files spell it.
     pub fn name(self) -> &'static str {
         match self {
             CorrespondenceMode::Paper => "paper",
@@ -59,11 +62,14 @@ impl CorrespondenceMode {
     }
 }
 
+/// The correspondence settings (ALGORITHM.md §4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CorrespondenceSettings {
+    /// How markers are matched.
     pub mode: CorrespondenceMode,
     /// Minimum score; the mode's default when `None`.
     pub threshold: Option<f64>,
+    /// How many eigenmotion components are compared.
     pub components: ComponentRule,
     /// Markers moving less than this share of their character's mean energy are not
     /// matched (ALGORITHM.md §4).
@@ -87,6 +93,7 @@ impl Default for CorrespondenceSettings {
 }
 
 impl CorrespondenceSettings {
+    /// The score a match needs: `threshold`, else the mode's default.
     pub fn threshold(&self) -> f64 {
         self.threshold.unwrap_or(self.mode.default_threshold())
     }
@@ -95,45 +102,78 @@ impl CorrespondenceSettings {
 /// One matched pair: B's marker follows A's marker, signed and scaled.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Match {
+    /// B's marker (index into its `MarkerSet`).
     pub target_marker: usize,
+    /// A's marker it follows.
     pub source_marker: usize,
+    /// Match score (the mode's similarity; 1 for a manual pair).
     pub score: f64,
+    /// +1 or −1: whether B's marker moves with A's or mirrored.
     pub sign: f64,
+    /// Scale from A's marker motion to B's (capped at `MAX_GAIN`).
     pub gain: f64,
+    /// Given by the user rather than found.
     pub manual: bool,
 }
 
+/// Which markers of B follow which of A.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Correspondence {
+    /// The matches, at most one per target marker.
     pub matches: Vec<Match>,
 }
 
 /// A manual pair as written in `pairs.json`: marker names, optional sign and gain.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ManualPair {
+    /// B's marker name (JOINT, JOINT.end or PARENT~CHILD).
     pub target: String,
+    /// A's marker name.
     pub source: String,
+    /// +1 or −1 (default +1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sign: Option<f64>,
+    /// Scale from A's marker motion to B's (default: from the two markers' motion).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gain: Option<f64>,
 }
 
+/// Why the correspondence could not be formed.
 #[derive(Debug, thiserror::Error)]
 pub enum CorrespondenceError {
+    /// A pair names a marker B does not have.
     #[error("pair {index}: the target has no marker named '{name}' (markers are joint names, JOINT.end and PARENT~CHILD)")]
-    UnknownTarget { index: usize, name: String },
+    UnknownTarget {
+        /// The pair's index in the list.
+        index: usize,
+        /// The marker name it gives.
+        name: String,
+    },
+    /// A pair names a marker A does not have.
     #[error("pair {index}: the source has no marker named '{name}'")]
-    UnknownSource { index: usize, name: String },
+    UnknownSource {
+        /// The pair's index in the list.
+        index: usize,
+        /// The marker name it gives.
+        name: String,
+    },
+    /// A pair's sign or gain cannot be used.
     #[error("pair {index}: {message}")]
-    BadValue { index: usize, message: String },
+    BadValue {
+        /// The pair's index in the list.
+        index: usize,
+        /// What is wrong with its sign or gain.
+        message: String,
+    },
 }
 
 /// One character's side of the analysis: its markers over its example clip.
 pub struct MotionSide<'a> {
+    /// The character.
     pub character: &'a Character,
     /// Travel-frame markers / h, 3m × K.
     pub markers: &'a DMatrix<f64>,
+    /// Frame rate of the markers.
     pub fps: f64,
 }
 

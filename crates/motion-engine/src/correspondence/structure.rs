@@ -65,17 +65,26 @@ pub const MIN_PAIR_SHARE: f64 = 0.5;
 /// Which chain a marker belongs to and where along it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Part {
+    /// On the spine.
     Spine {
+        /// Arc coordinate along the spine.
         s: f64,
     },
     /// `pair` in attachment order; `side` is the sign of the lateral position.
     Limb {
+        /// The limb pair's index, in attachment order.
         pair: usize,
+        /// −1 or +1: the sign of the limb's lateral position.
         side: i8,
+        /// Arc coordinate along the limb.
         s: f64,
     },
+    /// On an appendage: a branch off the trunk that is neither a limb nor spine detail
+    /// (a tail).
     Appendage {
+        /// The appendage's index.
         index: usize,
+        /// Arc coordinate along it.
         s: f64,
     },
 }
@@ -91,9 +100,11 @@ impl Part {
 /// The body-part decomposition of one character.
 #[derive(Clone, Debug)]
 pub struct BodyStructure {
+    /// The spine's joints, from the body root up.
     pub spine: Vec<usize>,
     /// (spine index of attachment, [joint on side -1, joint on side +1]).
     pub limb_pairs: Vec<(usize, [usize; 2])>,
+    /// Appendages: (spine index of attachment, first joint).
     pub appendages: Vec<(usize, usize)>,
     /// Per marker, its chain and arc coordinate.
     pub marker_parts: Vec<Part>,
@@ -384,6 +395,7 @@ fn spine_continuation(t: &Tree, cur: usize, central: &[usize], below: &[usize]) 
 }
 
 impl BodyStructure {
+    /// The structure of `character` from its markers over its example (travel frame / h).
     pub fn new(character: &Character, markers: &DMatrix<f64>) -> BodyStructure {
         let t = tree(character, markers);
         let n = character.skeleton.len();

@@ -14,46 +14,77 @@ use buffer::BinBuilder;
 use serde_json::{json, Value};
 use std::path::Path;
 
+/// Why a clip could not be exported (glTF or BVH).
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
+    /// The file could not be written.
     #[error("cannot write {path}")]
     Io {
+        /// The path.
         path: String,
+        /// The cause.
         #[source]
         source: std::io::Error,
     },
+    /// The clip has no frame.
     #[error("the clip has no frames to export")]
     EmptyClip,
+    /// The skeleton has no joint.
     #[error("the clip's skeleton has no joints")]
     EmptySkeleton,
+    /// More joints than a glTF skin can index.
     #[error("the skeleton has {0} joints, more than the 65535 a glTF skin can index")]
     TooManyJoints(usize),
+    /// A pose value is NaN or infinite.
     #[error("frame {frame}, joint '{joint}': the {what} is not finite")]
     NonFinite {
+        /// The frame.
         frame: usize,
+        /// The joint's name.
         joint: String,
+        /// Which value (translation, rotation, scale).
         what: &'static str,
     },
+    /// A rest transform is NaN or infinite.
     #[error("joint '{joint}': the rest {what} is not finite")]
-    NonFiniteRest { joint: String, what: &'static str },
+    NonFiniteRest {
+        /// The joint's name.
+        joint: String,
+        /// Which value (offset, rotation).
+        what: &'static str,
+    },
+    /// The frame rate is not a positive number.
     #[error("the frame rate {0} is not a positive number")]
     BadFrameRate(f64),
+    /// The unit (metres per file unit) is not a positive number.
     #[error("the unit {0} metres per unit is not a positive number")]
     BadUnits(f64),
+    /// The skinned mesh does not fit the skeleton or itself.
     #[error("the clip's mesh is inconsistent: {0}")]
     Mesh(String),
+    /// A value does not fit a 32-bit float.
     #[error("accessor {0} would hold a value too large for a 32-bit float (is the clip's scale extreme?)")]
     OutOfRange(usize),
+    /// More data than a GLB file can hold.
     #[error("the exported data would be {0} bytes, more than a GLB file can hold")]
     TooLarge(usize),
+    /// A glTF output whose name ends in neither .glb nor .gltf.
     #[error("{0}: expected a .glb or .gltf file name")]
     UnknownExtension(String),
+    /// An output whose name ends in none of .glb, .gltf, .bvh.
     #[error("{0}: the output must end in .glb, .gltf or .bvh")]
     UnknownOutput(String),
+    /// B's own file, to export onto, could not be read.
     #[error("reading B's file to export onto: {0}")]
     Original(#[from] crate::import::ImportError),
+    /// B' does not fit B's file (another skeleton, a missing node).
     #[error("B' does not fit B's file {file}: {message}")]
-    NotOnto { file: String, message: String },
+    NotOnto {
+        /// B's file.
+        file: String,
+        /// What does not fit.
+        message: String,
+    },
 }
 
 const GENERATOR: &str = "Motion Analogies";

@@ -139,6 +139,7 @@ pub fn parse_with_animations(
 /// (every extension and extra kept), the bytes of every buffer, and the node of every
 /// joint of the skeleton that `parse` builds from it with the same `animation`.
 pub struct Original {
+    /// The document's JSON, unchanged.
     pub json: serde_json::Value,
     /// Each buffer's bytes, exactly its declared length.
     pub buffers: Vec<Vec<u8>>,

@@ -18,28 +18,60 @@ pub const MAX_DEPTH: usize = 256;
 /// Clips with more frames than this are refused.
 pub const MAX_FRAMES: usize = 1_000_000;
 
+/// Why a file could not be imported; each names the file and, where it can, the line
+/// or JSON path.
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
+    /// The file could not be read (missing, not a file, too large).
     #[error("{file}: cannot read the file: {message}")]
-    Io { file: String, message: String },
+    Io {
+        /// The file.
+        file: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// A BVH file is malformed.
     #[error("{file}, line {line}: {message}")]
     Bvh {
+        /// The file.
         file: String,
+        /// The line (from 1).
         line: usize,
+        /// What was expected.
         message: String,
     },
+    /// A glTF file is malformed.
     #[error("{file}, {path}: {message}")]
     Gltf {
+        /// The file.
         file: String,
+        /// The JSON path (`nodes[3].children`…) or the binary part.
         path: String,
+        /// What was expected.
         message: String,
     },
+    /// An FBX file is malformed or holds no usable skeleton.
     #[error("{file}: {message}")]
-    Fbx { file: String, message: String },
+    Fbx {
+        /// The file.
+        file: String,
+        /// What ufbx or our checks said.
+        message: String,
+    },
+    /// The extension is none of .bvh, .gltf, .glb, .fbx.
     #[error("{file}: unknown file type; expected a .bvh, .gltf, .glb or .fbx file")]
-    UnknownFormat { file: String },
+    UnknownFormat {
+        /// The file.
+        file: String,
+    },
+    /// `ImportOptions::range_secs` keeps fewer than two frames.
     #[error("{file}: {message}")]
-    Range { file: String, message: String },
+    Range {
+        /// The file.
+        file: String,
+        /// The range and what it keeps.
+        message: String,
+    },
 }
 
 /// What the user can override about a file.
@@ -57,6 +89,7 @@ pub struct ImportOptions {
     pub z_up: bool,
 }
 
+/// How a file is named in messages.
 pub fn file_label(path: &Path) -> String {
     path.display().to_string()
 }
@@ -104,6 +137,7 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, ImportError> {
 /// Metres per unit assumed for a BVH whose body is implausible in centimetres.
 #[derive(Clone, Debug, PartialEq)]
 pub struct UnitsGuess {
+    /// The metres per unit assumed.
     pub metres_per_unit: f64,
     /// What was assumed and why, for the user.
     pub reason: String,
@@ -172,7 +206,26 @@ pub fn describe_units(path: &Path, clip: &Clip, given: Option<f64>) -> String {
     }
 }
 
-/// Loads a clip from a BVH, glTF or GLB file, chosen by extension.
+/// Loads a clip from a BVH, glTF (.gltf, .glb) or FBX file, chosen by extension, with
+/// the user's overrides (`ImportOptions`).
+///
+/// ```
+/// use motion_engine::import::{load_clip, ImportError, ImportOptions};
+/// use std::path::Path;
+///
+/// let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+/// let walk = load_clip(&assets.join("dog_walk.bvh"), &ImportOptions::default()).unwrap();
+/// assert!(walk.frame_count() > 30 && walk.skeleton.len() > 20);
+///
+/// // The first second only.
+/// let options = ImportOptions { range_secs: Some((0.0, 1.0)), ..ImportOptions::default() };
+/// let start = load_clip(&assets.join("dog_walk.bvh"), &options).unwrap();
+/// assert_eq!(start.frame_count(), (walk.fps + 1.0).round() as usize);
+///
+/// // Errors name the file.
+/// let err = load_clip(Path::new("no/such.bvh"), &ImportOptions::default()).unwrap_err();
+/// assert!(matches!(err, ImportError::Io { .. }) && err.to_string().contains("no/such.bvh"));
+/// ```
 pub fn load_clip(path: &Path, options: &ImportOptions) -> Result<Clip, ImportError> {
     load_clip_with_animations(path, options).map(|(clip, _)| clip)
 }

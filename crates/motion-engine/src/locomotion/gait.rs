@@ -28,12 +28,15 @@ const IN_PLACE_SHARE_OF_SWEEP: f64 = 0.25;
 /// A number, or why there is none.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Measure {
+    /// The number; `None` (with `reason`) when it cannot be measured.
     pub value: Option<f64>,
+    /// Why there is no number.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
 }
 
 impl Measure {
+    /// A number.
     pub fn of(value: f64) -> Measure {
         Measure {
             value: Some(value),
@@ -41,6 +44,7 @@ impl Measure {
         }
     }
 
+    /// No number, and why.
     pub fn none(reason: impl Into<String>) -> Measure {
         Measure {
             value: None,
@@ -48,6 +52,7 @@ impl Measure {
         }
     }
 
+    /// `value` when it is a finite number, else no number for `reason`.
     pub fn from_option(value: Option<f64>, reason: impl FnOnce() -> String) -> Measure {
         match value {
             Some(v) if v.is_finite() => Measure::of(v),
@@ -221,6 +226,7 @@ pub fn stride_period_frames(markers: &DMatrix<f64>, fps: f64) -> Option<f64> {
 /// One foot's measures over a clip.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FootMeasures {
+    /// The foot's marker.
     pub marker: String,
     /// Share of frames below the contact height (ALGORITHM.md §7).
     pub contact_share: f64,
@@ -233,6 +239,7 @@ pub struct FootMeasures {
 /// The gait of one clip.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Gait {
+    /// Stride period: seconds from one footfall of a foot to its next.
     pub period_secs: Measure,
     /// Strides per second.
     pub cadence_hz: Measure,
@@ -248,9 +255,11 @@ pub struct Gait {
     pub speed_h_per_sec: Measure,
     /// Speed × period (h).
     pub stride_length_h: Measure,
+    /// Each foot found, measured.
     pub feet: Vec<FootMeasures>,
     /// Mean skate over the feet that touch the ground (h/s).
     pub foot_skate_h_per_sec: Measure,
+    /// Feet that touch the ground somewhere in the clip.
     pub feet_in_contact: usize,
     /// The lowest any foot goes (h above the ground).
     pub lowest_foot_h: Measure,

@@ -37,6 +37,7 @@ pub enum Travel {
 }
 
 impl Travel {
+    /// The rule's name, as the command line and the files spell it.
     pub fn name(self) -> &'static str {
         match self {
             Travel::Reference => "reference",
@@ -47,12 +48,19 @@ impl Travel {
 
 /// The clips the plan is made from.
 pub struct GaitInputs<'a> {
+    /// Q_A analysed.
     pub source: &'a ClipAnalysis,
+    /// A's markers.
     pub source_markers: &'a MarkerSet,
+    /// A's skeleton.
     pub source_skeleton: &'a Skeleton,
+    /// Q_A' analysed.
     pub source_new: &'a ClipAnalysis,
+    /// Q_B analysed, when B has an example motion.
     pub target: Option<&'a ClipAnalysis>,
+    /// B's markers.
     pub target_markers: &'a MarkerSet,
+    /// B's skeleton.
     pub target_skeleton: &'a Skeleton,
     /// B's markers in its rest (or mean) pose, travel frame / h, one column: where its
     /// feet are found when it has no example motion.
@@ -64,12 +72,17 @@ pub struct GaitInputs<'a> {
 pub struct LocomotionPlan {
     /// The timing applied (frame by frame when the requested one was not possible).
     pub retiming: Retiming,
+    /// The travel rule applied.
     pub travel: Travel,
     /// Why the requested timing or travel could not be applied as asked.
     pub notes: Vec<String>,
+    /// Which frame of Q_A' each frame of B' is made from.
     pub warp: TimeWarp,
+    /// Gait of Q_A.
     pub source: Gait,
+    /// Gait of Q_A'.
     pub source_new: Gait,
+    /// Gait of Q_B, when B has an example motion.
     pub target: Option<Gait>,
     /// B's foot markers.
     pub feet: Vec<usize>,
@@ -82,6 +95,7 @@ pub struct LocomotionPlan {
     pub velocity: Vec<[f64; 2]>,
     /// Per output frame, the heading change since the first frame (radians).
     pub turn: Vec<f64>,
+    /// B' walks in place (as A' does): the root stays, the feet sweep.
     pub in_place: bool,
     /// speed(A')/speed(A): what speed(B')/speed(B) should be.
     pub speed_ratio_target: Measure,
@@ -90,6 +104,8 @@ pub struct LocomotionPlan {
 }
 
 impl LocomotionPlan {
+    /// The plan for B' from the clips' gaits and the timing and travel asked for; what
+    /// cannot be done as asked falls back (frame by frame, §6's travel) with a note.
     pub fn new(inputs: &GaitInputs, retiming: Retiming, travel: Travel) -> LocomotionPlan {
         let mut notes = Vec::new();
         let source_feet = find_feet(
@@ -213,8 +229,11 @@ impl LocomotionPlan {
 
 /// Where B''s root goes, and the path its planted feet hold still on.
 pub struct RootPath {
+    /// The root's ground position per output frame (file units, world).
     pub ground: Vec<[f64; 2]>,
+    /// The path the planted feet hold still on: `ground`, unless B' walks in place.
     pub feet_path: Vec<[f64; 2]>,
+    /// The heading per output frame (radians, world).
     pub heading: Vec<f64>,
 }
 

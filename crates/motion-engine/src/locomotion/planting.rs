@@ -42,10 +42,13 @@ const MIN_SWEEP_H: f64 = 0.03;
 /// Where B' is, frame by frame: the root's ground position (file units), heading
 /// (radians, world) and the constants that turn travel-frame points into the world.
 pub struct Path<'a> {
+    /// The root's ground position per frame (file units, world).
     pub ground: &'a [[f64; 2]],
+    /// The heading per frame (radians, world).
     pub heading: &'a [f64],
-    /// Body scale h_B (file units) and B's travel angle.
+    /// Body scale h_B (file units).
     pub h: f64,
+    /// B's travel angle (radians about +Y), from its travel frame to the world.
     pub travel_angle: f64,
 }
 

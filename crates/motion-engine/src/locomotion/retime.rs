@@ -24,12 +24,14 @@ pub enum Retiming {
 }
 
 impl Retiming {
+    /// Every timing, in the order the app lists them.
     pub const ALL: [Retiming; 3] = [
         Retiming::FrameByFrame,
         Retiming::KeepDuration,
         Retiming::KeepSteps,
     ];
 
+    /// The timing's name, as the command line and the files spell it.
     pub fn name(self) -> &'static str {
         match self {
             Retiming::FrameByFrame => "frame-by-frame",
@@ -38,6 +40,7 @@ impl Retiming {
         }
     }
 
+    /// The timing of its `name`; `None` for any other word.
     pub fn parse(s: &str) -> Option<Retiming> {
         Retiming::ALL.into_iter().find(|r| r.name() == s)
     }
@@ -57,6 +60,7 @@ pub struct TimeWarp {
 }
 
 impl TimeWarp {
+    /// Frame t of the output is frame t of A' (the paper's timing).
     pub fn identity(frames: usize) -> TimeWarp {
         TimeWarp {
             rate: 1.0,
@@ -128,10 +132,12 @@ impl TimeWarp {
         }
     }
 
+    /// Output frames.
     pub fn frames(&self) -> usize {
         self.taps.len()
     }
 
+    /// Whether every output frame is the A' frame of the same index.
     pub fn is_identity(&self) -> bool {
         self.taps
             .iter()
@@ -188,6 +194,7 @@ impl TimeWarp {
 
 /// Linear interpolation for path signals.
 pub trait Lerp {
+    /// `self` at s = 0, `other` at s = 1, in between linearly.
     fn lerp(self, other: Self, s: f64) -> Self;
 }
 
