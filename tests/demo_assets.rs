@@ -1,4 +1,4 @@
-//! The generated demo assets (`src/core/demo_assets`): the files in `assets/` are what
+//! The generated demo assets (`crates/motion-engine/src/demo_assets`): the files in `assets/` are what
 //! the generator makes now, they parse, and the motion is physically plausible: feet
 //! on the floor and planted while down, the right heights, speeds and sides.
 //!

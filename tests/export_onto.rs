@@ -1,4 +1,4 @@
-//! Export onto B's own glTF file (src/core/export/gltf/onto.rs): B' goes into a copy of
+//! Export onto B's own glTF file (crates/motion-engine/src/export/gltf/onto.rs): B' goes into a copy of
 //! B's document. On the Fox (animation `Walk`), Cesium Man and the glTF rigs of
 //! `../shared/data/rigs`, with B' = B's own clip re-timed and turned at every joint (so
 //! that every joint moves) and, on the Fox, a real transfer of the Bandai old walk:

@@ -1,4 +1,4 @@
-//! FBX import (src/core/import/fbx.rs): the FBX and the glTF of the same character import
+//! FBX import (crates/motion-engine/src/import/fbx.rs): the FBX and the glTF of the same character import
 //! to the same joints. Blender (PyPI `bpy` in `.venv-blender`) imports the Fox, Cesium Man
 //! and a Bandai BVH walk and writes each scene both as FBX (binary 7.4, centimetres, Y up
 //! or Z up, the BVH's bones renamed `mixamorig:*` as Mixamo names them) and as GLB
