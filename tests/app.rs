@@ -7,10 +7,10 @@ mod common;
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
-use motion_analogies::app::scene::{Figure, PickKind};
-use motion_analogies::app::session::Slot;
-use motion_analogies::app::{App, AppOptions, Command};
-use motion_analogies::core::constraints::from_body_dofs;
+use motion_app::app::scene::{Figure, PickKind};
+use motion_app::app::session::Slot;
+use motion_app::app::{App, AppOptions, Command};
+use motion_engine::constraints::from_body_dofs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -335,7 +335,7 @@ fn an_export_re_imports_and_a_broken_drop_keeps_the_session() {
     h.state_mut().apply(Command::Export(out.clone()));
     step_until(&mut h, "the export", idle);
     let result = h.state().result_clip.clone().unwrap();
-    let back = motion_analogies::core::import::load_clip(&out, &Default::default()).unwrap();
+    let back = motion_engine::import::load_clip(&out, &Default::default()).unwrap();
     assert_eq!(back.frame_count(), result.frame_count());
     assert_eq!(back.skeleton.len(), result.skeleton.len());
 
@@ -391,9 +391,9 @@ fn snapshots_of_the_demo_scene_and_panels() {
         h.step();
         assert!(
             h.state().ui_state.layout.is_active(match tab {
-                "Correspondence" => motion_analogies::ui::layout::Tab::Correspondence,
-                "Constraints" => motion_analogies::ui::layout::Tab::Constraints,
-                _ => motion_analogies::ui::layout::Tab::Eigenmotion,
+                "Correspondence" => motion_app::ui::layout::Tab::Correspondence,
+                "Constraints" => motion_app::ui::layout::Tab::Constraints,
+                _ => motion_app::ui::layout::Tab::Eigenmotion,
             }),
             "the {tab} tab is in front"
         );
@@ -545,13 +545,12 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
 fn a_saved_session_opens_to_the_same_work() {
     let mut h = demo("dog-march");
     h.state_mut().apply(Command::edit("pairs", |d| {
-        d.pairs
-            .push(motion_analogies::core::correspondence::ManualPair {
-                target: "Head.end".into(),
-                source: "Head.end".into(),
-                sign: Some(-1.0),
-                gain: Some(0.7),
-            })
+        d.pairs.push(motion_engine::correspondence::ManualPair {
+            target: "Head.end".into(),
+            source: "Head.end".into(),
+            sign: Some(-1.0),
+            gain: Some(0.7),
+        })
     }));
     h.state_mut().session.camera.yaw = 2.0;
     let dir = tempfile::tempdir().unwrap();
@@ -572,7 +571,7 @@ fn a_saved_session_opens_to_the_same_work() {
         saved.camera,
         "the session's camera, not a re-frame"
     );
-    let pairs: Vec<motion_analogies::core::correspondence::ManualPair> =
+    let pairs: Vec<motion_engine::correspondence::ManualPair> =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("pairs.json")).unwrap())
             .unwrap();
     assert_eq!(
@@ -609,15 +608,15 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
         h.get_by_label(tab);
     }
     // Stack the solver with the clips, save, reset the layout, reopen: it comes back.
-    let mut moved = motion_analogies::ui::layout::PanelLayout(egui_dock::DockState::new(vec![
-        motion_analogies::ui::layout::Tab::Viewport,
+    let mut moved = motion_app::ui::layout::PanelLayout(egui_dock::DockState::new(vec![
+        motion_app::ui::layout::Tab::Viewport,
     ]));
     moved.0.main_surface_mut().split_left(
         egui_dock::NodeIndex::root(),
         0.7,
         vec![
-            motion_analogies::ui::layout::Tab::Solver,
-            motion_analogies::ui::layout::Tab::Clips,
+            motion_app::ui::layout::Tab::Solver,
+            motion_app::ui::layout::Tab::Clips,
         ],
     );
     let moved = moved.repaired();
@@ -631,7 +630,7 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
     step_until(&mut h, "the session's clips", |a| {
         a.slots.iter().all(Option::is_some) && a.prepared.is_some() && idle(a)
     });
-    let tabs = |l: &motion_analogies::ui::layout::PanelLayout| {
+    let tabs = |l: &motion_app::ui::layout::PanelLayout| {
         l.0.iter_all_tabs()
             .map(|(p, t)| (p.node.0, *t))
             .collect::<Vec<_>>()
@@ -645,7 +644,7 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
 fn a_clean_state_directory_opens_to_the_first_run_hint_and_no_restore_dialog() {
     let state = tempfile::tempdir().unwrap();
     let mut h = harness(AppOptions {
-        autosave: Some(motion_analogies::app::session::Autosave::new_in(
+        autosave: Some(motion_app::app::session::Autosave::new_in(
             state.path(),
         )),
         ..AppOptions::default()

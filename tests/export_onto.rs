@@ -1,4 +1,4 @@
-//! Export onto B's own glTF file (src/core/export/gltf/onto.rs): B' goes into a copy of
+//! Export onto B's own glTF file (crates/motion-engine/src/export/gltf/onto.rs): B' goes into a copy of
 //! B's document. On the Fox (animation `Walk`), Cesium Man and the glTF rigs of
 //! `../shared/data/rigs`, with B' = B's own clip re-timed and turned at every joint (so
 //! that every joint moves) and, on the Fox, a real transfer of the Bandai old walk:
@@ -19,9 +19,9 @@
 
 mod common;
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::export::gltf::onto::{onto_glb, write_onto, OntoOptions};
-use motion_analogies::core::import::{load_clip, ImportOptions};
+use motion_engine::clip::Clip;
+use motion_engine::export::gltf::onto::{onto_glb, write_onto, OntoOptions};
+use motion_engine::import::{load_clip, ImportOptions};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -228,7 +228,7 @@ fn export_all(dir: &Path) -> Vec<(PathBuf, PathBuf)> {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let import = ImportOptions {
             animation: animation.map(str::to_owned),
-            metres_per_unit: None,
+            ..Default::default()
         };
         let b = load_clip(&path, &import).unwrap_or_else(|e| panic!("{e}"));
         let b2 = moved(&b);
@@ -263,7 +263,7 @@ fn export_all(dir: &Path) -> Vec<(PathBuf, PathBuf)> {
                 &out_path,
                 &ImportOptions {
                     animation: Some("Walk (moved)".into()),
-                    metres_per_unit: None,
+                    ..Default::default()
                 },
             )
             .unwrap_or_else(|e| panic!("{name}: reading the export back: {e}"));
@@ -298,7 +298,7 @@ fn export_onto_b_keeps_every_original_object_and_validates() {
         &fox,
         &ImportOptions {
             animation: Some("Walk".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -454,7 +454,7 @@ fn blender_imports_the_fox_with_its_texture_and_every_animation() {
         &fox,
         &ImportOptions {
             animation: Some("Walk".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -565,7 +565,7 @@ fn the_command_line_exports_a_transfer_onto_the_fox() {
         &fox,
         &ImportOptions {
             animation: Some("Walk".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap();

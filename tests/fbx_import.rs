@@ -1,4 +1,4 @@
-//! FBX import (src/core/import/fbx.rs): the FBX and the glTF of the same character import
+//! FBX import (crates/motion-engine/src/import/fbx.rs): the FBX and the glTF of the same character import
 //! to the same joints. Blender (PyPI `bpy` in `.venv-blender`) imports the Fox, Cesium Man
 //! and a Bandai BVH walk and writes each scene both as FBX (binary 7.4, centimetres, Y up
 //! or Z up, the BVH's bones renamed `mixamorig:*` as Mixamo names them) and as GLB
@@ -9,8 +9,8 @@
 
 mod common;
 
-use motion_analogies::core::clip::Clip;
-use motion_analogies::core::import::{fbx, load_clip, ImportOptions};
+use motion_engine::clip::Clip;
+use motion_engine::import::{fbx, load_clip, ImportOptions};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -116,7 +116,7 @@ fn fbx_and_gltf_of_the_same_character_give_the_same_joints() {
         &fbx_path,
         &ImportOptions {
             animation: Some("Nope".into()),
-            metres_per_unit: None,
+            ..Default::default()
         },
     )
     .unwrap_err()

@@ -1,0 +1,264 @@
+//! The report of one transfer (ALGORITHM.md §7), as the command line writes it to JSON
+//! and the app shows it.
+
+use crate::clip::Clip;
+use crate::locomotion::gait::{self, Gait, Measure};
+use crate::pipeline::{Prepared, Timings};
+use crate::transfer::objective::ObjectiveTerms;
+use crate::transfer::{SolveResult, StopReason};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// One match of the correspondence, by marker name.
+#[derive(Clone, Debug, Serialize)]
+pub struct MatchReport {
+    /// B's marker.
+    pub target_marker: String,
+    /// The marker of A it follows.
+    pub source_marker: String,
+    /// Match score (the mode's similarity; 1 for a manual pair).
+    pub score: f64,
+    /// +1 or −1: whether B's marker moves with A's or mirrored.
+    pub sign: f64,
+    /// Scale from A's marker motion to B's (ALGORITHM.md §4, capped at `MAX_GAIN`).
+    pub gain: f64,
+    /// Given by the user (a manual pair) rather than found.
+    pub manual: bool,
+}
+
+/// Foot skate of B' (ALGORITHM.md §7) over the feet found on B (`gait::find_feet`).
+#[derive(Clone, Debug, Serialize)]
+pub struct FootSkate {
+    /// Mean horizontal speed while in contact, h per second, per foot that touches.
+    pub per_foot: BTreeMap<String, f64>,
+    /// Mean over `per_foot`; `null` (with `reason`) when no foot touches.
+    pub mean: Option<f64>,
+    /// Feet found on B, and how many of them touch the ground in B'.
+    pub feet: usize,
+    /// Feet of B that touch the ground somewhere in B'.
+    pub feet_in_contact: usize,
+    /// Why `mean` is `null`, when it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+/// How B' steps and travels against the analogy (issue: locomotion).
+#[derive(Clone, Debug, Serialize)]
+pub struct LocomotionReport {
+    /// The retiming applied (`Retiming::name`).
+    pub retiming: &'static str,
+    /// The travel rule applied (`Travel::name`).
+    pub travel: &'static str,
+    /// What could not be done as asked, one sentence each.
+    pub notes: Vec<String>,
+    /// A' frames per B' frame.
+    pub time_rate: f64,
+    /// Whether B' walks in place (as A' does).
+    pub in_place: bool,
+    /// Gait of Q_A.
+    pub source: Gait,
+    /// Gait of Q_A'.
+    pub source_new: Gait,
+    /// Gait of Q_B, when B has an example motion.
+    pub target: Option<Gait>,
+    /// Gait of Q_B'.
+    pub result: Gait,
+    /// speed(B')/speed(B), and what the analogy asks: speed(A')/speed(A).
+    pub speed_ratio: Measure,
+    /// speed(A')/speed(A): the ratio the analogy asks of B.
+    pub speed_ratio_target: Measure,
+    /// cadence(B')/cadence(B), and cadence(A')/cadence(A).
+    pub cadence_ratio: Measure,
+    /// cadence(A')/cadence(A): the ratio the analogy asks of B.
+    pub cadence_ratio_target: Measure,
+    /// Largest frame-to-frame change of one joint's rotation in B' (degrees).
+    pub max_joint_jump_deg: f64,
+    /// The joint of `max_joint_jump_deg`.
+    pub max_joint_jump_joint: Option<String>,
+}
+
+/// The report of one transfer (ALGORITHM.md §7): objective, convergence, timings,
+/// the correspondence and the locomotion of B'.
+#[derive(Clone, Debug, Serialize)]
+pub struct TransferReport {
+    /// The objective's terms at the solution.
+    pub objective: ObjectiveTerms,
+    /// The objective at the start.
+    pub initial_objective: f64,
+    /// The objective after each iteration.
+    pub objective_per_iteration: Vec<f64>,
+    /// Iterations the solver took.
+    pub iterations: usize,
+    /// Whether the solver met its tolerance (else it stopped for `stop_reason`).
+    pub converged: bool,
+    /// Why the solver stopped.
+    pub stop_reason: StopReason,
+    /// Norm of the objective's gradient at the solution, projected on the tangent space of
+    /// the orthogonality constraints when they are kept.
+    pub projected_gradient_norm: f64,
+    /// Wall time of the stages.
+    pub timings_secs: Timings,
+    /// Components L of the eigenmotion.
+    pub components: usize,
+    /// Unknowns of the solve: d_B (L + 1).
+    pub unknowns: usize,
+    /// Residuals of the objective.
+    pub residuals: usize,
+    /// Largest |cos| between two columns of F (about 1e-15 when they are kept orthogonal).
+    pub max_abs_cos_between_columns: f64,
+    /// Per pose constraint, the largest difference of one of its DOFs from the pose in
+    /// B' (radians; the root height DOF is left out).
+    pub pose_constraint_residuals_rad: Vec<f64>,
+    /// Foot skate of B'.
+    pub foot_skate_h_per_sec: FootSkate,
+    /// How B' steps and travels against the analogy.
+    pub locomotion: LocomotionReport,
+    /// Joints of v + F n beyond B's own range plus a margin before they were held
+    /// (ALGORITHM.md has no limits; `limits`), the worst first; empty when
+    /// every joint stays within or B has no example.
+    pub joint_limit_violations: Vec<crate::limits::LimitViolation>,
+    /// Frames of Q_B'.
+    pub frames: usize,
+    /// Frame rate of Q_B'.
+    pub fps: f64,
+    /// DOFs of B that the solve drives.
+    pub target_dofs: usize,
+    /// The correspondence mode's name.
+    pub correspondence_mode: &'static str,
+    /// Every match, by marker name.
+    pub correspondence: Vec<MatchReport>,
+}
+
+/// The correspondence with marker names.
+pub fn match_reports(p: &Prepared) -> Vec<MatchReport> {
+    p.correspondence
+        .matches
+        .iter()
+        .map(|m| MatchReport {
+            target_marker: p.target.markers.markers[m.target_marker].name.clone(),
+            source_marker: p.source.markers.markers[m.source_marker].name.clone(),
+            score: m.score,
+            sign: m.sign,
+            gain: m.gain,
+            manual: m.manual,
+        })
+        .collect()
+}
+
+/// Per constraint, the largest `|q(t_c)[d] − q_c[d]|` over its rotational DOFs.
+pub fn pose_constraint_residuals(p: &Prepared, result: &SolveResult) -> Vec<f64> {
+    p.problem
+        .constraints
+        .iter()
+        .map(|c| {
+            let q = result.solution.pose(&p.problem.eigenmotion, c.frame);
+            c.values
+                .iter()
+                .filter(|(d, _)| *d != 0)
+                .map(|&(d, v)| (q[d] - v).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// The gait of Q_B', measured as B's own (same feet, same rules). In place, the feet
+/// sweep over a treadmill by design, so their world skate is no measure of planting.
+pub fn result_gait(p: &Prepared, clip: &Clip) -> Gait {
+    let mut g = match p.target.analyze(clip) {
+        Ok(a) => gait::measure(&a, &p.target.markers, &p.locomotion.feet),
+        Err(e) => return Gait::unmeasured(&format!("Q_B' cannot be analysed: {e}")),
+    };
+    if p.locomotion.in_place {
+        g.foot_skate_h_per_sec = Measure::none(
+            "B' walks in place, as A' does: its stance feet sweep back over a treadmill",
+        );
+    }
+    g
+}
+
+/// How B' steps and travels (the `locomotion` section of the report).
+pub fn locomotion_report(p: &Prepared, result: &Gait, clip: &Clip) -> LocomotionReport {
+    let plan = &p.locomotion;
+    let (jump, joint) = gait::max_joint_jump_deg(clip);
+    let (speed_ratio, cadence_ratio) = match &plan.target {
+        Some(b) => (
+            result
+                .speed_h_per_sec
+                .ratio(&b.speed_h_per_sec, "speed(B')/speed(B)"),
+            result
+                .cadence_hz
+                .ratio(&b.cadence_hz, "cadence(B')/cadence(B)"),
+        ),
+        None => (
+            Measure::none("B has no example motion to compare with"),
+            Measure::none("B has no example motion to compare with"),
+        ),
+    };
+    LocomotionReport {
+        retiming: plan.retiming.name(),
+        travel: plan.travel.name(),
+        notes: plan.notes.clone(),
+        time_rate: plan.warp.rate,
+        in_place: plan.in_place,
+        source: plan.source.clone(),
+        source_new: plan.source_new.clone(),
+        target: plan.target.clone(),
+        result: result.clone(),
+        speed_ratio,
+        speed_ratio_target: plan.speed_ratio_target.clone(),
+        cadence_ratio,
+        cadence_ratio_target: plan.cadence_ratio_target.clone(),
+        max_joint_jump_deg: jump,
+        max_joint_jump_joint: joint.map(|j| clip.skeleton.joints[j].name.clone()),
+    }
+}
+
+fn foot_skate(p: &Prepared, g: &Gait) -> FootSkate {
+    let per_foot: BTreeMap<String, f64> = g
+        .feet
+        .iter()
+        .filter_map(|f| f.skate_h_per_sec.value.map(|v| (f.marker.clone(), v)))
+        .collect();
+    FootSkate {
+        mean: g.foot_skate_h_per_sec.value,
+        feet: p.locomotion.feet.len(),
+        feet_in_contact: per_foot.len(),
+        per_foot,
+        reason: g.foot_skate_h_per_sec.reason.clone(),
+    }
+}
+
+/// The report of a solved transfer: `p` prepared it, `result` is the solve, `clip` is
+/// Q_B', `timings` the stages' wall times.
+pub fn build(p: &Prepared, result: &SolveResult, clip: &Clip, timings: Timings) -> TransferReport {
+    let gait = result_gait(p, clip);
+    TransferReport {
+        objective: result.terms,
+        initial_objective: result.initial_terms.total,
+        objective_per_iteration: result.history.clone(),
+        iterations: result.iterations,
+        converged: result.converged,
+        stop_reason: result.stop_reason,
+        projected_gradient_norm: result.projected_gradient_norm,
+        timings_secs: timings,
+        components: p.problem.components(),
+        unknowns: p.problem.unknowns(),
+        residuals: p.problem.residual_count(),
+        max_abs_cos_between_columns: result.solution.max_abs_cos_between_columns(),
+        pose_constraint_residuals_rad: pose_constraint_residuals(p, result),
+        foot_skate_h_per_sec: foot_skate(p, &gait),
+        locomotion: locomotion_report(p, &gait, clip),
+        joint_limit_violations: p.limits.as_ref().map_or_else(Vec::new, |l| {
+            l.violations(&p.target, &result.solution.motion(&p.problem.eigenmotion))
+        }),
+        frames: clip.frame_count(),
+        fps: clip.fps,
+        target_dofs: p.target.dof_count(),
+        correspondence_mode: if p.target_analysis.is_some() {
+            p.problem_mode_name()
+        } else {
+            "manual"
+        },
+        correspondence: match_reports(p),
+    }
+}
