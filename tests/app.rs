@@ -644,9 +644,7 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
 fn a_clean_state_directory_opens_to_the_first_run_hint_and_no_restore_dialog() {
     let state = tempfile::tempdir().unwrap();
     let mut h = harness(AppOptions {
-        autosave: Some(motion_app::app::session::Autosave::new_in(
-            state.path(),
-        )),
+        autosave: Some(motion_app::app::session::Autosave::new_in(state.path())),
         ..AppOptions::default()
     });
     h.step();
