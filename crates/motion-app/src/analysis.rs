@@ -40,7 +40,7 @@ impl BodyParts {
     pub fn new(p: &Prepared) -> BodyParts {
         let parts = |c: &motion_engine::character::Character, markers| {
             let s = BodyStructure::new(c, markers);
-            crate::app::scene::joint_parts(&c.skeleton, &c.markers, &s.marker_parts)
+            joint_parts(&c.skeleton, &c.markers, &s.marker_parts)
         };
         BodyParts {
             source: parts(&p.source, &p.source_analysis.markers),
@@ -103,4 +103,29 @@ impl EigenView {
             body_parts: BodyParts::new(p),
         }
     }
+}
+
+/// Each joint's body part: the part of a marker on it, else its parent's.
+fn joint_parts(
+    skeleton: &motion_engine::skeleton::Skeleton,
+    markers: &motion_engine::markers::MarkerSet,
+    marker_parts: &[Part],
+) -> Vec<Option<Part>> {
+    let mut parts = vec![None; skeleton.len()];
+    for (m, part) in markers.markers.iter().zip(marker_parts) {
+        if let Some(p) = parts.get_mut(m.joint) {
+            if p.is_none() || matches!(m.kind, motion_engine::markers::MarkerKind::Joint) {
+                *p = Some(*part);
+            }
+        }
+    }
+    // Parents come before their children in every skeleton the importers build.
+    for j in 0..skeleton.len() {
+        if parts[j].is_none() {
+            parts[j] = skeleton.joints[j]
+                .parent
+                .and_then(|p| parts.get(p).copied().flatten());
+        }
+    }
+    parts
 }

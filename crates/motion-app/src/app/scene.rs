@@ -10,7 +10,6 @@ use motion_engine::correspondence::structure::Part;
 use motion_engine::correspondence::Correspondence;
 use motion_engine::markers::MarkerSet;
 use motion_engine::pipeline::Prepared;
-use motion_engine::skeleton::Skeleton;
 use motion_engine::skeleton::WorldTransform;
 
 /// A character in the viewport.
@@ -122,31 +121,6 @@ pub fn part_color(part: Option<Part>, base: [f32; 4]) -> [f32; 4] {
         Some(Part::Appendage { .. }) => [0.80, 0.70, 0.45, 1.0],
         Some(Part::Spine { .. }) | None => base,
     }
-}
-
-/// Each joint's body part: the part of a marker on it, else its parent's.
-pub fn joint_parts(
-    skeleton: &Skeleton,
-    markers: &MarkerSet,
-    marker_parts: &[Part],
-) -> Vec<Option<Part>> {
-    let mut parts = vec![None; skeleton.len()];
-    for (m, part) in markers.markers.iter().zip(marker_parts) {
-        if let Some(p) = parts.get_mut(m.joint) {
-            if p.is_none() || matches!(m.kind, motion_engine::markers::MarkerKind::Joint) {
-                *p = Some(*part);
-            }
-        }
-    }
-    // Parents come before their children in every skeleton the importers build.
-    for j in 0..skeleton.len() {
-        if parts[j].is_none() {
-            parts[j] = skeleton.joints[j]
-                .parent
-                .and_then(|p| parts.get(p).copied().flatten());
-        }
-    }
-    parts
 }
 
 /// The frame of `clip` shown at `time_secs`, looping over its duration.
