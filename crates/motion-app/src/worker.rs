@@ -104,6 +104,14 @@ impl PreviewQueue {
         self.ready.notify_one();
     }
 
+    /// Waits up to `duration`, returning early once the solve is over, so that a
+    /// resting preview thread never holds up the final result.
+    fn rest(&self, duration: Duration) {
+        if let Ok(s) = self.state.lock() {
+            let _ = self.ready.wait_timeout_while(s, duration, |s| !s.1);
+        }
+    }
+
     /// The newest pending iterate, or `None` once the solve is over and nothing waits.
     fn take(&self) -> Option<Pending> {
         let mut s = self.state.lock().ok()?;
@@ -137,7 +145,7 @@ fn spawn_preview(
                 let clip = Arc::new(pipeline::synthesize_with(&prepared, &p.solution, false));
                 // At most a quarter of one core: on two cores the solver's own two
                 // threads feel every cycle taken from them.
-                std::thread::sleep(started.elapsed() * PREVIEW_IDLE_SHARE);
+                queue.rest(started.elapsed() * PREVIEW_IDLE_SHARE);
                 if let Ok(mut slot) = latest.lock() {
                     *slot = Some(Progress {
                         iteration: p.iteration,
