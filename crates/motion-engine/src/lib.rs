@@ -35,7 +35,4 @@ pub mod pca;
 pub mod pipeline;
 pub mod report;
 pub mod skeleton;
-// transfer/ is being reworked for the solver's speed by its owner: its items are
-// documented there, not in this change (issue 13, item 5, left for that work).
-#[allow(missing_docs, rustdoc::broken_intra_doc_links)]
 pub mod transfer;

@@ -38,6 +38,7 @@ pub struct BodyKinematics {
 /// Marker positions and the per-DOF derivatives needed for the Jacobian at one frame.
 #[derive(Clone, Debug, Default)]
 pub struct FrameKinematics {
+    /// World position of every marker (travel frame, in h).
     pub markers: Vec<DVec3>,
     /// Per joint slot: world position and, per rotation channel, world axis.
     positions: Vec<DVec3>,
@@ -130,10 +131,12 @@ impl BodyKinematics {
         }
     }
 
+    /// How many markers the body carries.
     pub fn marker_count(&self) -> usize {
         self.markers.len()
     }
 
+    /// How many body DOFs a pose has.
     pub fn dof_count(&self) -> usize {
         self.dof_count
     }

@@ -56,6 +56,7 @@ struct HessianFrames {
 
 /// H (Gauss–Newton or exact Newton) at a point, as an operator, with E and g.
 pub struct OperatorModel {
+    /// E and its terms at the point.
     pub terms: ObjectiveTerms,
     /// Half-gradient g = Jᵀr (∇E = 2g), exact over every frame.
     pub gradient: DVector<f64>,
@@ -431,6 +432,7 @@ fn add_mean_jacobian(mj: &mut DMatrix<f64>, n: &[f64], cols: &[Col], d: usize, w
 }
 
 impl OperatorModel {
+    /// d(L+1), the length of a step.
     pub fn unknowns(&self) -> usize {
         self.d * self.l1
     }
@@ -585,6 +587,8 @@ pub struct Preconditioner {
 }
 
 impl Preconditioner {
+    /// The block-diagonal preconditioner of `model` damped by `damping`, with the
+    /// constraint rows `c` eliminated; `None` when a block is not positive definite.
     pub fn new(
         model: &OperatorModel,
         damping: &DVector<f64>,
@@ -672,7 +676,9 @@ impl Preconditioner {
 /// Why the conjugate gradients stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CgOutcome {
+    /// CG iterations taken.
     pub iterations: usize,
+    /// The final residual relative to the right-hand side (M⁻¹ norm).
     pub relative_residual: f64,
 }
 

@@ -9,8 +9,11 @@ use serde::{Deserialize, Serialize};
 /// Weights and solver settings (ALGORITHM.md §5 defaults).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TransferSettings {
+    /// Weight of the pose-constraint term (ALGORITHM.md §5).
     pub w_pose: f64,
+    /// Weight of the prior that keeps v near B's mean pose v_B.
     pub w_mean: f64,
+    /// Weight of the regulariser ‖F‖² on the coordinations.
     pub w_reg: f64,
     /// Weight of the mean-shift analogy term, 0 for the reference formulation: B''s
     /// mean marker positions should move from B's as A''s move from A's,
@@ -23,7 +26,9 @@ pub struct TransferSettings {
     pub orthogonal: bool,
     /// Safety net only; a run that reaches it reports `converged: false`.
     pub max_iterations: usize,
+    /// Stop when an iteration lowers E by less than this share of E (ALGORITHM.md: 1e-8).
     pub relative_decrease_tolerance: f64,
+    /// Stop when the projected gradient's norm is under this times 1 + E.
     pub gradient_tolerance: f64,
     /// Start from the linearised least-squares solution (default) or from F ≈ 0.
     pub linear_initial_guess: bool,
@@ -37,6 +42,7 @@ pub struct TransferSettings {
     #[serde(default = "default_hessian_frames")]
     pub hessian_frames: usize,
     #[serde(default = "default_hessian_stride")]
+    /// See `hessian_frames`.
     pub hessian_stride: usize,
     /// A clip longer than this is solved first on a uniform subsample of this many
     /// frames, then on every frame from that solution (0: always on every frame).
@@ -88,6 +94,7 @@ impl LinearSolver {
     /// does not see); at 4 994 unknowns it took half the direct time, and on A' ×16 a
     /// fifth of its time and memory.
     pub const AUTO_UNKNOWNS: usize = 1500;
+    /// `Auto` takes the iterative solver on clips longer than this.
     pub const AUTO_FRAMES: usize = 1200;
 
     /// The solver a problem of this size gets.
@@ -139,8 +146,11 @@ impl Default for TransferSettings {
 /// One tracked marker: B's marker `marker` should move by `target` (3 × K, centred).
 #[derive(Clone, Debug)]
 pub struct TrackedMarker {
+    /// B's marker (index into the body's markers).
     pub marker: usize,
+    /// Weight of this marker's tracking residuals.
     pub weight: f64,
+    /// Per frame, the centred displacement the marker should follow (3 × K, h).
     pub target: DMatrix<f64>,
     /// Desired mean position of the marker (travel frame / h) for the mean-shift term.
     pub mean_target: Option<[f64; 3]>,
@@ -149,28 +159,38 @@ pub struct TrackedMarker {
 /// A pose constraint in body-DOF terms.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DofConstraint {
+    /// The frame of n(t) it holds.
     pub frame: usize,
+    /// Multiplies w_pose for this constraint.
     pub weight: f64,
     /// (body DOF index, value).
     pub values: Vec<(usize, f64)>,
 }
 
+/// Everything the solve needs: B's body, Q_A''s eigenmotion, the tracked markers'
+/// targets, B's mean pose, pose constraints and settings.
 #[derive(Clone, Debug)]
 pub struct TransferProblem {
+    /// B's body: DOFs, joints and markers, with the Jacobians the solver needs.
     pub kinematics: BodyKinematics,
     /// n(t): L × K eigenmotion of Q_A'.
     pub eigenmotion: DMatrix<f64>,
+    /// The markers of B that follow their matched markers of A'.
     pub tracked: Vec<TrackedMarker>,
     /// B's mean pose v_B.
     pub mean_pose_b: DVector<f64>,
+    /// Pose constraints, in body DOFs.
     pub constraints: Vec<DofConstraint>,
+    /// Weights and solver settings.
     pub settings: TransferSettings,
 }
 
 /// The unknowns: v (d) and F (d × L).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Coordinations {
+    /// v: the mean pose of B' (d body DOFs).
     pub mean_pose: DVector<f64>,
+    /// F: d × L, column l is how B' moves along the l-th eigenmotion of A'.
     pub coordinations: DMatrix<f64>,
 }
 
@@ -189,7 +209,7 @@ impl Coordinations {
         q
     }
 
-    /// Packs into one parameter vector: [v; F[:,0]; …; F[:,L-1]].
+    /// Packs into one parameter vector: `[v; F[:,0]; …; F[:,L-1]]`.
     pub fn to_vector(&self) -> DVector<f64> {
         let d = self.mean_pose.len();
         let l = self.coordinations.ncols();
@@ -202,6 +222,7 @@ impl Coordinations {
         x
     }
 
+    /// Unpacks `to_vector`'s layout for d DOFs and L components.
     pub fn from_vector(x: &DVector<f64>, d: usize, l: usize) -> Coordinations {
         Coordinations {
             mean_pose: x.rows(0, d).into_owned(),
@@ -226,18 +247,22 @@ impl Coordinations {
 }
 
 impl TransferProblem {
+    /// d, the number of body DOFs.
     pub fn dofs(&self) -> usize {
         self.mean_pose_b.len()
     }
 
+    /// L, the number of eigenmotion components.
     pub fn components(&self) -> usize {
         self.eigenmotion.nrows()
     }
 
+    /// K, the number of frames of Q_A'.
     pub fn frames(&self) -> usize {
         self.eigenmotion.ncols()
     }
 
+    /// d(L+1): the entries of v and F.
     pub fn unknowns(&self) -> usize {
         self.dofs() * (self.components() + 1)
     }
@@ -258,6 +283,7 @@ impl TransferProblem {
         seen
     }
 
+    /// The number of scalar residuals of E (tracking, pose constraints and priors).
     pub fn residual_count(&self) -> usize {
         3 * self.tracked.len() * self.frames()
             + self
