@@ -1,4 +1,5 @@
 //! The motion transfer of paper §2.2 (ALGORITHM.md §5): problem, objective, solver.
+mod dense;
 pub mod held;
 pub mod kinematics;
 pub mod objective;

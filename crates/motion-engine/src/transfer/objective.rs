@@ -15,11 +15,17 @@ use serde::Serialize;
 /// The terms of E (each already weighted).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct ObjectiveTerms {
+    /// E, the sum of the terms below.
     pub total: f64,
+    /// The marker-tracking term (centred residuals against the targets).
     pub track: f64,
+    /// The pose-constraint term, w_pose Σ (q_d(t) − value)².
     pub pose: f64,
+    /// The mean-pose prior, w_mean ‖v − v_B‖².
     pub mean: f64,
+    /// The regulariser on F, w_reg ‖F‖².
     pub regularization: f64,
+    /// The mean-shift analogy term (0 in the reference formulation).
     pub mean_shift: f64,
 }
 
@@ -190,8 +196,11 @@ pub fn evaluate(problem: &TransferProblem, x: &Coordinations) -> ObjectiveTerms 
 
 /// Gauss–Newton model at a point: E, H ≈ JᵀJ and g = Jᵀr (E = Σ r², so ∇E = 2g).
 pub struct NormalEquations {
+    /// E and its terms at the point.
     pub terms: ObjectiveTerms,
+    /// The half-Hessian H (∇²E ≈ 2H), dense d(L+1) × d(L+1).
     pub hessian: DMatrix<f64>,
+    /// The half-gradient g = Jᵀr (∇E = 2g).
     pub gradient: DVector<f64>,
 }
 
@@ -203,14 +212,21 @@ pub(super) fn extended(problem: &TransferProblem, t: usize) -> Vec<f64> {
 }
 
 /// The entries of H_t that can be non-zero: DOF pairs (a ≤ b) on one tracked marker's
-/// chain. The pattern is the skeleton's, the same at every frame and iteration; on a
-/// branching body it is a fraction of d² (the legs never meet the arms), so H_t is
-/// stored and summed over frames in this compact form.
+/// chain. The pattern is the skeleton's, the same at every frame and iteration (a
+/// marker's Jacobian columns come in the same order at every pose); on a branching
+/// body it is a fraction of d² (the legs never meet the arms), so H_t is stored and
+/// summed over frames in this compact form.
 struct HessianPattern {
     /// (a, b) with a ≤ b, per compact slot.
     pairs: Vec<(usize, usize)>,
-    /// d × d: the compact slot of (min, max), `u32::MAX` where H_t is always zero.
-    slot: Vec<u32>,
+    /// Per tracked marker, the compact slot of each pair (k ≤ l) of its Jacobian
+    /// columns, in the order `accumulate_frame_hessian` visits them.
+    marker_slots: Vec<Vec<u32>>,
+    /// Per tracked marker, the DOF of each of its Jacobian columns.
+    marker_dofs: Vec<Vec<usize>>,
+    /// Per tracked marker, where its Jacobian (3 numbers a column) starts in a frame's
+    /// stacked Jacobians; one more entry at the end, their total length.
+    marker_offsets: Vec<usize>,
 }
 
 impl HessianPattern {
@@ -218,8 +234,11 @@ impl HessianPattern {
         let d = problem.dofs();
         let mut slot = vec![u32::MAX; d * d];
         let mut pairs = Vec::new();
+        let mut marker_slots = Vec::with_capacity(problem.tracked.len());
+        let mut marker_dofs = Vec::with_capacity(problem.tracked.len());
         for i in 0..problem.tracked.len() {
             let cols = frame.jacobian(i);
+            let mut slots = Vec::with_capacity(cols.len() * (cols.len() + 1) / 2);
             for (k, &(a, _, _)) in cols.iter().enumerate() {
                 for &(b, _, _) in &cols[k..] {
                     let (a, b) = (a.min(b), a.max(b));
@@ -227,39 +246,58 @@ impl HessianPattern {
                         slot[a * d + b] = pairs.len() as u32;
                         pairs.push((a, b));
                     }
+                    slots.push(slot[a * d + b]);
                 }
             }
+            marker_slots.push(slots);
+            marker_dofs.push(cols.iter().map(|c| c.0).collect());
         }
-        HessianPattern { pairs, slot }
+        HessianPattern::new(pairs, marker_slots, marker_dofs)
     }
 
-    fn of_pair(&self, d: usize, a: usize, b: usize) -> usize {
-        self.slot[a.min(b) * d + a.max(b)] as usize
+    fn new(
+        pairs: Vec<(usize, usize)>,
+        marker_slots: Vec<Vec<u32>>,
+        marker_dofs: Vec<Vec<usize>>,
+    ) -> HessianPattern {
+        let mut marker_offsets = vec![0];
+        for dofs in &marker_dofs {
+            marker_offsets.push(marker_offsets.last().unwrap_or(&0) + 3 * dofs.len());
+        }
+        HessianPattern {
+            pairs,
+            marker_slots,
+            marker_dofs,
+            marker_offsets,
+        }
+    }
+
+    /// The length of a frame's stacked marker Jacobians.
+    fn jacobian_rows(&self) -> usize {
+        self.marker_offsets.last().copied().unwrap_or(0)
     }
 }
 
-/// H_t (into `h_out`, one compact column of `pattern` per frame of `range`), the
-/// gradient and the mean Jacobians Σ_t ñ_a(t) J_i(t) (3 × P per tracked marker) over a
-/// range of frames.
+/// Per frame of `range`: H_t into `h_out` (one compact column of `pattern` a frame),
+/// and b_t = Σ_i w_i J_iᵀ r_i followed by the stacked marker Jacobians into `lin_out`
+/// (d + `jacobian_rows` numbers a frame). Their sums over frames weighted by ñ(t)
+/// are products taken afterwards.
 fn accumulate_frames(
     problem: &TransferProblem,
     frames: &[FrameData],
     range: std::ops::Range<usize>,
     (mu, pattern): (&[DVec3], &HessianPattern),
     newton: bool,
-    h_out: &mut [f64],
-) -> (DVector<f64>, Vec<DMatrix<f64>>) {
+    (h_out, lin_out): (&mut [f64], &mut [f64]),
+) {
     let nnz = pattern.pairs.len();
     let d = problem.dofs();
-    let p = d * (problem.components() + 1);
-    let mut gradient = DVector::<f64>::zeros(p);
-    let mut mean_jac: Vec<DMatrix<f64>> = vec![DMatrix::zeros(3, p); problem.tracked.len()];
+    let lin = d + pattern.jacobian_rows();
     let start = range.start;
     for t in range {
         let f = &frames[t];
-        let n = extended(problem, t);
         let h_t = &mut h_out[(t - start) * nnz..(t - start + 1) * nnz];
-        let mut b_t = vec![0.0; d];
+        let (b_t, jac_t) = lin_out[(t - start) * lin..(t - start + 1) * lin].split_at_mut(d);
         for (i, m) in problem.tracked.iter().enumerate() {
             let r = f.positions[i] - mu[i] - target(problem, i, t);
             let cols = f.jacobian(i);
@@ -270,27 +308,14 @@ fn accumulate_frames(
                 }
                 _ => r,
             };
-            let weight = m.weight;
-            accumulate_frame_hessian(h_t, &mut b_t, pattern, cols, (r, r_second), weight, newton);
-            // Column-major 3 × P: entry (r, c) at 3c + r.
-            let mj = mean_jac[i].as_mut_slice();
-            for (a, &na) in n.iter().enumerate() {
-                let block = &mut mj[3 * a * d..3 * (a + 1) * d];
-                for &(dof, j, _) in cols {
-                    let e = &mut block[3 * dof..3 * dof + 3];
-                    e[0] += na * j.x;
-                    e[1] += na * j.y;
-                    e[2] += na * j.z;
-                }
-            }
-        }
-        for (a, &na) in n.iter().enumerate() {
-            for dof in 0..d {
-                gradient[a * d + dof] += na * b_t[dof];
+            let slots = &pattern.marker_slots[i];
+            accumulate_frame_hessian(h_t, b_t, slots, cols, (r, r_second), m.weight, newton);
+            let jac = &mut jac_t[pattern.marker_offsets[i]..pattern.marker_offsets[i + 1]];
+            for (e, &(_, j, _)) in jac.chunks_exact_mut(3).zip(cols) {
+                e.copy_from_slice(&[j.x, j.y, j.z]);
             }
         }
     }
-    (gradient, mean_jac)
 }
 
 /// Adds one marker's contribution to H_t and b_t: w JᵀJ, plus with `newton` the
@@ -299,20 +324,30 @@ fn accumulate_frames(
 fn accumulate_frame_hessian(
     h_t: &mut [f64],
     b_t: &mut [f64],
-    pattern: &HessianPattern,
+    slots: &[u32],
     cols: &[Column],
     (r, r_second): (DVec3, DVec3),
     w: f64,
     newton: bool,
 ) {
-    let d = b_t.len();
+    let mut slot = slots.iter();
     for (a, &(da, ja, axis)) in cols.iter().enumerate() {
         b_t[da] += w * ja.dot(r);
         let r_cross = axis.filter(|_| newton).map(|om| r_second.cross(om));
-        for &(db, jb, _) in &cols[a..] {
+        let wja = w * ja;
+        match r_cross {
             // r · (ω_a × J_b) = J_b · (r × ω_a).
-            let second = r_cross.map_or(0.0, |rc| jb.dot(rc));
-            h_t[pattern.of_pair(d, da, db)] += w * (ja.dot(jb) + second);
+            Some(rc) => {
+                let v = wja + w * rc;
+                for (&(_, jb, _), &s) in cols[a..].iter().zip(slot.by_ref()) {
+                    h_t[s as usize] += v.dot(jb);
+                }
+            }
+            None => {
+                for (&(_, jb, _), &s) in cols[a..].iter().zip(slot.by_ref()) {
+                    h_t[s as usize] += wja.dot(jb);
+                }
+            }
         }
     }
 }
@@ -325,7 +360,6 @@ pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalE
 /// The Gauss–Newton model (`newton` false) or the exact Newton model (`newton` true,
 /// H = JᵀJ + Σ r ∇²r, possibly indefinite).
 pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> NormalEquations {
-    let d = problem.dofs();
     let l1 = problem.components() + 1;
     let k = problem.frames();
     let frames = all_frames(problem, x, true);
@@ -334,27 +368,59 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
     // Per-frame H_t (as compact columns of an nnz × K matrix), split over two threads.
     let pattern = match frames.first() {
         Some(f) => HessianPattern::of(problem, f),
-        None => HessianPattern {
-            pairs: Vec::new(),
-            slot: vec![u32::MAX; d * d],
-        },
+        None => HessianPattern::new(
+            Vec::new(),
+            vec![Vec::new(); problem.tracked.len()],
+            vec![Vec::new(); problem.tracked.len()],
+        ),
     };
     let nnz = pattern.pairs.len();
+    let d = problem.dofs();
+    let lin = d + pattern.jacobian_rows();
     let mut h_frames = DMatrix::<f64>::zeros(nnz, k);
+    let mut lin_frames = DMatrix::<f64>::zeros(lin, k);
     let mid = if k >= 64 { k / 2 } else { k };
-    let (first, second) = h_frames.as_mut_slice().split_at_mut(mid * nnz);
+    let (h_first, h_second) = h_frames.as_mut_slice().split_at_mut(mid * nnz);
+    let (lin_first, lin_second) = lin_frames.as_mut_slice().split_at_mut(mid * lin);
     let shared = (mu.as_slice(), &pattern);
-    let ((mut gradient, mut mean_jac), (g2, mj2)) = std::thread::scope(|s| {
-        let later = s.spawn(|| accumulate_frames(problem, &frames, mid..k, shared, newton, second));
-        let early = accumulate_frames(problem, &frames, 0..mid, shared, newton, first);
-        (early, later.join().expect("accumulation worker panicked"))
+    std::thread::scope(|s| {
+        let later = s.spawn(|| {
+            accumulate_frames(
+                problem,
+                &frames,
+                mid..k,
+                shared,
+                newton,
+                (h_second, lin_second),
+            )
+        });
+        accumulate_frames(
+            problem,
+            &frames,
+            0..mid,
+            shared,
+            newton,
+            (h_first, lin_first),
+        );
+        later.join().expect("accumulation worker panicked");
     });
-    gradient += g2;
-    for (a, b) in mean_jac.iter_mut().zip(mj2) {
-        *a += b;
+    let coeff = kronecker_coefficients(problem, l1);
+    // Σ_t ñ(t)ᵀ ⊗ [b_t; J(t)]: the columns (0, a) of the coefficients are ñ_a(t).
+    let lin_sums = &lin_frames * coeff.columns(0, l1);
+    let mut gradient = DVector::<f64>::zeros(d * l1);
+    for a in 0..l1 {
+        gradient
+            .rows_mut(a * d, d)
+            .copy_from(&lin_sums.view((0, a), (d, 1)));
     }
-    let mut hessian = kronecker_sum(problem, &h_frames, &pattern, l1);
-    mean_corrections(problem, &mean_jac, &mu, &mut hessian, &mut gradient);
+    let mut hessian = kronecker_sum(problem, &h_frames, &coeff, &pattern, l1);
+    mean_corrections(
+        problem,
+        (&lin_sums, &pattern),
+        &mu,
+        &mut hessian,
+        &mut gradient,
+    );
     add_regularizers(problem, x, &mut hessian, &mut gradient);
     NormalEquations {
         terms,
@@ -363,31 +429,38 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
     }
 }
 
+/// The pairs (a ≤ b) of the blocks of [v, F], in the order of `kronecker_coefficients`.
+fn block_pairs(l1: usize) -> Vec<(usize, usize)> {
+    (0..l1).flat_map(|a| (a..l1).map(move |b| (a, b))).collect()
+}
+
+/// K × pairs: ñ_a(t) ñ_b(t) for each block pair; its first L+1 columns are ñ(t)ᵀ.
+fn kronecker_coefficients(problem: &TransferProblem, l1: usize) -> DMatrix<f64> {
+    let pairs = block_pairs(l1);
+    let n = |a: usize, t: usize| {
+        if a == 0 {
+            1.0
+        } else {
+            problem.eigenmotion[(a - 1, t)]
+        }
+    };
+    DMatrix::from_fn(problem.frames(), pairs.len(), |t, c| {
+        let (a, b) = pairs[c];
+        n(a, t) * n(b, t)
+    })
+}
+
 /// Σ_t (ñ ñᵀ) ⊗ H_t via one product of (nnz × K) by (K × blocks), upper blocks only.
 fn kronecker_sum(
     problem: &TransferProblem,
     h_frames: &DMatrix<f64>,
+    coeff: &DMatrix<f64>,
     pattern: &HessianPattern,
     l1: usize,
 ) -> DMatrix<f64> {
-    let k = problem.frames();
     let d = problem.dofs();
-    let pairs: Vec<(usize, usize)> = (0..l1).flat_map(|a| (a..l1).map(move |b| (a, b))).collect();
-    let coeff = DMatrix::from_fn(k, pairs.len(), |t, c| {
-        let (a, b) = pairs[c];
-        let na = if a == 0 {
-            1.0
-        } else {
-            problem.eigenmotion[(a - 1, t)]
-        };
-        let nb = if b == 0 {
-            1.0
-        } else {
-            problem.eigenmotion[(b - 1, t)]
-        };
-        na * nb
-    });
-    let blocks = parallel_product(h_frames, &coeff);
+    let pairs = block_pairs(l1);
+    let blocks = parallel_product(h_frames, coeff);
     let mut hessian = DMatrix::<f64>::zeros(d * l1, d * l1);
     for (c, &(a, b)) in pairs.iter().enumerate() {
         let col = blocks.column(c);
@@ -423,36 +496,52 @@ fn parallel_product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     out
 }
 
-/// The centring correction −K Σ w ḡᵀḡ and the mean-shift term's w_ms K Σ w ḡᵀḡ.
+/// The centring correction −K Σ w ḡᵀḡ and the mean-shift term's w_ms K Σ w ḡᵀḡ, with
+/// ḡ_i = Σ_t ñ(t) ⊗ J_i(t) / K from its compact columns (the DOFs of marker i's chain
+/// in every column block of [v, F]): the dense product of the stacked ḡ took more
+/// flops than the Kronecker sum.
 fn mean_corrections(
     problem: &TransferProblem,
-    mean_jac: &[DMatrix<f64>],
+    (lin_sums, pattern): (&DMatrix<f64>, &HessianPattern),
     mu: &[DVec3],
     h: &mut DMatrix<f64>,
     g: &mut DVector<f64>,
 ) {
     let k = problem.frames() as f64;
+    let d = problem.dofs();
+    let l1 = problem.components() + 1;
     let w_ms = problem.settings.w_mean_shift;
-    let rows = 3 * problem.tracked.len();
-    let p = h.nrows();
-    let mut stacked = DMatrix::<f64>::zeros(rows, p);
-    let mut shift_rows = DMatrix::<f64>::zeros(rows, p);
+    let mut global = Vec::new();
+    let mut gbar = Vec::new();
     for (i, m) in problem.tracked.iter().enumerate() {
-        let gbar = &mean_jac[i] / k;
-        stacked
-            .rows_mut(3 * i, 3)
-            .copy_from(&(&gbar * (m.weight * k).sqrt()));
-        if let (Some(t), true) = (m.mean_target, w_ms > 0.0) {
-            let scale = (w_ms * m.weight * k).sqrt();
-            shift_rows.rows_mut(3 * i, 3).copy_from(&(&gbar * scale));
-            let r = (mu[i] - DVec3::from(t)) * scale;
-            let rv = nalgebra::Vector3::new(r.x, r.y, r.z);
-            *g += (&gbar * scale).transpose() * rv;
+        let dofs = &pattern.marker_dofs[i];
+        let rows = d + pattern.marker_offsets[i]..d + pattern.marker_offsets[i + 1];
+        global.clear();
+        gbar.clear();
+        for a in 0..l1 {
+            global.extend(dofs.iter().map(|&r| a * d + r));
+            gbar.extend(rows.clone().map(|row| lin_sums[(row, a)] / k));
         }
-    }
-    *h -= stacked.transpose() * &stacked;
-    if w_ms > 0.0 {
-        *h += shift_rows.transpose() * &shift_rows;
+        let shifted = m.mean_target.filter(|_| w_ms > 0.0);
+        if let Some(t) = shifted {
+            let r = (mu[i] - DVec3::from(t)) * (w_ms * m.weight * k);
+            for (&gi, e) in global.iter().zip(gbar.chunks_exact(3)) {
+                g[gi] += e[0] * r.x + e[1] * r.y + e[2] * r.z;
+            }
+        }
+        let weight = m.weight * k * if shifted.is_some() { w_ms - 1.0 } else { -1.0 };
+        for (n, (&ga, ea)) in global.iter().zip(gbar.chunks_exact(3)).enumerate() {
+            let diagonal = weight * (ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]);
+            h[(ga, ga)] += diagonal;
+            let later = global[n + 1..]
+                .iter()
+                .zip(gbar[3 * (n + 1)..].chunks_exact(3));
+            for (&gb, eb) in later {
+                let v = weight * (ea[0] * eb[0] + ea[1] * eb[1] + ea[2] * eb[2]);
+                h[(ga, gb)] += v;
+                h[(gb, ga)] += v;
+            }
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 //! Progress goes to a callback that sees every iterate and can cancel; the solver
 //! knows nothing of threads.
 
+use super::dense::BlockedCholesky;
 use super::held::HeldDofs;
 use super::objective::{evaluate, NormalEquations, ObjectiveTerms};
 use super::operator::{self, OperatorModel, Preconditioner};
@@ -16,9 +17,13 @@ use std::ops::ControlFlow;
 /// What the callback sees after each iteration.
 #[derive(Clone, Debug)]
 pub struct Iterate {
+    /// 1 for the first accepted step.
     pub iteration: usize,
+    /// E and its terms after the step.
     pub terms: ObjectiveTerms,
+    /// v and F after the step (every DOF, held ones included).
     pub solution: Coordinations,
+    /// The Levenberg–Marquardt damping λ after the step.
     pub damping: f64,
     /// Whether the step used the exact Newton Hessian (else Gauss–Newton).
     pub newton: bool,
@@ -26,26 +31,40 @@ pub struct Iterate {
     pub gain_ratio: f64,
 }
 
+/// Why the solve stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
+    /// An iteration lowered E by less than the relative tolerance.
     RelativeDecrease,
+    /// The projected gradient fell under its tolerance.
     ProjectedGradient,
     /// No step lowers E even with the largest damping: a local minimum to precision.
     NoFurtherDecrease,
+    /// The iteration cap was reached (not converged).
     IterationCap,
+    /// The progress callback asked to stop.
     Cancelled,
 }
 
+/// The outcome of a solve.
 #[derive(Clone, Debug)]
 pub struct SolveResult {
+    /// The final v and F.
     pub solution: Coordinations,
+    /// E and its terms at the solution.
     pub terms: ObjectiveTerms,
+    /// E and its terms at the start.
     pub initial_terms: ObjectiveTerms,
+    /// Accepted Levenberg–Marquardt steps.
     pub iterations: usize,
+    /// Whether a convergence test stopped the solve (not the cap or a cancel).
     pub converged: bool,
+    /// What stopped the solve.
     pub stop_reason: StopReason,
+    /// E at the start and after every iteration.
     pub history: Vec<f64>,
+    /// ‖∇E‖ projected onto the constraints' tangent space, at the solution.
     pub projected_gradient_norm: f64,
     /// Conjugate-gradient iterations over all steps (0 for the direct solver).
     pub linear_iterations: usize,
@@ -344,24 +363,17 @@ fn damped_step(
         // σCᵀC leaves the constrained step unchanged (Cδ = 0) but makes the matrix
         // positive definite whenever the reduced Hessian is, so the exact (SQP) Newton
         // step is usable where the full Hessian is indefinite.
-        let ctc = c.transpose() * c;
-        let ctc_max = (0..p).map(|i| ctc[(i, i)]).fold(0.0f64, f64::max);
-        if ctc_max > 0.0 {
-            a += ctc * (10.0 * max_diag / ctc_max);
-        }
+        add_scaled_gram(&mut a, c, 10.0 * max_diag);
     }
-    let ch = blocked_cholesky(a)?;
+    let ch = BlockedCholesky::new(a)?;
     let delta0 = -ch.solve(g);
     if c.nrows() == 0 {
         return Some(delta0);
     }
     // With H = L Lᵀ and W = L⁻¹Cᵀ: S = C H⁻¹ Cᵀ = WᵀW and H⁻¹Cᵀ v = L⁻ᵀ (W v), so one
     // triangular solve with m right-hand sides does.
-    let lower = ch.l_dirty();
     let mut w = c.transpose();
-    if !lower.solve_lower_triangular_mut(&mut w) {
-        return None;
-    }
+    ch.solve_lower_columns(&mut w);
     let mut s = w.transpose() * &w;
     let ridge = 1e-12
         * (0..s.nrows())
@@ -372,52 +384,50 @@ fn damped_step(
         s[(i, i)] += ridge;
     }
     let s_chol = s.cholesky()?;
-    let h_inv_ct = |v: DVector<f64>| -> Option<DVector<f64>> {
+    let h_inv_ct = |v: DVector<f64>| -> DVector<f64> {
         let mut u = &w * v;
-        lower.tr_solve_lower_triangular_mut(&mut u).then_some(u)
+        ch.tr_solve_lower(&mut u);
+        u
     };
     let mu = s_chol.solve(&(c * &delta0));
-    let delta = delta0 - h_inv_ct(mu)?;
+    let delta = delta0 - h_inv_ct(mu);
     let (d, l) = x.coordinations.shape();
     let moved = Coordinations::from_vector(&(x.to_vector() + &delta), d, l);
     let violation = constraint_values(x, &moved);
-    Some(delta - h_inv_ct(s_chol.solve(&violation))?)
+    Some(delta - h_inv_ct(s_chol.solve(&violation)))
 }
 
-/// Right-looking blocked Cholesky: small diagonal factorisations, triangular panel
-/// solves, and the trailing update as one matrix product (nalgebra's unblocked
-/// factorisation was a quarter of the solve time at 704 unknowns).
-fn blocked_cholesky(mut a: DMatrix<f64>) -> Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
-    const BLOCK: usize = 96;
-    let n = a.nrows();
-    let mut k = 0;
-    while k < n {
-        let kb = BLOCK.min(n - k);
-        let l11 = a.view((k, k), (kb, kb)).clone_owned().cholesky()?.unpack();
-        a.view_mut((k, k), (kb, kb)).copy_from(&l11);
-        let rest = n - k - kb;
-        if rest > 0 {
-            // The panel A21 L11⁻ᵀ as one product with the small block's inverse: a
-            // triangular solve with `rest` right-hand sides runs column by column.
-            let mut l11_inv = DMatrix::<f64>::identity(kb, kb);
-            if !l11.solve_lower_triangular_mut(&mut l11_inv) {
-                return None;
+/// a += σ CᵀC with σ = `scale` / max diag(CᵀC), from C's non-zeros (a row of the
+/// orthogonality constraints touches two columns of F, 2d of its d(L+1) entries).
+fn add_scaled_gram(a: &mut DMatrix<f64>, c: &DMatrix<f64>, scale: f64) {
+    let rows: Vec<Vec<(usize, f64)>> = c
+        .row_iter()
+        .map(|row| {
+            row.iter()
+                .enumerate()
+                .filter(|(_, v)| **v != 0.0)
+                .map(|(j, v)| (j, *v))
+                .collect()
+        })
+        .collect();
+    let mut diag = vec![0.0; c.ncols()];
+    for row in &rows {
+        for &(j, v) in row {
+            diag[j] += v * v;
+        }
+    }
+    let max = diag.iter().copied().fold(0.0f64, f64::max);
+    if max <= 0.0 {
+        return;
+    }
+    let sigma = scale / max;
+    for row in &rows {
+        for &(i, vi) in row {
+            for &(j, vj) in row {
+                a[(i, j)] += sigma * vi * vj;
             }
-            let panel = a.view((k + kb, k), (rest, kb)) * l11_inv.transpose();
-            let panel_t = panel.transpose();
-            a.view_mut((k + kb, k), (rest, kb)).copy_from(&panel);
-            a.view_mut((k + kb, k + kb), (rest, rest))
-                .gemm(-1.0, &panel, &panel_t, 1.0);
-        }
-        k += kb;
-    }
-    // Only the lower triangle is the factor.
-    for j in 1..n {
-        for i in 0..j {
-            a[(i, j)] = 0.0;
         }
     }
-    Some(nalgebra::Cholesky::pack_dirty(a))
 }
 
 /// f_aᵀ f_b at `at` for the column pairs that `tangent_constraints(x)` constrains.
@@ -531,10 +541,23 @@ fn solve_with(
         progress(&it)
     });
     let solution = held.expand(&reduced.solution);
+    let terms = evaluate(problem, &solution);
+    let initial_terms = initial_terms.unwrap_or(reduced.initial_terms);
+    // E on every DOF equals the reduced problem's E up to rounding (the held DOFs'
+    // transforms are baked into the reduced kinematics): the history's ends are the
+    // values reported.
+    let mut history = reduced.history.clone();
+    if let Some(first) = history.first_mut() {
+        *first = initial_terms.total;
+    }
+    if let Some(last) = history.last_mut() {
+        *last = terms.total;
+    }
     SolveResult {
-        terms: evaluate(problem, &solution),
-        initial_terms: initial_terms.unwrap_or(reduced.initial_terms),
+        terms,
+        initial_terms,
         solution,
+        history,
         ..reduced
     }
 }
@@ -745,28 +768,6 @@ fn solve_on(
         history,
         projected_gradient_norm,
         linear_iterations: linear_iterations.get(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn blocked_cholesky_matches_the_unblocked_factor_and_refuses_indefinite() {
-        let n = 301;
-        let b = DMatrix::from_fn(n, n, |i, j| (((i * 31 + j * 17) % 23) as f64 - 11.0) / 7.0);
-        let mut spd = &b * b.transpose();
-        for i in 0..n {
-            spd[(i, i)] += 1.0;
-        }
-        let blocked = blocked_cholesky(spd.clone()).unwrap();
-        let reference = spd.clone().cholesky().unwrap();
-        assert!((blocked.l() - reference.l()).abs().max() < 1e-8);
-        let rhs = DVector::from_fn(n, |i, _| i as f64);
-        assert!((blocked.solve(&rhs) - reference.solve(&rhs)).abs().max() < 1e-8);
-        spd[(200, 200)] = -1e6;
-        assert!(blocked_cholesky(spd).is_none());
     }
 }
 
