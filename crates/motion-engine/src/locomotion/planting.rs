@@ -19,6 +19,8 @@ const LEG_DOFS: usize = 9;
 const IK_ITERATIONS: usize = 12;
 /// Levenberg damping of each IK step.
 const IK_DAMPING: f64 = 1e-3;
+/// A leg whose DOFs move less than this in an IK step (radians) is done for the frame.
+const IK_MIN_STEP: f64 = 1e-6;
 /// Weight of the pull back to the solved pose (per DOF, against h² of foot error): it
 /// fixes the legs' redundant directions, so the answer does not depend on the start.
 const IK_POSE_PULL: f64 = 1e-4;
@@ -517,7 +519,10 @@ fn leg_dofs(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Vec<u
 }
 
 /// Damped Gauss–Newton on the leg DOFs so that each targeted foot reaches its target,
-/// staying near the solved pose `solved`; starts from `start`.
+/// staying near the solved pose `solved`; starts from `start`. The legs' DOFs are
+/// disjoint (`leg_dofs` keeps each foot's own) and below every shared joint, so the
+/// system is block diagonal: each leg is solved on its own, and stops once its DOFs
+/// move less than `IK_MIN_STEP` (after the joint limits' clamp).
 #[allow(clippy::too_many_arguments)]
 fn leg_ik(
     kin: &BodyKinematics,
@@ -531,61 +536,58 @@ fn leg_ik(
 ) -> DVector<f64> {
     let mut q = start.clone();
     let mut fk = FrameKinematics::default();
+    let mut moving = vec![true; targets.len()];
+    let mut leg: Vec<(usize, DVec3)> = Vec::new();
     for _ in 0..IK_ITERATIONS {
+        if !moving.contains(&true) {
+            break;
+        }
         kin.forward(q.as_slice(), &mut fk);
-        let mut dofs: Vec<usize> = Vec::new();
-        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
-        for &(fi, target) in targets {
+        for (&(fi, target), moving) in targets.iter().zip(moving.iter_mut()) {
+            if !*moving {
+                continue;
+            }
             let marker = feet[fi];
-            let mut leg = Vec::new();
+            leg.clear();
             kin.marker_jacobian(&fk, marker, |d, j, axis| {
                 if axis.is_some() && legs[fi].contains(&d) && !held.contains(&d) {
                     leg.push((d, j));
                 }
             });
-            for &(d, _) in &leg {
-                if !dofs.contains(&d) {
-                    dofs.push(d);
+            let r = fk.markers[marker] - target;
+            let n = leg.len();
+            let mut a = DMatrix::<f64>::zeros(n, n);
+            let mut g = DVector::<f64>::zeros(n);
+            for (i, &(di, ji)) in leg.iter().enumerate() {
+                g[i] = ji.dot(r) + IK_POSE_PULL * (q[di] - solved[di]);
+                for (j, &(_, jj)) in leg.iter().enumerate() {
+                    a[(i, j)] = ji.dot(jj);
                 }
+                a[(i, i)] += IK_DAMPING + IK_POSE_PULL;
             }
-            let x = fk.markers[marker];
-            rows.push((leg.iter().map(|&(d, j)| (d, j.x)).collect(), x.x - target.x));
-            rows.push((leg.iter().map(|&(d, j)| (d, j.y)).collect(), x.y - target.y));
-            rows.push((leg.iter().map(|&(d, j)| (d, j.z)).collect(), x.z - target.z));
-        }
-        if dofs.is_empty() {
-            return q;
-        }
-        let mut jac = DMatrix::<f64>::zeros(rows.len(), dofs.len());
-        let mut r = DVector::<f64>::zeros(rows.len());
-        for (i, (entries, value)) in rows.iter().enumerate() {
-            r[i] = *value;
-            for &(d, v) in entries {
-                if let Some(c) = dofs.iter().position(|&x| x == d) {
-                    jac[(i, c)] += v;
+            if n == 0 || g.norm() < 1e-9 {
+                *moving = false;
+                continue;
+            }
+            let Some(ch) = a.cholesky() else {
+                *moving = false;
+                continue;
+            };
+            let mut step = ch.solve(&g);
+            let largest = step.amax();
+            if largest > IK_MAX_STEP {
+                step *= IK_MAX_STEP / largest;
+            }
+            let mut moved: f64 = 0.0;
+            for (&(d, _), s) in leg.iter().zip(step.iter()) {
+                let before = q[d];
+                q[d] -= s;
+                if let Some(l) = limits {
+                    q[d] = l.clamp_dof(d, q[d]);
                 }
+                moved = moved.max((q[d] - before).abs());
             }
-        }
-        let mut a = jac.transpose() * &jac;
-        let mut g = jac.transpose() * r;
-        for (i, &d) in dofs.iter().enumerate() {
-            a[(i, i)] += IK_DAMPING + IK_POSE_PULL;
-            g[i] += IK_POSE_PULL * (q[d] - solved[d]);
-        }
-        if g.norm() < 1e-9 {
-            break;
-        }
-        let Some(ch) = a.cholesky() else { break };
-        let mut step = ch.solve(&g);
-        let largest = step.amax();
-        if largest > IK_MAX_STEP {
-            step *= IK_MAX_STEP / largest;
-        }
-        for (c, &d) in dofs.iter().enumerate() {
-            q[d] -= step[c];
-            if let Some(l) = limits {
-                q[d] = l.clamp_dof(d, q[d]);
-            }
+            *moving = moved >= IK_MIN_STEP;
         }
     }
     q
