@@ -7,10 +7,12 @@ mod common;
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
-use motion_app::app::scene::{Figure, PickKind};
-use motion_app::app::session::Slot;
-use motion_app::app::{App, AppOptions, Command};
+use motion_app::app::{App, AppOptions};
+use motion_app::state::scene::{Figure, PickKind};
+use motion_app::state::session::Slot;
+use motion_app::state::Command;
 use motion_engine::constraints::from_body_dofs;
+use motion_engine::transfer::StopReason;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -88,9 +90,14 @@ fn demo(case: &str) -> Harness<'static, App> {
         ..AppOptions::default()
     });
     step_until(&mut h, "the demo to load and be analysed", |a| {
-        a.prepared.is_some() && idle(a)
+        a.state().solve().prepared().is_some() && idle(a)
     });
-    h.state_mut().playing = false;
+    assert!(
+        h.state().state().playback().is_playing(),
+        "a demo plays once it is in"
+    );
+    h.state_mut().apply(Command::TogglePlay);
+    assert!(!h.state().state().playback().is_playing());
     h
 }
 
@@ -98,7 +105,7 @@ fn solve(h: &mut Harness<'static, App>, button: &str) {
     h.get_by_label(button).click();
     h.step();
     step_until(h, "the solve to finish", |a| {
-        a.last_solve.is_some() && idle(a)
+        a.state().solve().last_solve().is_some() && idle(a)
     });
 }
 
@@ -113,15 +120,25 @@ fn dropped_clips_load_and_a_solve_streams_and_lowers_the_objective() {
         &[asset("human_walk.bvh"), asset("human_march.bvh")],
     );
     step_until(&mut h, "A and A' to load", |a| {
-        a.slots[0].is_some() && a.slots[1].is_some()
+        a.state().project().slot(Slot::Source).is_some()
+            && a.state().project().slot(Slot::SourceNew).is_some()
     });
-    let b_card = h.state().ui_state.slot_rects[Slot::Target.index()].expect("B's card is laid out");
+    let b_card = h
+        .state()
+        .ui_state()
+        .slot_rect(Slot::Target)
+        .expect("B's card is laid out");
     drop_files(&mut h, Some(b_card.center()), &[asset("dog_walk.bvh")]);
     step_until(&mut h, "B to load and the analysis", |a| {
-        a.slots[2].is_some() && a.prepared.is_some() && idle(a)
+        a.state().project().slot(Slot::Target).is_some()
+            && a.state().solve().prepared().is_some()
+            && idle(a)
     });
-    assert!(h.state().slots[2]
-        .as_ref()
+    assert!(h
+        .state()
+        .state()
+        .project()
+        .slot(Slot::Target)
         .unwrap()
         .clip
         .name
@@ -133,24 +150,32 @@ fn dropped_clips_load_and_a_solve_streams_and_lowers_the_objective() {
     h.get_by_label("Run").click();
     h.step();
     // The solver streams: B' appears before the solve ends.
-    step_until(&mut h, "a streamed iterate", |a| a.result_clip.is_some());
+    step_until(&mut h, "a streamed iterate", |a| {
+        a.state().solve().result_clip().is_some()
+    });
     step_until(&mut h, "the solve to finish", |a| {
-        a.last_solve.is_some() && idle(a)
+        a.state().solve().last_solve().is_some() && idle(a)
     });
     let app = h.state();
-    let e = &app.objective_history;
+    let e = app.state().solve().objective_history();
     assert!(e.len() > 3, "{e:?}");
     assert!(
         e.last().unwrap() < &(0.5 * e[0]),
         "the objective falls: {e:?}"
     );
-    let s = app.last_solve.as_ref().unwrap();
-    assert!(s.final_objective < s.initial_objective);
+    let s = app.state().solve().last_solve().unwrap();
+    assert!(s.final_objective() < s.initial_objective());
     assert_eq!(
-        app.result_clip.as_ref().unwrap().skeleton.len(),
-        app.slots[2].as_ref().unwrap().clip.skeleton.len()
+        app.state().solve().result_clip().unwrap().skeleton.len(),
+        app.state()
+            .project()
+            .slot(Slot::Target)
+            .unwrap()
+            .clip
+            .skeleton
+            .len()
     );
-    let (lit, lines) = app.ui_state.viewport.vertex_counts;
+    let (lit, lines) = app.ui_state().viewport().vertex_counts;
     assert!(
         lit > 1000 && lines > 50,
         "the viewport draws both characters: {lit} {lines}"
@@ -166,7 +191,7 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     h.step();
     let (source, target) = {
         let app = h.state();
-        let p = app.prepared.as_ref().unwrap();
+        let p = app.state().solve().prepared().unwrap();
         let s = p.source.markers.find("RightHand.end").unwrap();
         let names: Vec<&str> = p
             .target
@@ -182,19 +207,31 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
         (s, t)
     };
     click_pickable(&mut h, Figure::SourceNew, PickKind::Marker(source));
-    assert_eq!(h.state().pending_pair_source, Some(source));
+    assert_eq!(
+        h.state().state().selection().pending_pair_source(),
+        Some(source)
+    );
     click_pickable(&mut h, Figure::Result, PickKind::Marker(target));
     step_until(&mut h, "the re-analysis", |a| {
-        !a.session.document.pairs.is_empty() && idle(a)
+        !a.state().project().document().pairs.is_empty() && idle(a)
     });
-    let tail = h.state().prepared.as_ref().unwrap().target.markers.markers[target]
+    let tail = h
+        .state()
+        .state()
+        .solve()
+        .prepared()
+        .unwrap()
+        .target
+        .markers
+        .markers[target]
         .name
         .clone();
-    assert_eq!(h.state().session.document.pairs[0].target, tail);
+    assert_eq!(h.state().state().project().document().pairs[0].target, tail);
     assert!(h
         .state()
-        .prepared
-        .as_ref()
+        .state()
+        .solve()
+        .prepared()
         .unwrap()
         .correspondence
         .matches
@@ -209,8 +246,9 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     h.step();
     let head = h
         .state()
-        .prepared
-        .as_ref()
+        .state()
+        .solve()
+        .prepared()
         .unwrap()
         .target
         .skeleton
@@ -219,21 +257,25 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
     h.get_by_label("Add for Head").click();
     h.step();
-    assert_eq!(h.state().session.document.constraints.len(), 1);
-    assert_eq!(h.state().session.document.constraints[0].frame, 20);
+    assert_eq!(h.state().state().project().document().constraints.len(), 1);
+    assert_eq!(
+        h.state().state().project().document().constraints[0].frame,
+        20
+    );
     let head_tip = |h: &mut Harness<'static, App>| {
         h.step();
         let app = h.state();
         let m = app
-            .prepared
-            .as_ref()
+            .state()
+            .solve()
+            .prepared()
             .unwrap()
             .target
             .markers
             .find("Head.end")
             .unwrap();
-        app.ui_state
-            .viewport
+        app.ui_state()
+            .viewport()
             .pickables
             .iter()
             .find(|p| p.pick.figure == Figure::Result && p.pick.kind == PickKind::Marker(m))
@@ -248,13 +290,13 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     // The viewport previews the edited constraint before any solve.
     let previewed = head_tip(&mut h);
     assert!(previewed.distance(before) > 0.01, "{before} -> {previewed}");
-    let wanted = h.state().session.document.constraints[0].joints["Head"].clone();
+    let wanted = h.state().state().project().document().constraints[0].joints["Head"].clone();
     step_until(&mut h, "the re-analysis", idle);
     solve(&mut h, "Re-solve from the last solution");
     let app = h.state();
-    assert!(app.last_solve.as_ref().unwrap().warm_started);
-    let p = app.prepared.as_ref().unwrap();
-    let x = app.solution.as_ref().unwrap();
+    assert!(app.state().solve().last_solve().unwrap().warm_started);
+    let p = app.state().solve().prepared().unwrap();
+    let x = app.state().solve().solution().unwrap();
     let q: Vec<f64> = x.pose(&p.problem.eigenmotion, 20).iter().copied().collect();
     let got = &from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"];
     for (g, w) in got.iter().zip(&wanted) {
@@ -268,18 +310,19 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
 fn click_pickable(h: &mut Harness<'static, App>, figure: Figure, kind: PickKind) {
     h.step();
     let app = h.state();
-    let rect = app.ui_state.viewport.rect.unwrap();
+    let rect = app.ui_state().viewport().rect.unwrap();
     let pick = app
-        .ui_state
-        .viewport
+        .ui_state()
+        .viewport()
         .pickables
         .iter()
         .find(|p| p.pick.figure == figure && p.pick.kind == kind)
         .expect("the pickable is drawn");
     let size = glam::Vec2::new(rect.width(), rect.height());
     let (screen, _) = app
-        .session
-        .camera
+        .state()
+        .project()
+        .camera()
         .project(pick.position, size)
         .expect("in front of the camera");
     let pos = rect.left_top() + eframe::egui::vec2(screen.x, screen.y);
@@ -304,25 +347,84 @@ fn click_pickable(h: &mut Harness<'static, App>, figure: Figure, kind: PickKind)
 #[test]
 fn undo_and_redo_step_through_edits_with_the_keyboard() {
     let mut h = demo("dog-march");
-    assert!(h.state().session.document.settings.foot_planting);
+    assert!(
+        h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .foot_planting
+    );
     h.get_by_label("Foot planting").click();
     h.step();
-    assert!(!h.state().session.document.settings.foot_planting);
+    assert!(
+        !h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .foot_planting
+    );
     h.get_by_label("Orthogonal coordinations").click();
     h.step();
-    assert!(!h.state().session.document.settings.transfer.orthogonal);
+    assert!(
+        !h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .transfer
+            .orthogonal
+    );
     let cmd = eframe::egui::Modifiers::COMMAND;
     h.key_press_modifiers(cmd, eframe::egui::Key::Z);
     h.step();
-    assert!(h.state().session.document.settings.transfer.orthogonal);
-    assert!(!h.state().session.document.settings.foot_planting);
+    assert!(
+        h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .transfer
+            .orthogonal
+    );
+    assert!(
+        !h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .foot_planting
+    );
     h.key_press_modifiers(cmd, eframe::egui::Key::Z);
     h.step();
-    assert!(h.state().session.document.settings.foot_planting);
+    assert!(
+        h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .foot_planting
+    );
     h.key_press_modifiers(cmd | eframe::egui::Modifiers::SHIFT, eframe::egui::Key::Z);
     h.step();
-    assert!(!h.state().session.document.settings.foot_planting);
-    assert!(h.state().session.document.settings.transfer.orthogonal);
+    assert!(
+        !h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .foot_planting
+    );
+    assert!(
+        h.state()
+            .state()
+            .project()
+            .document()
+            .settings
+            .transfer
+            .orthogonal
+    );
 }
 
 #[test]
@@ -334,31 +436,44 @@ fn an_export_re_imports_and_a_broken_drop_keeps_the_session() {
     // File → Export B'… ends here once the save dialog returns a path.
     h.state_mut().apply(Command::Export(out.clone()));
     step_until(&mut h, "the export", idle);
-    let result = h.state().result_clip.clone().unwrap();
+    let result = h.state().state().solve().result_clip().cloned().unwrap();
     let back = motion_engine::import::load_clip(&out, &Default::default()).unwrap();
     assert_eq!(back.frame_count(), result.frame_count());
     assert_eq!(back.skeleton.len(), result.skeleton.len());
 
-    let before = h.state().session.clone();
-    let b_card = h.state().ui_state.slot_rects[Slot::Target.index()].unwrap();
+    let before = h.state().state().project().session().clone();
+    let b_card = h.state().ui_state().slot_rect(Slot::Target).unwrap();
     let broken = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corpus/bvh_channels_7.bvh");
     drop_files(&mut h, Some(b_card.center()), &[broken]);
     step_until(&mut h, "the failed import", idle);
     let app = h.state();
-    let message = app.slot_errors[Slot::Target.index()]
-        .clone()
+    let message = app
+        .state()
+        .project()
+        .slot_error(Slot::Target)
+        .map(str::to_owned)
         .expect("the error is shown on the slot");
     assert!(message.contains("bvh_channels_7.bvh"), "{message}");
-    assert_eq!(app.session, before, "the session is as it was");
-    assert!(app.result_clip.is_some(), "B' is kept");
+    assert_eq!(
+        *app.state().project().session(),
+        before,
+        "the session is as it was"
+    );
+    assert!(app.state().solve().result_clip().is_some(), "B' is kept");
     h.get_by_label_contains("Could not load");
     // The re-imported export drops into B like any clip.
     drop_files(&mut h, Some(b_card.center()), &[out]);
     step_until(&mut h, "the export to load into B", |a| {
-        a.slot_errors[2].is_none() && idle(a)
+        a.state().project().slot_error(Slot::Target).is_none() && idle(a)
     });
     assert_eq!(
-        h.state().slots[2].as_ref().unwrap().clip.frame_count(),
+        h.state()
+            .state()
+            .project()
+            .slot(Slot::Target)
+            .unwrap()
+            .clip
+            .frame_count(),
         result.frame_count()
     );
 }
@@ -370,10 +485,10 @@ fn snapshots_of_the_demo_scene_and_panels() {
     let mut h = demo("dog-march");
     solve(&mut h, "Run");
     h.state_mut().apply(Command::Seek(1.0));
-    h.state_mut().status.clear();
+    h.state_mut().apply(Command::ClearStatus);
     // Frame the scene as it stands at 1 s (the load took a varying number of frames).
-    h.state_mut().session.camera = Default::default();
-    h.state_mut().ui_state.frame_all_requested = true;
+    h.state_mut().apply(Command::SetCamera(Default::default()));
+    h.state_mut().apply(Command::FrameAll);
     h.step();
     let options = SnapshotOptions::new()
         .threshold(2.0)
@@ -390,18 +505,20 @@ fn snapshots_of_the_demo_scene_and_panels() {
         h.step();
         h.step();
         assert!(
-            h.state().ui_state.layout.is_active(match tab {
-                "Correspondence" => motion_app::ui::layout::Tab::Correspondence,
-                "Constraints" => motion_app::ui::layout::Tab::Constraints,
-                _ => motion_app::ui::layout::Tab::Eigenmotion,
+            h.state().ui_state().layout().is_active(match tab {
+                "Correspondence" => motion_app::state::layout::Tab::Correspondence,
+                "Constraints" => motion_app::state::layout::Tab::Constraints,
+                _ => motion_app::state::layout::Tab::Eigenmotion,
             }),
             "the {tab} tab is in front"
         );
         mask(&mut h);
         h.snapshot_options(format!("demo_{}", tab.to_lowercase()), &options);
     }
-    h.state_mut().session.view.show_examples = true;
-    h.state_mut().ui_state.frame_all_requested = true;
+    let mut view = h.state().state().project().view().clone();
+    view.show_examples = true;
+    h.state_mut().apply(Command::SetView(view));
+    h.state_mut().apply(Command::FrameAll);
     h.step();
     h.step();
     mask(&mut h);
@@ -431,18 +548,32 @@ fn a_gltf_with_several_animations_offers_a_chooser_and_draws_its_skinned_mesh() 
         return;
     };
     let mut h = demo("dog-march");
-    let b_card = h.state().ui_state.slot_rects[Slot::Target.index()].unwrap();
+    let b_card = h.state().ui_state().slot_rect(Slot::Target).unwrap();
     drop_files(&mut h, Some(b_card.center()), &[fox]);
     step_until(&mut h, "the Fox to load", |a| {
-        a.slots[2].as_ref().is_some_and(|l| l.clip.mesh.is_some()) && idle(a)
+        a.state()
+            .project()
+            .slot(Slot::Target)
+            .is_some_and(|l| l.clip.mesh.is_some())
+            && idle(a)
     });
-    let animations = h.state().slots[2].as_ref().unwrap().animations.clone();
+    let animations = h
+        .state()
+        .state()
+        .project()
+        .slot(Slot::Target)
+        .unwrap()
+        .animations
+        .clone();
     assert!(animations.len() >= 3, "{animations:?}");
     h.get_by_label("Animation");
     h.step();
-    let (lit, _) = h.state().ui_state.viewport.vertex_counts;
-    let mesh_triangles: usize = h.state().slots[2]
-        .as_ref()
+    let (lit, _) = h.state().ui_state().viewport().vertex_counts;
+    let mesh_triangles: usize = h
+        .state()
+        .state()
+        .project()
+        .slot(Slot::Target)
         .unwrap()
         .clip
         .mesh
@@ -467,13 +598,20 @@ fn a_gltf_with_several_animations_offers_a_chooser_and_draws_its_skinned_mesh() 
     // and the units override fixes it.
     assert!(h.query_all_by_label_contains("implausible").count() == 1);
     let other = animations[1].clone();
-    let mut source = h.state().slots[2].as_ref().unwrap().source.clone();
+    let mut source = h
+        .state()
+        .state()
+        .project()
+        .slot(Slot::Target)
+        .unwrap()
+        .source
+        .clone();
     source.animation = Some(other.clone());
     source.metres_per_unit = Some(0.01);
     h.state_mut()
         .apply(Command::SetSlotSource(Slot::Target, source));
     step_until(&mut h, "the reload", idle);
-    let l = h.state().slots[2].as_ref().unwrap();
+    let l = h.state().state().project().slot(Slot::Target).unwrap();
     assert_eq!(l.source.animation.as_deref(), Some(other.as_str()));
     assert!(l.clip.name.contains(&other), "{}", l.clip.name);
     assert!((0.2..2.0).contains(&l.body_scale_m), "{}", l.body_scale_m);
@@ -497,36 +635,48 @@ fn stop_cancels_a_running_solve() {
     step_until(&mut h, "the re-analysis", idle);
     h.get_by_label("Run").click();
     h.step();
-    step_until(&mut h, "a few iterates", |a| a.objective_history.len() >= 3);
+    step_until(&mut h, "a few iterates", |a| {
+        a.state().solve().objective_history().len() >= 3
+    });
     let pressed = Instant::now();
     h.get_by_label("Stop").click();
     h.step();
     step_until(&mut h, "the solve to stop", |a| {
-        a.last_solve.is_some() && idle(a)
+        a.state().solve().last_solve().is_some() && idle(a)
     });
-    let s = h.state().last_solve.clone().unwrap();
-    assert_eq!(s.stop_reason, "Cancelled");
+    let s = h.state().state().solve().last_solve().cloned().unwrap();
+    assert_eq!(s.stop_reason(), StopReason::Cancelled);
     assert!(
         pressed.elapsed() < Duration::from_secs(2),
         "stopped in {:?}",
         pressed.elapsed()
     );
-    assert!(h.state().result_clip.is_some(), "the last iterate is kept");
+    assert!(
+        h.state().state().solve().result_clip().is_some(),
+        "the last iterate is kept"
+    );
 }
 
 /// The spider has no example motion: the transfer runs on its manual pairs alone.
 #[test]
 fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
     let mut h = demo("spider-walk");
-    assert!(!h.state().session.document.target_has_example);
-    let pairs = h.state().session.document.pairs.len();
+    assert!(!h.state().state().project().document().target_has_example);
+    let pairs = h.state().state().project().document().pairs.len();
     assert!(pairs >= 8, "{pairs}");
-    let matches = &h.state().prepared.as_ref().unwrap().correspondence.matches;
+    let matches = &h
+        .state()
+        .state()
+        .solve()
+        .prepared()
+        .unwrap()
+        .correspondence
+        .matches;
     assert_eq!(matches.len(), pairs);
     assert!(matches.iter().all(|m| m.manual));
     solve(&mut h, "Run");
-    let s = h.state().last_solve.clone().unwrap();
-    assert!(s.final_objective < s.initial_objective, "{s:?}");
+    let s = h.state().state().solve().last_solve().cloned().unwrap();
+    assert!(s.final_objective() < s.initial_objective(), "{s:?}");
     // Unticking "B has an example motion" is undoable like any edit (the box is on
     // B's card, below the fold of the clips panel: scroll to it as a user would).
     h.get_by_label("B has an example motion").scroll_to_me();
@@ -535,9 +685,9 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
     }
     h.get_by_label("B has an example motion").click();
     h.step();
-    assert!(h.state().session.document.target_has_example);
+    assert!(h.state().state().project().document().target_has_example);
     h.state_mut().apply(Command::Undo);
-    assert!(!h.state().session.document.target_has_example);
+    assert!(!h.state().state().project().document().target_has_example);
 }
 
 /// Save session, change things, open it again: the document and camera come back.
@@ -552,22 +702,24 @@ fn a_saved_session_opens_to_the_same_work() {
             gain: Some(0.7),
         })
     }));
-    h.state_mut().session.camera.yaw = 2.0;
+    let mut camera = *h.state().state().project().camera();
+    camera.yaw = 2.0;
+    h.state_mut().apply(Command::SetCamera(camera));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("work.session.json");
     h.state_mut()
         .apply(Command::SavePairs(dir.path().join("pairs.json")));
     h.state_mut().apply(Command::SaveSession(path.clone()));
-    let saved = h.state().session.clone();
+    let saved = h.state().state().project().session().clone();
     h.state_mut()
         .apply(Command::edit("clear", |d| d.pairs.clear()));
     h.state_mut().apply(Command::OpenSession(path));
     step_until(&mut h, "the session's clips", |a| {
-        a.slots.iter().all(Option::is_some) && a.prepared.is_some() && idle(a)
+        a.state().project().slots_full() && a.state().solve().prepared().is_some() && idle(a)
     });
-    assert_eq!(h.state().session.document, saved.document);
+    assert_eq!(*h.state().state().project().document(), saved.document);
     assert_eq!(
-        h.state().session.camera,
+        *h.state().state().project().camera(),
         saved.camera,
         "the session's camera, not a re-frame"
     );
@@ -588,8 +740,8 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
     h.step();
     let rect = h
         .state()
-        .ui_state
-        .viewport
+        .ui_state()
+        .viewport()
         .rect
         .expect("the viewport is laid out");
     let width_share = rect.width() / 1400.0;
@@ -608,34 +760,35 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
         h.get_by_label(tab);
     }
     // Stack the solver with the clips, save, reset the layout, reopen: it comes back.
-    let mut moved = motion_app::ui::layout::PanelLayout(egui_dock::DockState::new(vec![
-        motion_app::ui::layout::Tab::Viewport,
+    let mut moved = motion_app::state::layout::PanelLayout(egui_dock::DockState::new(vec![
+        motion_app::state::layout::Tab::Viewport,
     ]));
     moved.0.main_surface_mut().split_left(
         egui_dock::NodeIndex::root(),
         0.7,
         vec![
-            motion_app::ui::layout::Tab::Solver,
-            motion_app::ui::layout::Tab::Clips,
+            motion_app::state::layout::Tab::Solver,
+            motion_app::state::layout::Tab::Clips,
         ],
     );
     let moved = moved.repaired();
-    h.state_mut().ui_state.layout = moved.clone();
+    h.state_mut()
+        .apply(Command::SetLayout(Box::new(moved.clone())));
     h.step();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("layout.session.json");
     h.state_mut().apply(Command::SaveSession(path.clone()));
-    h.state_mut().ui_state.layout = Default::default();
+    h.state_mut().apply(Command::SetLayout(Box::default()));
     h.state_mut().apply(Command::OpenSession(path));
     step_until(&mut h, "the session's clips", |a| {
-        a.slots.iter().all(Option::is_some) && a.prepared.is_some() && idle(a)
+        a.state().project().slots_full() && a.state().solve().prepared().is_some() && idle(a)
     });
-    let tabs = |l: &motion_app::ui::layout::PanelLayout| {
+    let tabs = |l: &motion_app::state::layout::PanelLayout| {
         l.0.iter_all_tabs()
             .map(|(p, t)| (p.node.0, *t))
             .collect::<Vec<_>>()
     };
-    assert_eq!(tabs(&h.state().ui_state.layout), tabs(&moved));
+    assert_eq!(tabs(h.state().ui_state().layout()), tabs(&moved));
 }
 
 /// A first run (a clean state directory, no demo asked for): no restore dialog, an
@@ -644,12 +797,12 @@ fn the_viewport_is_the_main_area_and_the_panel_layout_is_saved_with_the_session(
 fn a_clean_state_directory_opens_to_the_first_run_hint_and_no_restore_dialog() {
     let state = tempfile::tempdir().unwrap();
     let mut h = harness(AppOptions {
-        autosave: Some(motion_app::app::session::Autosave::new_in(state.path())),
+        autosave: Some(motion_app::state::session::Autosave::new_in(state.path())),
         ..AppOptions::default()
     });
     h.step();
     h.step();
-    assert!(h.state().recovery.is_none());
+    assert!(h.state().state().recovery().is_none());
     assert!(h
         .query_by_label_contains("Restore the autosaved session")
         .is_none());
@@ -666,7 +819,9 @@ fn a_clean_state_directory_opens_to_the_first_run_hint_and_no_restore_dialog() {
     }
     h.get_by_label("Open demo dog-march").click();
     h.step();
-    step_until(&mut h, "the demo", |a| a.prepared.is_some() && idle(a));
+    step_until(&mut h, "the demo", |a| {
+        a.state().solve().prepared().is_some() && idle(a)
+    });
     assert!(h
         .query_by_label_contains("Drag three clips into the window")
         .is_none());
@@ -679,18 +834,24 @@ fn a_hover_shows_only_the_hovered_markers_pair_lines() {
     let mut h = demo("dog-march");
     h.step();
     assert_eq!(
-        h.state().ui_state.viewport.pair_lines,
+        h.state().ui_state().viewport().pair_lines,
         0,
         "no lines at rest"
     );
     let (pick, pos) = {
         let app = h.state();
-        let matches = &app.prepared.as_ref().unwrap().correspondence.matches;
+        let matches = &app
+            .state()
+            .solve()
+            .prepared()
+            .unwrap()
+            .correspondence
+            .matches;
         let target_marker = matches[matches.len() / 2].target_marker;
-        let rect = app.ui_state.viewport.rect.unwrap();
+        let rect = app.ui_state().viewport().rect.unwrap();
         let p = app
-            .ui_state
-            .viewport
+            .ui_state()
+            .viewport()
             .pickables
             .iter()
             .find(|p| {
@@ -698,7 +859,12 @@ fn a_hover_shows_only_the_hovered_markers_pair_lines() {
             })
             .unwrap();
         let size = glam::Vec2::new(rect.width(), rect.height());
-        let (screen, _) = app.session.camera.project(p.position, size).unwrap();
+        let (screen, _) = app
+            .state()
+            .project()
+            .camera()
+            .project(p.position, size)
+            .unwrap();
         (
             p.pick,
             rect.left_top() + eframe::egui::vec2(screen.x, screen.y),
@@ -709,25 +875,39 @@ fn a_hover_shows_only_the_hovered_markers_pair_lines() {
     h.step();
     let app = h.state();
     let hovered = app
-        .ui_state
-        .viewport
+        .ui_state()
+        .viewport()
         .hovered
         .expect("the pointer is over a marker");
     let PickKind::Marker(m) = hovered.kind else {
         panic!("{hovered:?} is not a marker");
     };
     assert_eq!(hovered.figure, pick.figure);
-    let matches = &app.prepared.as_ref().unwrap().correspondence.matches;
+    let matches = &app
+        .state()
+        .solve()
+        .prepared()
+        .unwrap()
+        .correspondence
+        .matches;
     let own = matches.iter().filter(|x| x.target_marker == m).count();
     assert!(own >= 1);
-    assert_eq!(app.ui_state.viewport.pair_lines, own);
+    assert_eq!(app.ui_state().viewport().pair_lines, own);
     assert!(own < matches.len());
-    h.state_mut().session.view.all_pair_lines = true;
+    let mut view = h.state().state().project().view().clone();
+    view.all_pair_lines = true;
+    h.state_mut().apply(Command::SetView(view));
     h.step();
     let app = h.state();
     assert_eq!(
-        app.ui_state.viewport.pair_lines,
-        app.prepared.as_ref().unwrap().correspondence.matches.len()
+        app.ui_state().viewport().pair_lines,
+        app.state()
+            .solve()
+            .prepared()
+            .unwrap()
+            .correspondence
+            .matches
+            .len()
     );
 }
 
@@ -743,8 +923,9 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
     h.step();
     let head = h
         .state()
-        .prepared
-        .as_ref()
+        .state()
+        .solve()
+        .prepared()
         .unwrap()
         .target
         .skeleton
@@ -754,8 +935,8 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
     h.step();
     let g = h
         .state()
-        .ui_state
-        .viewport
+        .ui_state()
+        .viewport()
         .gizmo
         .clone()
         .expect("the gizmo is drawn for the selected joint");
@@ -786,10 +967,11 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
         .facing;
     let baseline = {
         let app = h.state();
-        let p = app.prepared.as_ref().unwrap();
+        let p = app.state().solve().prepared().unwrap();
         let q: Vec<f64> = app
-            .solution
-            .as_ref()
+            .state()
+            .solve()
+            .solution()
             .unwrap()
             .pose(&p.problem.eigenmotion, 20)
             .iter()
@@ -825,7 +1007,7 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
         modifiers: Default::default(),
     });
     h.step();
-    let c = &h.state().session.document.constraints;
+    let c = &h.state().state().project().document().constraints;
     assert_eq!(c.len(), 1, "the drag keyed one constraint");
     assert_eq!(c[0].frame, 20);
     let held = c[0].joints["Head"].clone();
@@ -844,10 +1026,11 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
     step_until(&mut h, "the re-analysis", idle);
     solve(&mut h, "Re-solve from the last solution");
     let app = h.state();
-    let p = app.prepared.as_ref().unwrap();
+    let p = app.state().solve().prepared().unwrap();
     let q: Vec<f64> = app
-        .solution
-        .as_ref()
+        .state()
+        .solve()
+        .solution()
         .unwrap()
         .pose(&p.problem.eigenmotion, 20)
         .iter()
@@ -858,4 +1041,68 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
         (got[channel] - held[channel]).abs() < 3.0,
         "Head held at {held:?}, solved {got:?}"
     );
+}
+
+/// View and camera changes are commands like any other: an orbit in the viewport and a
+/// View menu toggle reach the autosave, which is written a moment later.
+#[test]
+fn an_orbit_and_a_view_toggle_reach_the_autosave() {
+    use eframe::egui::{Event, PointerButton};
+    let state = tempfile::tempdir().unwrap();
+    let autosave = motion_app::state::session::Autosave::new_in(state.path());
+    let path = autosave.path();
+    let mut h = harness(AppOptions {
+        demo: Some("dog-march".into()),
+        autosave: Some(autosave),
+        ..AppOptions::default()
+    });
+    step_until(&mut h, "the demo to load and be analysed", |a| {
+        a.state().solve().prepared().is_some() && idle(a)
+    });
+    h.step();
+    let before = *h.state().state().project().camera();
+    let rect = h.state().ui_state().viewport().rect.unwrap();
+    // Orbit: a primary drag across the empty ground below the figures.
+    let start = rect.center_bottom() - eframe::egui::vec2(0.0, 30.0);
+    h.event(Event::PointerMoved(start));
+    h.step();
+    h.event(Event::PointerButton {
+        pos: start,
+        button: PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.step();
+    for k in 1..=10 {
+        h.event(Event::PointerMoved(
+            start + eframe::egui::vec2(12.0 * k as f32, 0.0),
+        ));
+        h.step();
+    }
+    h.event(Event::PointerButton {
+        pos: start + eframe::egui::vec2(120.0, 0.0),
+        button: PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    h.step();
+    let camera = *h.state().state().project().camera();
+    assert!(
+        (camera.yaw - before.yaw).abs() > 0.1,
+        "the drag orbits the camera: yaw {} -> {}",
+        before.yaw,
+        camera.yaw
+    );
+    assert!(!h.state().state().project().view().show_bones);
+    h.get_by_label("View").click();
+    h.step();
+    h.step(); // the menu opens
+    h.get_by_label("Show bones").click();
+    h.step();
+    h.step();
+    assert!(h.state().state().project().view().show_bones);
+    step_until(&mut h, "the autosave to hold the camera and view", |_| {
+        motion_app::state::session::Session::load(&path)
+            .is_ok_and(|s| s.camera == camera && s.view.show_bones)
+    });
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use motion_app::app::session::{Autosave, ClipSource, Session};
+use motion_app::state::session::{Autosave, ClipSource, Session};
 use motion_engine::constraints::PoseConstraint;
 use motion_engine::correspondence::ManualPair;
 use std::io::Read;

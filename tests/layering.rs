@@ -7,11 +7,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// Cycles known today and not this change's to break: (crate, modules of the cycle).
-/// The app's panels take the whole `App` (`ui` -> `app`) while the app draws them
-/// (`app` -> `ui`); splitting `App` into state types the panels read is issue 13,
-/// item 4. When that lands this test fails until the entry is removed.
-const KNOWN_CYCLES: [(&str, &[&str]); 1] = [("crates/motion-app", &["app", "ui"])];
+/// Cycles known today and not a change's to break: (crate, modules of the cycle). None
+/// now; an entry makes this test fail once its cycle is gone, so the list stays true.
+const KNOWN_CYCLES: [(&str, &[&str]); 0] = [];
 
 const CRATES: [&str; 3] = [".", "crates/motion-engine", "crates/motion-app"];
 

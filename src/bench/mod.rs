@@ -393,6 +393,7 @@ pub struct UiFrames {
 fn ui_frames() -> Result<UiFrames> {
     use eframe::egui;
     use motion_app::app::{App, AppOptions, FrameTimes};
+    use motion_app::state::Command;
     let ctx = egui::Context::default();
     let mut app = App::with_context(
         ctx.clone(),
@@ -426,27 +427,28 @@ fn ui_frames() -> Result<UiFrames> {
         };
         let _ = ctx.run_ui(input, |ui| app.frame_ui(ui));
         time += frame.as_secs_f64();
-        if app.last_solve.is_some() && !app.is_busy() {
+        let last_solve = app.state().solve().last_solve().map(|r| r.solve_secs);
+        if let (Some(solve_secs), false) = (last_solve, app.is_busy()) {
             if app_solves.len() < solves {
-                app_solves.push(app.last_solve.as_ref().map_or(0.0, |r| r.solve_secs));
+                app_solves.push(solve_secs);
             }
             if solves < 5 {
                 solves += 1;
-                app.apply(motion_app::app::Command::Reset);
-                app.apply(motion_app::app::Command::Solve);
+                app.apply(Command::Reset);
+                app.apply(Command::Solve);
             } else {
                 after_solve += 1;
             }
         }
         if warm < 10 {
             warm += 1;
-            app.frame_times = FrameTimes::default();
+            app.reset_frame_times();
         }
         if let Some(rest) = frame.checked_sub(t0.elapsed()) {
             std::thread::sleep(rest);
         }
     }
-    let t = &app.frame_times;
+    let t = app.frame_times();
     let (median, p99, max) = FrameTimes::summary(&t.secs).unwrap_or_default();
     let (s_median, _, s_max) = FrameTimes::summary(&t.while_solving).unwrap_or_default();
     Ok(UiFrames {

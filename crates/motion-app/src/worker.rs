@@ -9,7 +9,7 @@
 use crate::analysis::EigenView;
 use motion_engine::clip::Clip;
 use motion_engine::pipeline::{self, Prepared, TransferRequest};
-use motion_engine::transfer::{self, Coordinations, ObjectiveTerms, StopReason};
+use motion_engine::transfer::{self, Coordinations, ObjectiveTerms, SolveResult, StopReason};
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, TryRecvError};
@@ -39,28 +39,46 @@ pub struct Progress {
     pub clip: Arc<Clip>,
 }
 
-pub struct Finished {
-    pub solution: Coordinations,
-    pub clip: Arc<Clip>,
-    pub history: Vec<f64>,
-    pub iterations: usize,
-    pub stop_reason: StopReason,
-    pub converged: bool,
-    pub initial_objective: f64,
-    pub final_objective: f64,
+/// A finished solve, from the worker to the panels: the core's `SolveResult` (the
+/// solution, iterations, stop reason, objective terms and history) with what the worker
+/// measured of B' off the UI thread.
+#[derive(Clone, Debug)]
+pub struct SolveOutcome {
+    pub result: SolveResult,
+    /// Started from the previous solution (its shape fitted the new problem).
     pub warm_started: bool,
     pub solve_secs: f64,
-    /// How B' steps and travels against the analogy, measured off the UI thread.
+    /// How B' steps and travels against the analogy.
     pub locomotion: motion_engine::report::LocomotionReport,
     /// Per pose constraint, the largest joint-angle error of B' at its frame (rad).
     pub pose_residuals_rad: Vec<f64>,
+}
+
+impl SolveOutcome {
+    /// E at the initial guess (or the warm start).
+    pub fn initial_objective(&self) -> f64 {
+        self.result.initial_terms.total
+    }
+
+    /// E at the solution.
+    pub fn final_objective(&self) -> f64 {
+        self.result.terms.total
+    }
+
+    pub fn stop_reason(&self) -> StopReason {
+        self.result.stop_reason
+    }
 }
 
 pub enum SolveEvent {
     /// The prepared problem and what the eigenmotion panel shows of it (computed here,
     /// off the UI thread).
     Prepared(Arc<Prepared>, Box<EigenView>),
-    Finished(Box<Finished>),
+    /// The solve's outcome and B' synthesised from its solution (planted feet).
+    Finished {
+        outcome: Box<SolveOutcome>,
+        clip: Arc<Clip>,
+    },
     Failed(String),
 }
 
@@ -69,7 +87,7 @@ pub struct SolveWorker {
     events: Receiver<SolveEvent>,
     latest: Arc<Mutex<Option<Progress>>>,
     handle: Option<JoinHandle<()>>,
-    pub solving: bool,
+    solving: bool,
 }
 
 /// Iterates are synthesised into a clip for the viewport at most this often; the
@@ -194,6 +212,11 @@ impl SolveWorker {
         self.cancel.store(true, Ordering::Relaxed);
     }
 
+    /// Whether this job solves (otherwise it only prepares the problem).
+    pub fn is_solving(&self) -> bool {
+        self.solving
+    }
+
     pub fn is_cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
     }
@@ -303,8 +326,7 @@ fn run(
     };
     queue.post(None, true);
     let _ = preview.join();
-    let final_objective = result.terms.total;
-    if !final_objective.is_finite() {
+    if !result.terms.total.is_finite() {
         return Err(
             "the solve diverged (the objective is not finite): lower the weights \
                     or reset and solve again"
@@ -315,21 +337,17 @@ fn run(
     let gait = motion_engine::report::result_gait(&prepared, &clip);
     let locomotion = motion_engine::report::locomotion_report(&prepared, &gait, &clip);
     let pose_residuals_rad = motion_engine::report::pose_constraint_residuals(&prepared, &result);
-    let finished = Finished {
+    let outcome = SolveOutcome {
         locomotion,
         pose_residuals_rad,
-        clip,
-        history: result.history.clone(),
-        iterations: result.iterations,
-        stop_reason: result.stop_reason,
-        converged: result.converged,
-        initial_objective: result.initial_terms.total,
-        final_objective,
         warm_started,
         solve_secs: started.elapsed().as_secs_f64(),
-        solution: result.solution,
+        result,
     };
-    let _ = tx.send(SolveEvent::Finished(Box::new(finished)));
+    let _ = tx.send(SolveEvent::Finished {
+        outcome: Box::new(outcome),
+        clip,
+    });
     Ok(())
 }
 

@@ -2,15 +2,15 @@
 //! current pose (the whole pose or the selected joint), then rotate its joints with
 //! per-axis sliders, set its frame and weight; list, select, delete, load and save.
 
-use crate::app::scene::{Figure, PickKind};
-use crate::app::{App, Command};
+use crate::state::scene::{Figure, PickKind};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
 use motion_engine::constraints::{from_body_dofs, PoseConstraint};
 
 /// B's body DOFs at `frame`: the shown solution's, else B's mean pose.
-fn current_body_dofs(app: &App, frame: usize) -> Option<Vec<f64>> {
-    let p = app.prepared.as_ref()?;
-    let q = match &app.solution {
+fn current_body_dofs(state: &AppState, frame: usize) -> Option<Vec<f64>> {
+    let p = state.solve().prepared()?;
+    let q = match state.solve().solution() {
         Some(x)
             if x.mean_pose.len() == p.problem.dofs()
                 && x.coordinations.ncols() == p.problem.components() =>
@@ -26,12 +26,12 @@ fn current_body_dofs(app: &App, frame: usize) -> Option<Vec<f64>> {
 /// A constraint at `frame` from B's current pose: the whole pose (with the root
 /// height), or only joint `only`. Built when a button is clicked, not every frame.
 pub(super) fn current_constraint(
-    app: &App,
+    state: &AppState,
     frame: usize,
     only: Option<&str>,
 ) -> Option<PoseConstraint> {
-    let p = app.prepared.as_ref()?;
-    let q = current_body_dofs(app, frame)?;
+    let p = state.solve().prepared()?;
+    let q = current_body_dofs(state, frame)?;
     let mut c = from_body_dofs(&p.target, &q, frame, 1.0, only.is_none());
     if let Some(j) = only {
         c.joints.retain(|name, _| name == j);
@@ -40,8 +40,8 @@ pub(super) fn current_constraint(
 }
 
 /// Whether B's joint `name` has rotation DOFs a constraint can hold.
-fn has_dofs(app: &App, name: &str) -> bool {
-    app.prepared.as_ref().is_some_and(|p| {
+fn has_dofs(state: &AppState, name: &str) -> bool {
+    state.solve().prepared().is_some_and(|p| {
         p.target
             .skeleton
             .find(name)
@@ -49,18 +49,21 @@ fn has_dofs(app: &App, name: &str) -> bool {
     })
 }
 
-fn add_constraint(app: &mut App, out: &mut Vec<Command>, c: Option<PoseConstraint>) {
+/// Adds `c` to the document and selects it.
+pub(super) fn add_constraint(state: &AppState, out: &mut Vec<Command>, c: Option<PoseConstraint>) {
     if let Some(c) = c {
-        app.ui_state.selected_constraint = Some(app.session.document.constraints.len());
+        out.push(Command::SelectConstraint(Some(
+            state.project().document().constraints.len(),
+        )));
         out.push(Command::edit("add constraint", move |d| {
             d.constraints.push(c)
         }));
     }
 }
 
-fn selected_joint(app: &App) -> Option<String> {
-    let p = app.prepared.as_ref()?;
-    match app.selection {
+fn selected_joint(state: &AppState) -> Option<String> {
+    let p = state.solve().prepared()?;
+    match state.selection().pick() {
         Some(s) if s.figure == Figure::Result || s.figure == Figure::Target => match s.kind {
             PickKind::Joint(j) => p.target.skeleton.joints.get(j).map(|j| j.name.clone()),
             PickKind::Marker(m) => {
@@ -72,20 +75,22 @@ fn selected_joint(app: &App) -> Option<String> {
     }
 }
 
-pub fn constraints_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
-    let frame = app.current_frame();
-    let joint = selected_joint(app).filter(|j| has_dofs(app, j));
+pub fn constraints_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
+    let frame = state.current_frame();
+    let joint = selected_joint(state).filter(|j| has_dofs(state, j));
+    // What a click selects shows at once, before the command is applied.
+    let mut selected = state.selection().constraint();
     ui.horizontal(|ui| {
         if ui
             .add_enabled(
-                app.prepared.is_some(),
+                state.solve().prepared().is_some(),
                 egui::Button::new("Add pose constraint"),
             )
             .on_hover_text(format!("Hold B's whole current pose at frame {frame}"))
             .clicked()
         {
-            let c = current_constraint(app, frame, None);
-            add_constraint(app, out, c);
+            let c = current_constraint(state, frame, None);
+            add_constraint(state, out, c);
         }
         let text = match &joint {
             Some(j) => format!("Add for {j}"),
@@ -96,36 +101,36 @@ pub fn constraints_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .on_hover_text("Select a joint of B' in the viewport first")
             .clicked()
         {
-            let c = current_constraint(app, frame, joint.as_deref());
-            add_constraint(app, out, c);
+            let c = current_constraint(state, frame, joint.as_deref());
+            add_constraint(state, out, c);
         }
     });
-    let constraints = app.session.document.constraints.clone();
+    let constraints = &state.project().document().constraints;
     if constraints.is_empty() {
         ui.weak("No pose constraints. Move to a frame and add one.");
         return;
     }
     for (i, c) in constraints.iter().enumerate() {
         ui.horizontal(|ui| {
-            let selected = app.ui_state.selected_constraint == Some(i);
+            let is_selected = selected == Some(i);
             let text = format!(
                 "#{i}: frame {} · {} joints · weight {:.2}",
                 c.frame,
                 c.joints.len(),
                 c.weight
             );
-            if ui.selectable_label(selected, text).clicked() {
-                app.ui_state.selected_constraint = Some(i);
-                out.push(Command::Seek(
-                    c.frame as f64 / app.session.document.settings.fps,
-                ));
+            if ui.selectable_label(is_selected, text).clicked() {
+                selected = Some(i);
+                out.push(Command::SelectConstraint(selected));
+                out.push(Command::Seek(c.frame as f64 / state.fps()));
             }
             if ui
                 .button("Delete")
                 .on_hover_text(format!("Delete constraint {i}"))
                 .clicked()
             {
-                app.ui_state.selected_constraint = None;
+                selected = None;
+                out.push(Command::SelectConstraint(None));
                 out.push(Command::edit("delete constraint", move |d| {
                     if i < d.constraints.len() {
                         d.constraints.remove(i);
@@ -135,15 +140,11 @@ pub fn constraints_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         });
     }
     ui.separator();
-    let Some(i) = app
-        .ui_state
-        .selected_constraint
-        .filter(|&i| i < constraints.len())
-    else {
+    let Some(i) = selected.filter(|&i| i < constraints.len()) else {
         return;
     };
     let held =
-        |j: &str| current_constraint(app, frame, Some(j)).and_then(|mut c| c.joints.remove(j));
+        |j: &str| current_constraint(state, frame, Some(j)).and_then(|mut c| c.joints.remove(j));
     constraint_editor_ui(ui, i, &constraints[i], joint, held, out);
 }
 

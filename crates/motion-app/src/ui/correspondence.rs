@@ -3,8 +3,8 @@
 //! of an automatic row become manual pairs (the CLI's pairs.json); deleting one leaves
 //! its target marker out of the automatic matches.
 
-use super::PairSort;
-use crate::app::{App, Command};
+use super::{PairSort, UiState};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
 use motion_engine::correspondence::{ManualPair, Match};
 
@@ -13,8 +13,13 @@ fn set_pair(pairs: &mut Vec<ManualPair>, pair: ManualPair) {
     pairs.push(pair);
 }
 
-pub fn correspondence_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
-    let settings = &app.session.document.settings.correspondence;
+pub fn correspondence_ui(
+    ui: &mut Ui,
+    state: &AppState,
+    ui_state: &mut UiState,
+    out: &mut Vec<Command>,
+) {
+    let settings = &state.project().document().settings.correspondence;
     ui.horizontal(|ui| {
         ui.label("Score threshold");
         let mut tau = settings.threshold();
@@ -29,11 +34,16 @@ pub fn correspondence_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         }
     });
     ui.horizontal(|ui| {
-        let pairing = &mut app.ui_state.pairing;
-        ui.toggle_value(pairing, "Pair markers")
-            .on_hover_text("Click a marker of A', then one of B', to pair them by hand");
-        if *pairing {
-            match app.pending_pair_source {
+        let mut pairing = state.selection().is_pairing();
+        if ui
+            .toggle_value(&mut pairing, "Pair markers")
+            .on_hover_text("Click a marker of A', then one of B', to pair them by hand")
+            .changed()
+        {
+            out.push(Command::SetPairing(pairing));
+        }
+        if pairing {
+            match state.selection().pending_pair_source() {
                 None => ui.label("Click a marker of A'…"),
                 Some(_) => ui.label("…now a marker of B'"),
             };
@@ -56,8 +66,8 @@ pub fn correspondence_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             }));
         }
     });
-    let Some(p) = app.prepared.clone() else {
-        if let Some(e) = &app.analysis_error {
+    let Some(p) = state.solve().prepared() else {
+        if let Some(e) = state.solve().analysis_error() {
             ui.colored_label(ui.visuals().error_fg_color, e);
         } else {
             ui.weak("Load A, A' and B (or pair markers by hand for a target without an example).");
@@ -67,7 +77,7 @@ pub fn correspondence_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
     let name_t = |m: &Match| p.target.markers.markers[m.target_marker].name.clone();
     let name_s = |m: &Match| p.source.markers.markers[m.source_marker].name.clone();
     let mut rows: Vec<&Match> = p.correspondence.matches.iter().collect();
-    match app.ui_state.pair_sort {
+    match ui_state.pair_sort {
         PairSort::Target => rows.sort_by_key(|m| name_t(m)),
         PairSort::Source => rows.sort_by_key(|m| name_s(m)),
         PairSort::ScoreDescending => rows.sort_by(|a, b| b.score.total_cmp(&a.score)),
@@ -78,7 +88,7 @@ pub fn correspondence_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .striped(true)
             .num_columns(7)
             .show(ui, |ui| {
-                let sort = &mut app.ui_state.pair_sort;
+                let sort = &mut ui_state.pair_sort;
                 if ui
                     .selectable_label(*sort == PairSort::Target, "Target")
                     .clicked()

@@ -2,14 +2,14 @@
 //! to A in aligned mode), explained-variance bars and L. Hovering shows the frame;
 //! clicking a curve moves the timeline there.
 
-use crate::app::{App, Command};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
 use egui_plot::{Bar, BarChart, HoverPosition, Legend, Line, Plot, PlotPoints, VLine};
 
 const BARS: usize = 8;
 
-pub fn eigenmotion_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
-    let Some(view) = &app.eigen else {
+pub fn eigenmotion_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
+    let Some(view) = state.solve().eigen() else {
         ui.weak("Load A, A' and B to see their eigenmotions.");
         return;
     };
@@ -17,8 +17,8 @@ pub fn eigenmotion_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
         "The transfer uses L = {} eigenmotions of A'.",
         view.components
     ));
-    let fps = app.fps();
-    let now_frame = app.time_secs * fps;
+    let fps = state.fps();
+    let now_frame = state.playback().time_secs() * fps;
     egui::ScrollArea::vertical().show(ui, |ui| {
         for s in &view.series {
             ui.strong(&s.name);

@@ -7,9 +7,9 @@
 //! A ring is drawn about its channel's axis in the joint's current frame: exact for
 //! the joint's last channel, close for the others while the angles are moderate.
 
-use crate::app::scene::{frame_at, Figure, Pick, PickKind};
-use crate::app::{App, Command};
 use crate::render::OrbitCamera;
+use crate::state::scene::{frame_at, Figure, Pick, PickKind};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Color32, Pos2};
 use glam::{Vec2, Vec3};
 
@@ -83,15 +83,15 @@ fn channel_color(channel_axis: motion_engine::math::Axis) -> Color32 {
 
 /// The gizmo for the selected joint of B', when it has rotation channels.
 pub fn gizmo(
-    app: &App,
+    state: &AppState,
     shown: &motion_engine::clip::Clip,
-    pickables: &[crate::app::scene::Pickable],
+    pickables: &[crate::state::scene::Pickable],
     rect: egui::Rect,
     camera: &OrbitCamera,
 ) -> Option<Gizmo> {
-    let p = app.prepared.as_ref()?;
+    let p = state.solve().prepared()?;
     // A marker picked on B' stands for its joint (as in the constraint panel).
-    let j = match app.selection? {
+    let j = match state.selection().pick()? {
         Pick {
             figure: Figure::Result,
             kind: PickKind::Joint(j),
@@ -115,7 +115,7 @@ pub fn gizmo(
         .position;
     let joint = shown.skeleton.joints.get(j)?;
     let axes = joint.rotation_channel_axes();
-    let world = shown.world_transforms(frame_at(shown, app.time_secs));
+    let world = shown.world_transforms(frame_at(shown, state.playback().time_secs()));
     let rotation = world.get(j)?.rotation.as_quat();
     let size = Vec2::new(rect.width(), rect.height());
     let to_screen = |q: Vec3| {
@@ -186,9 +186,10 @@ pub fn paint(
 }
 
 /// The index of the constraint at `frame`, to hold `joint` in.
-pub fn constraint_at(app: &App, frame: usize) -> Option<usize> {
-    app.session
-        .document
+pub fn constraint_at(state: &AppState, frame: usize) -> Option<usize> {
+    state
+        .project()
+        .document()
         .constraints
         .iter()
         .position(|c| c.frame == frame)

@@ -1,6 +1,6 @@
 //! The menu bar: files, session, export, undo, view options and the demo cases.
 
-use crate::app::{App, Command};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
 
 const CLIP_FILTER: &[&str] = &["bvh", "glb", "gltf", "fbx"];
@@ -17,7 +17,7 @@ fn json_dialog(title: &str) -> rfd::FileDialog {
         .add_filter("JSON", &["json"])
 }
 
-pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+pub fn menu_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     egui::MenuBar::new().ui(ui, |ui| {
         ui.menu_button("File", |ui| {
             if ui.button("Open clips…").clicked() {
@@ -40,7 +40,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
                 }
             }
             ui.separator();
-            let can_export = app.result_clip.is_some();
+            let can_export = state.solve().result_clip().is_some();
             if ui
                 .add_enabled(can_export, egui::Button::new("Export B'…"))
                 .clicked()
@@ -56,7 +56,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
                     out.push(Command::Export(p));
                 }
             }
-            export_options(ui, app);
+            export_options(ui, state, out);
             ui.separator();
             if ui.button("Load pairs…").clicked() {
                 if let Some(p) = json_dialog("Load pairs").pick_file() {
@@ -88,7 +88,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         ui.menu_button("Edit", |ui| {
             if ui
                 .add_enabled(
-                    app.history.can_undo(),
+                    state.project().can_undo(),
                     egui::Button::new("Undo").shortcut_text("Ctrl+Z"),
                 )
                 .clicked()
@@ -97,7 +97,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             }
             if ui
                 .add_enabled(
-                    app.history.can_redo(),
+                    state.project().can_redo(),
                     egui::Button::new("Redo").shortcut_text("Ctrl+Shift+Z"),
                 )
                 .clicked()
@@ -106,7 +106,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             }
         });
         ui.menu_button("View", |ui| {
-            let v = &mut app.session.view;
+            let mut v = state.project().view().clone();
             ui.checkbox(&mut v.show_examples, "Show examples A and B");
             ui.checkbox(&mut v.show_markers, "Show markers");
             ui.checkbox(&mut v.show_bones, "Show bones");
@@ -117,8 +117,11 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
                 egui::Checkbox::new(&mut v.all_pair_lines, "All pair lines"),
             );
             ui.checkbox(&mut v.follow, "Walk in place");
+            if v != *state.project().view() {
+                out.push(Command::SetView(v));
+            }
             if ui.button("Frame all (F)").clicked() {
-                app.ui_state.frame_all_requested = true;
+                out.push(Command::FrameAll);
             }
             ui.separator();
             if ui
@@ -126,7 +129,7 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
                 .on_hover_text("Panels dock around the viewport: drag a tab to move it, drag a separator to resize, the arrow collapses a panel")
                 .clicked()
             {
-                app.ui_state.layout = crate::ui::layout::PanelLayout::default();
+                out.push(Command::SetLayout(Box::default()));
             }
         });
         ui.menu_button("Help", |ui| {
@@ -155,15 +158,11 @@ pub fn menu_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
 
 /// Export onto B's file (a glTF B only): the switch, the new animation's name, whether
 /// B's own animations stay, and the animations the file will hold.
-fn export_options(ui: &mut egui::Ui, app: &mut App) {
-    let b_is_gltf = app.slots[crate::app::session::Slot::Target.index()]
-        .as_ref()
-        .is_some_and(|b| match &b.source.origin {
-            crate::app::session::ClipOrigin::File { path } => motion_engine::export::is_gltf(path),
-            _ => false,
-        });
+fn export_options(ui: &mut egui::Ui, state: &AppState, out: &mut Vec<Command>) {
+    let b_is_gltf = state.target_gltf().is_some();
+    let mut s = state.export_settings().clone();
     ui.add_enabled_ui(b_is_gltf, |ui| {
-        let s = &mut app.export_settings;
+        let s = &mut s;
         ui.checkbox(&mut s.onto_b, "onto B's file (.glb/.gltf)")
             .on_hover_text("B's own file with B' added as one more animation: its meshes, materials, textures and animations kept");
         if s.onto_b {
@@ -174,7 +173,10 @@ fn export_options(ui: &mut egui::Ui, app: &mut App) {
             ui.checkbox(&mut s.keep_other_animations, "keep B's animations");
         }
     });
-    if let Some(names) = app.export_animation_names() {
+    if s != *state.export_settings() {
+        out.push(Command::SetExportSettings(s));
+    }
+    if let Some(names) = state.export_animation_names() {
         ui.label(format!("The file will hold: {}", names.join(", ")));
     }
 }

@@ -1,5 +1,9 @@
 //! The egui panels. Every function taking `&mut Ui` is named `*_ui`; panels read the
-//! app and push `Command`s, they never change the document themselves.
+//! `AppState` (shared, so they cannot change it) and push `Command`s for every change
+//! of it, the view and camera included. What they keep for themselves is `UiState`:
+//! widget state the app never reads (the dock's arrangement as the user drags it, the
+//! sort order of a table, a gizmo drag under way) and what was laid out last frame.
+//! Depends on `state` and `render`, never on `app`.
 
 mod constraints;
 mod correspondence;
@@ -12,24 +16,45 @@ mod solver;
 mod timeline;
 mod viewport;
 
-use crate::app::{App, Command, Level};
+use crate::state::layout::PanelLayout;
+use crate::state::session::Slot;
+use crate::state::status::Level;
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
+pub use viewport::ViewportState;
 
-/// UI-only state that is neither persisted nor part of the document.
+/// The panels' own state: neither part of the document nor read by the app, except the
+/// layout, which a saved session takes as it stands.
 #[derive(Default)]
 pub struct UiState {
-    /// Where the panels are docked around the viewport (saved with the session).
-    pub layout: layout::PanelLayout,
-    pub slot_rects: [Option<egui::Rect>; 3],
-    pub frame_all_requested: bool,
-    pub pair_sort: PairSort,
-    pub selected_constraint: Option<usize>,
-    /// Pairing mode: clicks on markers make manual pairs.
-    pub pairing: bool,
-    /// The last viewport's size in pixels and its pickables (for tests and tooltips).
-    pub viewport: viewport::ViewportState,
+    /// Where the panels are docked around the viewport; the dock changes it in place.
+    layout: PanelLayout,
+    slot_rects: [Option<egui::Rect>; 3],
+    pair_sort: PairSort,
+    viewport: ViewportState,
     /// The rotation gizmo's ring being dragged.
-    pub gizmo_drag: Option<gizmo::GizmoDrag>,
+    gizmo_drag: Option<gizmo::GizmoDrag>,
+}
+
+impl UiState {
+    pub fn layout(&self) -> &PanelLayout {
+        &self.layout
+    }
+
+    /// A session was opened, or the layout was reset.
+    pub(crate) fn set_layout(&mut self, layout: PanelLayout) {
+        self.layout = layout;
+    }
+
+    /// Where `slot`'s card was laid out last frame (files dropped on it go there).
+    pub fn slot_rect(&self, slot: Slot) -> Option<egui::Rect> {
+        self.slot_rects[slot.index()]
+    }
+
+    /// What the viewport laid out and drew last frame.
+    pub fn viewport(&self) -> &ViewportState {
+        &self.viewport
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -40,20 +65,22 @@ pub enum PairSort {
     ScoreDescending,
 }
 
-pub fn app_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+/// The whole window for one frame: reads `state`, pushes what the user asked for on
+/// `out`.
+pub fn app_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &mut Vec<Command>) {
     readable_text(ui.ctx());
-    shortcuts(ui, app, out);
+    shortcuts(ui, state, out);
     egui::Panel::top("menu").show(ui, |ui| {
-        menu::menu_ui(ui, app, out);
-        toolbar_ui(ui, app, out);
+        menu::menu_ui(ui, state, out);
+        toolbar_ui(ui, state, out);
     });
-    egui::Panel::bottom("status").show(ui, |ui| status_ui(ui, app));
-    egui::Panel::bottom("timeline").show(ui, |ui| timeline::timeline_ui(ui, app, out));
+    egui::Panel::bottom("status").show(ui, |ui| status_ui(ui, state));
+    egui::Panel::bottom("timeline").show(ui, |ui| timeline::timeline_ui(ui, state, out));
     egui::CentralPanel::default()
         .frame(egui::Frame::NONE)
-        .show(ui, |ui| layout::dock_ui(ui, app, out));
-    recovery_ui(ui, app, out);
-    handle_drops(ui, app, out);
+        .show(ui, |ui| layout::dock_ui(ui, state, ui_state, out));
+    recovery_ui(ui, state, out);
+    handle_drops(ui, ui_state, out);
 }
 
 /// Text a little larger than egui's defaults (body 12.5 pt, small 9 pt), which read as
@@ -82,9 +109,9 @@ fn readable_text(ctx: &egui::Context) {
 }
 
 /// The solve's buttons, always in the same place whatever the panel layout.
-fn toolbar_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
+fn toolbar_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     ui.horizontal(|ui| {
-        let solving = app.is_solving();
+        let solving = state.is_solving();
         if ui
             .add_enabled(!solving, egui::Button::new("Run"))
             .on_hover_text("Solve for B' (the target doing what A' does)")
@@ -105,7 +132,7 @@ fn toolbar_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
     });
 }
 
-fn shortcuts(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+fn shortcuts(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     use egui::{Key, KeyboardShortcut, Modifiers};
     let typing = ui.ctx().egui_wants_keyboard_input();
     ui.input_mut(|i| {
@@ -124,34 +151,36 @@ fn shortcuts(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         if i.consume_key(Modifiers::NONE, Key::Space) {
             out.push(Command::TogglePlay);
         }
-        let step = 1.0 / app.fps();
+        let step = 1.0 / state.fps();
         if i.consume_key(Modifiers::NONE, Key::ArrowRight) {
-            out.push(Command::Seek(app.current_frame() as f64 * step + step));
+            out.push(Command::Seek(state.current_frame() as f64 * step + step));
         }
         if i.consume_key(Modifiers::NONE, Key::ArrowLeft) {
             out.push(Command::Seek(
-                (app.current_frame() as f64 * step - step).max(0.0),
+                (state.current_frame() as f64 * step - step).max(0.0),
             ));
         }
     });
     if !typing && ui.input(|i| i.key_pressed(Key::F)) {
-        app.ui_state.frame_all_requested = true;
+        out.push(Command::FrameAll);
     }
 }
 
-fn status_ui(ui: &mut Ui, app: &App) {
+fn status_ui(ui: &mut Ui, state: &AppState) {
     ui.horizontal(|ui| {
-        if app.is_busy() {
+        if state.is_busy() {
             ui.spinner();
-            let what = if app.is_solving() {
-                let it = app.objective_history.len().saturating_sub(1);
-                let e = app.objective_history.last().copied().unwrap_or(f64::NAN);
+            let history = state.solve().objective_history();
+            let jobs = state.jobs();
+            let what = if state.is_solving() {
+                let it = history.len().saturating_sub(1);
+                let e = history.last().copied().unwrap_or(f64::NAN);
                 format!("Solving: iteration {it}, E = {e:.5}")
-            } else if let Some((slot, t)) = app.imports.first() {
-                format!("Importing {} into {}…", t.label, slot.short())
-            } else if app.demo_load.is_some() {
+            } else if let Some((slot, label)) = jobs.first_import() {
+                format!("Importing {label} into {}…", slot.short())
+            } else if jobs.is_opening_demo() {
                 "Opening the demo case…".to_owned()
-            } else if app.export_task.is_some() {
+            } else if jobs.is_exporting() {
                 "Exporting…".to_owned()
             } else {
                 "Analysing…".to_owned()
@@ -159,7 +188,7 @@ fn status_ui(ui: &mut Ui, app: &App) {
             ui.label(what);
             ui.separator();
         }
-        if let Some(m) = app.status.last() {
+        if let Some(m) = state.status().last() {
             let color = match m.level {
                 Level::Info => ui.visuals().text_color(),
                 Level::Error => ui.visuals().error_fg_color,
@@ -169,8 +198,10 @@ fn status_ui(ui: &mut Ui, app: &App) {
     });
 }
 
-fn recovery_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
-    let Some(s) = &app.recovery else { return };
+fn recovery_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
+    let Some(s) = state.recovery().map(|r| &r.session) else {
+        return;
+    };
     egui::Modal::new(egui::Id::unique("recovery")).show(ui.ctx(), |ui| {
         ui.heading("Restore the autosaved session?");
         ui.label("Motion Analogies did not exit cleanly last time. Its session was autosaved:");
@@ -194,7 +225,7 @@ fn recovery_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
 }
 
 /// Files dropped on the window land in the slot under the pointer.
-fn handle_drops(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
+fn handle_drops(ui: &mut Ui, ui_state: &UiState, out: &mut Vec<Command>) {
     let (dropped, pointer) = ui.input(|i| (i.raw.dropped_files.clone(), i.pointer.latest_pos()));
     let paths: Vec<_> = dropped
         .into_iter()
@@ -203,6 +234,6 @@ fn handle_drops(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
     if paths.is_empty() {
         return;
     }
-    let slot = pointer.and_then(|p| slots::slot_at(app, p));
+    let slot = pointer.and_then(|p| slots::slot_at(ui_state, p));
     out.push(Command::LoadFiles { slot, paths });
 }

@@ -1,22 +1,23 @@
 //! The three clip slots (A, A', B) and the result B': what each is for and holds, a drop highlight while files
 //! hover, the glTF animation chooser and the units / up-axis overrides.
 
-use crate::app::session::{ClipSource, Slot};
-use crate::app::{App, Command};
+use super::UiState;
+use crate::state::session::{ClipOrigin, ClipSource, Slot};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Color32, Ui};
 
 /// The slot whose card is under `pos`.
-pub fn slot_at(app: &App, pos: egui::Pos2) -> Option<Slot> {
+pub fn slot_at(ui_state: &UiState, pos: egui::Pos2) -> Option<Slot> {
     Slot::ALL
         .into_iter()
-        .find(|s| app.ui_state.slot_rects[s.index()].is_some_and(|r| r.contains(pos)))
+        .find(|s| ui_state.slot_rects[s.index()].is_some_and(|r| r.contains(pos)))
 }
 
-pub fn slots_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+pub fn slots_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &mut Vec<Command>) {
     let (hovering, pointer) =
         ui.input(|i| (!i.raw.hovered_files.is_empty(), i.pointer.latest_pos()));
     for slot in Slot::ALL {
-        let rect = app.ui_state.slot_rects[slot.index()];
+        let rect = ui_state.slot_rects[slot.index()];
         let under = hovering && pointer.zip(rect).is_some_and(|(p, r)| r.contains(p));
         let stroke = if under {
             egui::Stroke::new(2.0, Color32::from_rgb(90, 170, 255))
@@ -29,16 +30,16 @@ pub fn slots_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .stroke(stroke)
             .show(ui, |ui| {
                 ui.set_width(ui.available_width());
-                slot_ui(ui, app, slot, out);
+                slot_ui(ui, state, slot, out);
             })
             .response;
-        app.ui_state.slot_rects[slot.index()] = Some(response.rect);
+        ui_state.slot_rects[slot.index()] = Some(response.rect);
     }
-    result_card_ui(ui, app);
+    result_card_ui(ui, state);
 }
 
-fn has_example_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
-    let mut has_example = app.session.document.target_has_example;
+fn has_example_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
+    let mut has_example = state.project().document().target_has_example;
     if ui
         .checkbox(&mut has_example, "B has an example motion")
         .on_hover_text("Off for a target with only a rest pose (the spider): pair markers by hand")
@@ -53,43 +54,43 @@ fn has_example_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
 /// B', the fourth of the analogy's terms: not a slot to fill but what the solve makes.
 pub const RESULT_PURPOSE: &str = "B': the result: B doing what A' does";
 
-fn result_card_ui(ui: &mut Ui, app: &App) {
+fn result_card_ui(ui: &mut Ui, state: &AppState) {
     egui::Frame::group(ui.style()).show(ui, |ui| {
         ui.set_width(ui.available_width());
         ui.strong("Result (B')");
         ui.label(RESULT_PURPOSE);
-        let state = if app.is_solving() {
+        let solve = state.solve();
+        let text = if state.is_solving() {
             "Solving…".to_owned()
-        } else if let Some(s) = &app.last_solve {
+        } else if let Some(s) = solve.last_solve() {
             format!(
                 "Solved: {} iterations{}",
-                s.iterations,
-                if app.solution_stale {
+                s.result.iterations,
+                if solve.is_stale() {
                     ", edited since"
                 } else {
                     ""
                 }
             )
-        } else if app.slots.iter().all(Option::is_some) {
+        } else if state.project().slots_full() {
             "Not solved yet: press Run".to_owned()
         } else {
             "Fill A, A' and B, then press Run".to_owned()
         };
-        ui.weak(state);
+        ui.weak(text);
     });
 }
 
-fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
+fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
     ui.strong(slot.title());
     ui.label(slot.purpose());
-    let i = slot.index();
-    if app.imports.iter().any(|(s, _)| *s == slot) {
+    if state.jobs().is_importing(slot) {
         ui.horizontal(|ui| {
             ui.spinner();
             ui.label("Importing…");
         });
     }
-    match &app.slots[i] {
+    match state.project().slot(slot) {
         None => {
             ui.weak("Empty: drop a BVH or glTF file here");
         }
@@ -132,19 +133,16 @@ fn slot_ui(ui: &mut Ui, app: &App, slot: Slot, out: &mut Vec<Command>) {
                     ),
                 );
             }
-            let file_source = matches!(
-                l.source.origin,
-                crate::app::session::ClipOrigin::File { .. }
-            );
+            let file_source = matches!(l.source.origin, ClipOrigin::File { .. });
             if file_source {
                 overrides_ui(ui, slot, &l.source, &l.animations, out);
             }
         }
     }
     if slot == Slot::Target {
-        has_example_ui(ui, app, out);
+        has_example_ui(ui, state, out);
     }
-    if let Some(e) = &app.slot_errors[i] {
+    if let Some(e) = state.project().slot_error(slot) {
         ui.colored_label(ui.visuals().error_fg_color, e);
         ui.small("The slot keeps its previous clip. Check the file and drop it again.");
     }

@@ -2,7 +2,8 @@
 //! planting (Run / Stop / Reset are on the toolbar); the objective per iteration while
 //! it streams.
 
-use crate::app::{App, Command, SolveSummary};
+use crate::state::{AppState, Command};
+use crate::worker::SolveOutcome;
 use eframe::egui::{self, Ui};
 use egui_plot::{Line, Plot, PlotPoints};
 use motion_engine::correspondence::CorrespondenceMode;
@@ -30,15 +31,16 @@ fn weight_ui(
     ui.end_row();
 }
 
-pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
-    let s = &app.session.document.settings;
+pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
+    let s = &state.project().document().settings;
+    let solve = state.solve();
     egui::Grid::new("solver settings")
         .num_columns(2)
         .show(ui, |ui| {
             let l_label = ui.label("Components L");
             ui.horizontal(|ui| {
                 let mut auto = s.components.is_none();
-                let shown = app.prepared.as_ref().map_or(4, |p| p.problem.components());
+                let shown = solve.prepared().map_or(4, |p| p.problem.components());
                 if ui.checkbox(&mut auto, "auto").changed() {
                     let v = (!auto).then_some(shown);
                     out.push(Command::edit("components", move |d| {
@@ -136,18 +138,18 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
             .response
             .labelled_by(timing_label.id);
     });
-    if app.solution_stale && !app.is_solving() {
+    if solve.is_stale() && !state.is_solving() {
         ui.colored_label(ui.visuals().warn_fg_color, "Edited since the last solve.");
         if ui.button("Re-solve from the last solution").clicked() {
             out.push(Command::Solve);
         }
     }
-    if let Some(e) = &app.solve_error {
+    if let Some(e) = solve.solve_error() {
         ui.colored_label(ui.visuals().error_fg_color, e);
-    } else if let Some(e) = &app.analysis_error {
+    } else if let Some(e) = solve.analysis_error() {
         ui.colored_label(ui.visuals().error_fg_color, e);
     }
-    if let Some(p) = &app.prepared {
+    if let Some(p) = solve.prepared() {
         ui.small(format!(
             "{} DOFs × (L = {} + 1) unknowns: {} · {} tracked markers · {} constraints",
             p.problem.dofs(),
@@ -157,22 +159,20 @@ pub fn solver_ui(ui: &mut Ui, app: &App, out: &mut Vec<Command>) {
             p.problem.constraints.len()
         ));
     }
-    if let Some(r) = &app.last_solve {
+    if let Some(r) = solve.last_solve() {
         ui.small(format!(
-            "Last solve: {} iterations in {:.2} s{}, E {:.4} -> {:.4}, {}",
-            r.iterations,
+            "Last solve: {} iterations in {:.2} s{}, E {:.4} -> {:.4}, {:?}",
+            r.result.iterations,
             r.solve_secs,
             if r.warm_started { " (warm start)" } else { "" },
-            r.initial_objective,
-            r.final_objective,
-            r.stop_reason
+            r.initial_objective(),
+            r.final_objective(),
+            r.stop_reason()
         ));
-    }
-    if let Some(r) = &app.last_solve {
         ui.separator();
         quality_ui(ui, r);
     }
-    objective_plot_ui(ui, &app.objective_history);
+    objective_plot_ui(ui, solve.objective_history());
 }
 
 /// Feet sliding slower than this (h/s, 4 cm/s on a 40 cm dog) do not show.
@@ -213,7 +213,7 @@ fn ratio_off(m: &Measure, target: &Measure) -> bool {
 
 /// The measures of the transfer (the report's foot skate, speed and cadence ratios
 /// against the analogy's, pose-constraint residuals), each flagged when it is off.
-fn qualities(s: &SolveSummary) -> Vec<Quality> {
+fn qualities(s: &SolveOutcome) -> Vec<Quality> {
     let l = &s.locomotion;
     let mut q = vec![
         Quality {
@@ -286,7 +286,7 @@ fn qualities(s: &SolveSummary) -> Vec<Quality> {
 }
 
 /// The quality of B' at a glance: a badge, then each measure beside its target.
-fn quality_ui(ui: &mut Ui, s: &SolveSummary) {
+fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
     let q = qualities(s);
     let off = q.iter().filter(|m| m.off).count();
     ui.horizontal(|ui| {

@@ -1,16 +1,21 @@
 //! The timeline: play/pause (Space), step (←/→), loop, speed, frame and time readout,
 //! and a scrubber with the pose-constraint keyframes drawn on it.
 
-use crate::app::{App, Command};
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Color32, Sense, Ui};
 
-pub fn timeline_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
-    let fps = app.fps();
-    let duration = app.duration_secs();
+pub fn timeline_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
+    let fps = state.fps();
+    let duration = state.duration_secs();
     let last_frame = (duration * fps).round() as usize;
-    let frame = app.current_frame();
+    let frame = state.current_frame();
+    let time_secs = state.playback().time_secs();
     ui.horizontal(|ui| {
-        let label = if app.playing { "Pause" } else { "Play" };
+        let label = if state.playback().is_playing() {
+            "Pause"
+        } else {
+            "Play"
+        };
         if ui.button(label).on_hover_text("Space").clicked() {
             out.push(Command::TogglePlay);
         }
@@ -28,19 +33,23 @@ pub fn timeline_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         {
             out.push(Command::Seek((frame + 1) as f64 / fps));
         }
-        ui.checkbox(&mut app.session.view.looping, "Loop");
+        let mut view = state.project().view().clone();
+        ui.checkbox(&mut view.looping, "Loop");
         let speed = ui.label("Speed");
         ui.add(
-            egui::DragValue::new(&mut app.session.view.speed)
+            egui::DragValue::new(&mut view.speed)
                 .range(0.05..=4.0)
                 .speed(0.01)
                 .suffix("×"),
         )
         .labelled_by(speed.id);
+        if view != *state.project().view() {
+            out.push(Command::SetView(view));
+        }
         ui.separator();
         ui.monospace(format!(
             "frame {frame:>4} / {last_frame}   {:>6.2} s / {:.2} s",
-            app.time_secs, duration
+            time_secs, duration
         ));
     });
     let width = ui.available_width();
@@ -56,9 +65,9 @@ pub fn timeline_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             track.left() + (f / last_frame as f64) as f32 * track.width()
         }
     };
-    for (i, c) in app.session.document.constraints.iter().enumerate() {
+    for (i, c) in state.project().document().constraints.iter().enumerate() {
         let x = x_of(c.frame as f64);
-        let selected = app.ui_state.selected_constraint == Some(i);
+        let selected = state.selection().constraint() == Some(i);
         let color = if selected {
             Color32::from_rgb(255, 230, 60)
         } else {
@@ -73,7 +82,7 @@ pub fn timeline_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         ];
         painter.add(egui::Shape::convex_polygon(pts, color, egui::Stroke::NONE));
     }
-    let head = x_of(app.time_secs * fps);
+    let head = x_of(time_secs * fps);
     painter.line_segment(
         [
             egui::pos2(head, rect.top()),

@@ -3,17 +3,20 @@
 //! (F); a click picks a marker or joint, named in a tooltip; in pairing mode two clicks
 //! make a manual pair.
 
-use crate::app::scene::{self, Figure, FigureInput, Pick, PickKind, Pickable, SceneInput};
-use crate::app::session::Slot;
-use crate::app::{App, Command};
+use super::UiState;
 use crate::render::scene::SceneStyle;
 use crate::render::ViewportCallback;
+use crate::state::scene::{self, Figure, FigureInput, Pick, PickKind, Pickable, SceneInput};
+use crate::state::session::Slot;
+use crate::state::{AppState, Command};
 use eframe::egui::{self, Sense, Ui};
 use eframe::egui_wgpu;
 use glam::Vec2;
 use motion_engine::correspondence::ManualPair;
 use std::sync::Arc;
 
+/// What the viewport laid out and drew last frame (for tooltips, the next frame's
+/// hover, and tests).
 #[derive(Default)]
 pub struct ViewportState {
     pub rect: Option<egui::Rect>,
@@ -29,19 +32,20 @@ pub struct ViewportState {
 }
 
 fn figure_inputs<'a>(
-    app: &'a App,
+    state: &'a AppState,
     preview: Option<&'a motion_engine::clip::Clip>,
 ) -> Vec<FigureInput<'a>> {
     let mut out = Vec::new();
-    for figure in scene::figure_order(app.session.view.show_examples) {
+    let solve = state.solve();
+    for figure in scene::figure_order(state.project().view().show_examples) {
         let (slot, color) = match figure {
             Figure::Source => (Slot::Source, SceneStyle::EXAMPLE),
             Figure::SourceNew => (Slot::SourceNew, SceneStyle::SOURCE),
             Figure::Result => (Slot::Target, SceneStyle::TARGET),
             Figure::Target => (Slot::Target, SceneStyle::EXAMPLE),
         };
-        let loaded = app.slots[slot.index()].as_ref();
-        let parts = app.eigen.as_ref().map(|e| {
+        let loaded = state.project().slot(slot);
+        let parts = solve.eigen().map(|e| {
             if figure.is_source() {
                 &e.body_parts.source
             } else {
@@ -50,21 +54,21 @@ fn figure_inputs<'a>(
         });
         let shown = match figure {
             // B' while there is one (or the constraint preview of it), else B.
-            Figure::Result => preview.or(app.result_clip.as_deref()),
+            Figure::Result => preview.or(solve.result_clip().map(|c| &**c)),
             _ => None,
         };
         let Some(clip) = shown.or(loaded.map(|l| &*l.clip)) else {
             continue;
         };
         // `prepare_scene` skips markers that do not fit the clip's skeleton.
-        let (markers, body_root) = scene::figure_markers(app.prepared.as_deref(), figure);
+        let (markers, body_root) = scene::figure_markers(solve.prepared().map(|p| &**p), figure);
         out.push(FigureInput {
             figure,
             clip,
             time_secs: if figure == Figure::Result && preview.is_some() {
                 0.0
             } else {
-                app.time_secs
+                state.playback().time_secs()
             },
             markers,
             body_root: body_root.min(clip.skeleton.len().saturating_sub(1)),
@@ -81,15 +85,15 @@ fn figure_inputs<'a>(
     out
 }
 
-fn pair_click(app: &App, pick: Pick, out: &mut Vec<Command>) {
-    let (Some(p), PickKind::Marker(i)) = (app.prepared.as_ref(), pick.kind) else {
+fn pair_click(state: &AppState, pick: Pick, out: &mut Vec<Command>) {
+    let (Some(p), PickKind::Marker(i)) = (state.solve().prepared(), pick.kind) else {
         return;
     };
     if pick.figure.is_source() {
         out.push(Command::PairSource(Some(i)));
         return;
     }
-    let Some(j) = app.pending_pair_source else {
+    let Some(j) = state.selection().pending_pair_source() else {
         return;
     };
     let pair = ManualPair {
@@ -105,51 +109,56 @@ fn pair_click(app: &App, pick: Pick, out: &mut Vec<Command>) {
     }));
 }
 
-pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
+pub fn viewport_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &mut Vec<Command>) {
     let rect = ui.available_rect_before_wrap();
     let response = ui.allocate_rect(rect, Sense::click_and_drag());
     let ppp = ui.ctx().pixels_per_point();
     let size = Vec2::new(rect.width().max(1.0), rect.height().max(1.0));
-    let preview = scene::constraint_preview(app);
+    let preview = scene::constraint_preview(state);
+    let view = state.project().view();
+    let solve = state.solve();
+    let selection = state.selection();
     let prepared = {
-        let figures = figure_inputs(app, preview.as_ref());
+        let figures = figure_inputs(state, preview.as_ref());
         let input = SceneInput {
             figures,
-            correspondence: app.prepared.as_ref().map(|p| &p.correspondence),
-            show_markers: app.session.view.show_markers || app.ui_state.pairing,
-            show_bones: app.session.view.show_bones,
-            show_pair_lines: app.session.view.show_pair_lines,
-            all_pair_lines: app.session.view.all_pair_lines,
-            follow: app.session.view.follow,
-            selection: app.selection,
-            hovered: app.ui_state.viewport.hovered,
-            pending_pair_source: app.pending_pair_source,
+            correspondence: solve.prepared().map(|p| &p.correspondence),
+            show_markers: view.show_markers || selection.is_pairing(),
+            show_bones: view.show_bones,
+            show_pair_lines: view.show_pair_lines,
+            all_pair_lines: view.all_pair_lines,
+            follow: view.follow,
+            selection: selection.pick(),
+            hovered: ui_state.viewport.hovered,
+            pending_pair_source: selection.pending_pair_source(),
         };
         scene::prepare_scene(&input)
     };
-    if app.ui_state.frame_all_requested && !prepared.geometry.is_empty() {
-        app.ui_state.frame_all_requested = false;
-        app.session.camera.frame(
+    // The camera of this frame: the state's, framed or moved by this frame's input; a
+    // change goes back as a command (and so into the autosave).
+    let mut camera = *state.project().camera();
+    let framed = state.project().frame_all_requested() && !prepared.geometry.is_empty();
+    if framed {
+        camera.frame(
             prepared.geometry.min,
             prepared.geometry.max,
             size.x / size.y,
         );
     }
     let shift = ui.input(|i| i.modifiers.shift);
-    let gizmo = app.selection.and_then(|_| {
+    let gizmo = selection.pick().and_then(|_| {
         let shown = preview
             .as_ref()
-            .or(app.result_clip.as_deref())
-            .or(app.slots[Slot::Target.index()].as_ref().map(|l| &*l.clip))?;
-        super::gizmo::gizmo(app, shown, &prepared.pickables, rect, &app.session.camera)
+            .or(solve.result_clip().map(|c| &**c))
+            .or(state.project().slot(Slot::Target).map(|l| &*l.clip))?;
+        super::gizmo::gizmo(state, shown, &prepared.pickables, rect, &camera)
     });
     let gizmo_hovered = gizmo
         .as_ref()
         .zip(response.hover_pos())
         .and_then(|(g, p)| g.ring_at(p).map(|r| r.channel));
-    gizmo_drag(ui, app, &response, gizmo.as_ref(), out);
-    let camera = &mut app.session.camera;
-    if app.ui_state.gizmo_drag.is_some() {
+    gizmo_drag(ui, state, ui_state, &response, gizmo.as_ref(), out);
+    if ui_state.gizmo_drag.is_some() {
         // The drag turns the joint, not the camera.
     } else if response.dragged_by(egui::PointerButton::Secondary)
         || response.dragged_by(egui::PointerButton::Middle)
@@ -167,7 +176,11 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             camera.zoom(scroll / 50.0);
         }
     }
-    let camera = *camera;
+    if framed {
+        out.push(Command::Framed(camera));
+    } else if camera != *state.project().camera() {
+        out.push(Command::SetCamera(camera));
+    }
     let local = |p: egui::Pos2| Vec2::new(p.x - rect.left(), p.y - rect.top());
     let hovered = response
         .hover_pos()
@@ -177,8 +190,8 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .interact_pointer_pos()
             .and_then(|p| scene::pick_at(&prepared.pickables, &camera, size, local(p), 10.0))
             .map(|i| prepared.pickables[i].pick);
-        if let (true, Some(pick)) = (app.ui_state.pairing, picked) {
-            pair_click(app, pick, out);
+        if let (true, Some(pick)) = (selection.is_pairing(), picked) {
+            pair_click(state, pick, out);
         }
         out.push(Command::Select(picked));
     }
@@ -187,16 +200,15 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             .clone()
             .on_hover_text_at_pointer(&prepared.pickables[i].name);
     }
-    app.ui_state.viewport.hovered = hovered.map(|i| prepared.pickables[i].pick);
-    app.ui_state.viewport.pair_lines = prepared.pair_lines;
+    ui_state.viewport.hovered = hovered.map(|i| prepared.pickables[i].pick);
+    ui_state.viewport.pair_lines = prepared.pair_lines;
     let size_px = [
         (rect.width() * ppp).round().max(1.0) as u32,
         (rect.height() * ppp).round().max(1.0) as u32,
     ];
     let eye_dir = (camera.eye() - camera.target).normalize_or_zero();
     let light_dir = (eye_dir + glam::Vec3::new(0.4, 1.0, 0.2)).normalize_or_zero();
-    app.ui_state.viewport.vertex_counts =
-        (prepared.geometry.lit.len(), prepared.geometry.lines.len());
+    ui_state.viewport.vertex_counts = (prepared.geometry.lit.len(), prepared.geometry.lines.len());
     let callback = ViewportCallback {
         geometry: Arc::new(prepared.geometry),
         clip_from_world: camera.clip_from_world(size.x / size.y),
@@ -211,19 +223,20 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
         &camera,
         size,
         &prepared.labels,
-        app.result_clip.is_some(),
+        solve.result_clip().is_some(),
     );
     if let Some(g) = &gizmo {
-        let axes = app.slots[Slot::Target.index()]
-            .as_ref()
+        let axes = state
+            .project()
+            .slot(Slot::Target)
             .and_then(|l| l.clip.skeleton.joints.get(g.joint))
             .map(|j| j.rotation_channel_axes())
             .unwrap_or_default();
-        let active = app.ui_state.gizmo_drag.map(|d| d.channel);
+        let active = ui_state.gizmo_drag.map(|d| d.channel);
         super::gizmo::paint(ui.painter(), g, &axes, active, gizmo_hovered);
     }
-    app.ui_state.viewport.gizmo = gizmo;
-    if let Some(sel) = app.selection {
+    ui_state.viewport.gizmo = gizmo;
+    if let Some(sel) = selection.pick() {
         if let Some(p) = prepared.pickables.iter().find(|p| p.pick == sel) {
             let text = format!("Selected: {}", p.name);
             ui.painter().text(
@@ -235,7 +248,7 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             );
         }
     }
-    if app.slots.iter().all(Option::is_none) && app.demo_load.is_none() && app.imports.is_empty() {
+    if state.project().slots_empty() && !state.jobs().is_loading() {
         first_run_hint_ui(ui, rect, out);
     }
     if preview.is_some() {
@@ -247,8 +260,8 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
             ui.visuals().warn_fg_color,
         );
     }
-    app.ui_state.viewport.rect = Some(rect);
-    app.ui_state.viewport.pickables = prepared.pickables;
+    ui_state.viewport.rect = Some(rect);
+    ui_state.viewport.pickables = prepared.pickables;
 }
 
 /// A drag that starts on a ring of the gizmo turns that channel of the joint, keyed
@@ -256,7 +269,8 @@ pub fn viewport_ui(ui: &mut Ui, app: &mut App, out: &mut Vec<Command>) {
 /// is none).
 fn gizmo_drag(
     ui: &Ui,
-    app: &mut App,
+    state: &AppState,
+    ui_state: &mut UiState,
     response: &egui::Response,
     gizmo: Option<&super::gizmo::Gizmo>,
     out: &mut Vec<Command>,
@@ -264,24 +278,24 @@ fn gizmo_drag(
     use super::gizmo::GizmoDrag;
     let primary = egui::PointerButton::Primary;
     let Some(g) = gizmo else {
-        app.ui_state.gizmo_drag = None;
+        ui_state.gizmo_drag = None;
         return;
     };
-    let frame = app.current_frame();
+    let frame = state.current_frame();
     if response.drag_started_by(primary) {
         let origin = ui.input(|i| i.pointer.press_origin());
         if let Some(ring) = origin.and_then(|p| g.ring_at(p)) {
-            app.ui_state.gizmo_drag = Some(GizmoDrag {
+            ui_state.gizmo_drag = Some(GizmoDrag {
                 joint: g.joint,
                 channel: ring.channel,
                 last_angle: g.angle_of(origin.unwrap_or(g.centre)),
                 facing: ring.facing,
             });
-            key_joint(app, frame, &g.joint_name, out);
+            key_joint(state, frame, &g.joint_name, out);
         }
     }
-    let Some(mut drag) = app.ui_state.gizmo_drag.filter(|d| d.joint == g.joint) else {
-        app.ui_state.gizmo_drag = None;
+    let Some(mut drag) = ui_state.gizmo_drag.filter(|d| d.joint == g.joint) else {
+        ui_state.gizmo_drag = None;
         return;
     };
     if let Some(p) = response.interact_pointer_pos() {
@@ -303,21 +317,21 @@ fn gizmo_drag(
         }
         drag.last_angle = angle;
     }
-    app.ui_state.gizmo_drag =
+    ui_state.gizmo_drag =
         (response.dragged_by(primary) && !response.drag_stopped()).then_some(drag);
 }
 
 /// Makes sure the constraint at `frame` holds `joint` (from B's current pose) and
 /// selects it, so the viewport previews the edit.
-fn key_joint(app: &mut App, frame: usize, joint: &str, out: &mut Vec<Command>) {
-    match super::gizmo::constraint_at(app, frame) {
+fn key_joint(state: &AppState, frame: usize, joint: &str, out: &mut Vec<Command>) {
+    match super::gizmo::constraint_at(state, frame) {
         Some(i) => {
-            app.ui_state.selected_constraint = Some(i);
-            if !app.session.document.constraints[i]
+            out.push(Command::SelectConstraint(Some(i)));
+            if !state.project().document().constraints[i]
                 .joints
                 .contains_key(joint)
             {
-                let held = super::constraints::current_constraint(app, frame, Some(joint))
+                let held = super::constraints::current_constraint(state, frame, Some(joint))
                     .and_then(|mut c| c.joints.remove(joint));
                 if let Some(angles) = held {
                     let name = joint.to_owned();
@@ -330,12 +344,8 @@ fn key_joint(app: &mut App, frame: usize, joint: &str, out: &mut Vec<Command>) {
             }
         }
         None => {
-            if let Some(c) = super::constraints::current_constraint(app, frame, Some(joint)) {
-                app.ui_state.selected_constraint = Some(app.session.document.constraints.len());
-                out.push(Command::edit("add constraint", move |d| {
-                    d.constraints.push(c)
-                }));
-            }
+            let c = super::constraints::current_constraint(state, frame, Some(joint));
+            super::constraints::add_constraint(state, out, c);
         }
     }
 }

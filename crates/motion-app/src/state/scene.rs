@@ -424,14 +424,14 @@ pub fn figure_markers(prepared: Option<&Prepared>, figure: Figure) -> (Option<&M
 /// B' at the selected constraint's frame with the constraint's joint angles applied, so
 /// an edit shows on the character before the re-solve. The body root's angles are
 /// heading-free and left to the solve.
-pub fn constraint_preview(app: &super::App) -> Option<Clip> {
-    let i = app.ui_state.selected_constraint?;
-    let c = app.session.document.constraints.get(i)?;
-    let clip = app.result_clip.as_ref()?;
-    if app.current_frame() != c.frame || c.frame >= clip.frame_count() {
+pub fn constraint_preview(state: &super::AppState) -> Option<Clip> {
+    let i = state.selection().constraint()?;
+    let c = state.project().document().constraints.get(i)?;
+    let clip = state.solve().result_clip()?;
+    if state.current_frame() != c.frame || c.frame >= clip.frame_count() {
         return None;
     }
-    let p = app.prepared.as_ref()?;
+    let p = state.solve().prepared()?;
     let mean = p.problem.mean_pose_b.as_slice();
     let dofs = motion_engine::constraints::to_dof_constraints(
         std::slice::from_ref(c),

@@ -180,7 +180,7 @@ pub struct Session {
     pub view: ViewOptions,
     /// Where the panels were docked when the session was saved.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub layout: Option<crate::ui::layout::PanelLayout>,
+    pub layout: Option<super::layout::PanelLayout>,
 }
 
 impl Default for Session {

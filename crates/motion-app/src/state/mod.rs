@@ -1,0 +1,244 @@
+//! The app's state in a few named types, each with private fields, read by the panels
+//! through methods: the `Project` (session, undo history, loaded clips, autosave),
+//! the `Jobs` (imports, demo case, export), the `SolveState` (worker, prepared
+//! problem, B', the last solve), `Playback`, `Selection` and `Status`; and the
+//! `Command`s the panels emit instead of changing any of it. `app::App` owns an
+//! `AppState` and applies the commands in one place.
+//!
+//! Depends on `worker`, `analysis` and `render` (the camera, the scene's vertex lists);
+//! never on `ui` or `app`, so the panels can depend on it.
+
+pub mod commands;
+pub mod jobs;
+pub mod layout;
+pub mod loading;
+pub mod playback;
+pub mod project;
+pub mod scene;
+pub mod selection;
+pub mod session;
+pub mod solve;
+pub mod status;
+
+pub use commands::{Command, ExportSettings};
+use jobs::Jobs;
+use motion_engine::clip::Clip;
+use motion_engine::export::gltf::onto::OntoOptions;
+use motion_engine::pipeline::TransferRequest;
+use playback::Playback;
+use project::Project;
+use selection::Selection;
+use session::{Autosave, ClipOrigin, Session, Slot};
+use solve::SolveState;
+use status::Status;
+use std::path::{Path, PathBuf};
+
+/// An autosaved session from a run that did not exit cleanly, offered back.
+pub struct Recovery {
+    pub session: Session,
+    /// The file it was lost in, forgotten once restored or declined.
+    pub file: PathBuf,
+}
+
+/// Everything the panels read.
+pub struct AppState {
+    project: Project,
+    jobs: Jobs,
+    solve: SolveState,
+    playback: Playback,
+    selection: Selection,
+    status: Status,
+    recovery: Option<Recovery>,
+    export_settings: ExportSettings,
+}
+
+impl AppState {
+    pub(crate) fn new(
+        wake: crate::worker::Wake,
+        autosave: Option<Autosave>,
+        solve_when_ready: bool,
+    ) -> AppState {
+        AppState {
+            project: Project::new(autosave),
+            jobs: Jobs::new(wake.clone()),
+            solve: SolveState::new(wake, solve_when_ready),
+            playback: Playback::default(),
+            selection: Selection::default(),
+            status: Status::default(),
+            recovery: None,
+            export_settings: ExportSettings::default(),
+        }
+    }
+
+    pub fn project(&self) -> &Project {
+        &self.project
+    }
+
+    pub fn jobs(&self) -> &Jobs {
+        &self.jobs
+    }
+
+    pub fn solve(&self) -> &SolveState {
+        &self.solve
+    }
+
+    pub fn playback(&self) -> &Playback {
+        &self.playback
+    }
+
+    pub fn selection(&self) -> &Selection {
+        &self.selection
+    }
+
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+
+    /// The session offered back after a run that did not exit cleanly.
+    pub fn recovery(&self) -> Option<&Recovery> {
+        self.recovery.as_ref()
+    }
+
+    pub fn export_settings(&self) -> &ExportSettings {
+        &self.export_settings
+    }
+
+    pub(crate) fn project_mut(&mut self) -> &mut Project {
+        &mut self.project
+    }
+
+    pub(crate) fn jobs_mut(&mut self) -> &mut Jobs {
+        &mut self.jobs
+    }
+
+    pub(crate) fn solve_mut(&mut self) -> &mut SolveState {
+        &mut self.solve
+    }
+
+    pub(crate) fn playback_mut(&mut self) -> &mut Playback {
+        &mut self.playback
+    }
+
+    pub(crate) fn selection_mut(&mut self) -> &mut Selection {
+        &mut self.selection
+    }
+
+    pub(crate) fn status_mut(&mut self) -> &mut Status {
+        &mut self.status
+    }
+
+    pub(crate) fn set_recovery(&mut self, recovery: Option<Recovery>) {
+        self.recovery = recovery;
+    }
+
+    pub(crate) fn take_recovery(&mut self) -> Option<Recovery> {
+        self.recovery.take()
+    }
+
+    pub(crate) fn set_export_settings(&mut self, settings: ExportSettings) {
+        self.export_settings = settings;
+    }
+
+    pub fn is_solving(&self) -> bool {
+        self.solve.is_solving()
+    }
+
+    /// Work is under way off the UI thread (the UI keeps repainting).
+    pub fn is_busy(&self) -> bool {
+        self.jobs.is_busy() || self.solve.is_busy()
+    }
+
+    /// The common frame rate of the transfer (frames of A', B' and constraints).
+    pub fn fps(&self) -> f64 {
+        self.project.document().settings.fps
+    }
+
+    /// Seconds the timeline spans: B' when there is one, else A'.
+    pub fn duration_secs(&self) -> f64 {
+        self.solve
+            .result_clip()
+            .map(|c| &**c)
+            .or(self.project.slot(Slot::SourceNew).map(|l| &*l.clip))
+            .map_or(0.0, Clip::duration_secs)
+    }
+
+    pub fn current_frame(&self) -> usize {
+        let last = (self.duration_secs() * self.fps()).round() as usize;
+        ((self.playback.time_secs() * self.fps()).round() as usize).min(last)
+    }
+
+    /// The request for the slots and document, or why there is none.
+    pub fn request(&self) -> Result<TransferRequest, String> {
+        let clip = |s: Slot| {
+            self.project
+                .slot(s)
+                .map(|l| (*l.clip).clone())
+                .ok_or_else(|| format!("Load a clip into the slot '{}' first.", s.title()))
+        };
+        let d = self.project.document();
+        Ok(TransferRequest {
+            source: clip(Slot::Source)?,
+            source_new: clip(Slot::SourceNew)?,
+            target: clip(Slot::Target)?,
+            target_has_example: d.target_has_example,
+            pairs: d.pairs.clone(),
+            constraints: d.constraints.clone(),
+            settings: d.settings.clone(),
+        })
+    }
+
+    /// B's file, when B came from a glTF file (an export can go onto it).
+    pub fn target_gltf(&self) -> Option<&Path> {
+        let b = self.project.slot(Slot::Target)?;
+        match &b.source.origin {
+            ClipOrigin::File { path } if motion_engine::export::is_gltf(path) => Some(path),
+            _ => None,
+        }
+    }
+
+    /// Export onto B's file, when asked for and B came from a glTF file: the options,
+    /// and whether B was turned from Z-up (B' is turned back for the file).
+    pub fn export_onto_options(&self) -> Option<(OntoOptions, bool)> {
+        use motion_engine::export::gltf::onto::default_animation_name;
+        if !self.export_settings.onto_b {
+            return None;
+        }
+        let path = self.target_gltf()?;
+        let b = self.project.slot(Slot::Target)?;
+        let b_animation = b
+            .source
+            .animation
+            .clone()
+            .or_else(|| b.animations.first().cloned());
+        let a2 = self
+            .project
+            .slot(Slot::SourceNew)
+            .map_or("B'".to_string(), |a| a.clip.name.clone());
+        let name = self.export_settings.animation_name.trim();
+        let animation_name = if name.is_empty() {
+            default_animation_name(b_animation.as_deref(), &a2)
+        } else {
+            name.to_string()
+        };
+        Some((
+            OntoOptions {
+                original: path.to_path_buf(),
+                original_animation: b.source.animation.clone(),
+                animation_name,
+                keep_other_animations: self.export_settings.keep_other_animations,
+            },
+            b.source.z_up,
+        ))
+    }
+
+    /// The animations an export onto B's file will hold (for the menu), or `None`.
+    pub fn export_animation_names(&self) -> Option<Vec<String>> {
+        let (options, _) = self.export_onto_options()?;
+        let b = self.project.slot(Slot::Target)?;
+        Some(motion_engine::export::gltf::onto::output_animation_names(
+            &b.animations,
+            options.keep_other_animations,
+            &options.animation_name,
+        ))
+    }
+}
