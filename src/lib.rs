@@ -2,7 +2,6 @@
 //! (`cli`) and the developer tools it runs (`evaluate`, `bench`). The layers below are
 //! their own crates: `motion_engine` (motion only) and `motion_app` (render, ui, app,
 //! worker), so Cargo enforces what depends on what.
-pub mod args;
 pub mod bench;
 pub mod cli;
 pub mod evaluate;

@@ -3,7 +3,6 @@
 //! normal and old walks onto the MANN dog walk) and the six demo cases. Meant for a
 //! release build; a debug build prints a warning. A headless shell over `core`.
 
-use crate::args::Args;
 use crate::evaluate;
 use anyhow::{bail, Result};
 use motion_engine::demo;
@@ -319,35 +318,49 @@ fn print_tables(b: &Bench) {
     }
 }
 
-fn whole(a: &mut Args, name: &str, default: usize) -> Result<usize> {
-    match a.number(name)? {
-        None => Ok(default),
-        Some(n) if n >= 1.0 && n.fract() == 0.0 => Ok(n as usize),
-        Some(n) => bail!("--{name} expects a whole number ≥ 1, found {n}"),
-    }
+/// What `bench` runs: the stage timings (the human-to-dog case on `data`, the demo
+/// cases, the UI frames), or the solver's scaling table. The command line
+/// (`bench --help`) checks the flags before this is filled in.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// The data set: the folder holding mocap/ (`None`: ../shared/data).
+    pub data: Option<String>,
+    /// Print the results as JSON.
+    pub json: bool,
+    /// Repeats of each timed case (the median is reported), at least 1.
+    pub repeats: usize,
+    /// The scaling table instead of the stage timings, up to these sizes.
+    pub scaling: Option<ScalingLimits>,
 }
 
-/// `bench [--data DIR] [--json] [--repeat N]`, or
-/// `bench --scaling [--max-dofs N] [--max-frames N]` for the scaling table.
-pub fn command(raw: &[String]) -> Result<i32> {
-    let mut a = Args::parse(raw, &["json", "scaling"])?;
-    let json = a.flag("json");
-    let data = a.value("data");
-    let repeats = whole(&mut a, "repeat", 3)?;
-    if a.flag("scaling") {
-        let max_dofs = whole(&mut a, "max-dofs", 500)?;
-        let max_frames = whole(&mut a, "max-frames", 30_000)?;
-        a.finish()?;
-        let table = scaling::run(&evaluate::data_dir(data)?, repeats, max_dofs, max_frames)?;
-        if json {
+/// The largest case of each axis of the scaling table.
+#[derive(Clone, Copy, Debug)]
+pub struct ScalingLimits {
+    pub max_dofs: usize,
+    pub max_frames: usize,
+}
+
+/// Runs `bench` and prints its tables (or JSON); returns the exit code.
+pub fn run(options: &BenchOptions) -> Result<i32> {
+    let repeats = options.repeats;
+    if repeats == 0 {
+        bail!("bench needs at least one repeat");
+    }
+    if let Some(limits) = options.scaling {
+        let table = scaling::run(
+            &evaluate::data_dir(options.data.clone())?,
+            repeats,
+            limits.max_dofs,
+            limits.max_frames,
+        )?;
+        if options.json {
             println!("{}", serde_json::to_string_pretty(&table)?);
         } else {
             scaling::print(&table);
         }
         return Ok(0);
     }
-    a.finish()?;
-    let (human_to_dog, skipped) = match evaluate::data_dir(data) {
+    let (human_to_dog, skipped) = match evaluate::data_dir(options.data.clone()) {
         Ok(dir) => (Some(human_to_dog(&dir, repeats)?), None),
         Err(e) => (None, Some(format!("{e:#}"))),
     };
@@ -364,7 +377,7 @@ pub fn command(raw: &[String]) -> Result<i32> {
         ui: Some(ui_frames()?),
         peak_memory_kb: peak_memory_kb(),
     };
-    if json {
+    if options.json {
         println!("{}", serde_json::to_string_pretty(&bench)?);
     } else {
         print_tables(&bench);

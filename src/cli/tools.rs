@@ -57,7 +57,7 @@ pub struct BenchArgs {
     /// Print the results as JSON.
     #[arg(long)]
     json: bool,
-    /// Repeats of each timed case (the median is reported).
+    /// Repeats of each timed case (the median is reported; default 3).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     repeat: Option<u32>,
     /// The solver's scaling table: DOF and frame axes instead of the stage timings.
@@ -71,23 +71,16 @@ pub struct BenchArgs {
     max_frames: Option<u32>,
 }
 
-/// `bench`: clap has checked the flags above; `crate::bench::command` reads them back
-/// from their canonical `--flag value` form.
+/// `bench`: clap has checked the flags above.
 pub fn bench(a: &BenchArgs) -> Result<i32> {
-    let mut raw: Vec<String> = Vec::new();
-    let mut value = |flag: &str, v: Option<String>| {
-        if let Some(v) = v {
-            raw.extend([format!("--{flag}"), v]);
-        }
-    };
-    value("data", a.data.clone());
-    value("repeat", a.repeat.map(|n| n.to_string()));
-    value("max-dofs", a.max_dofs.map(|n| n.to_string()));
-    value("max-frames", a.max_frames.map(|n| n.to_string()));
-    for (flag, on) in [("json", a.json), ("scaling", a.scaling)] {
-        if on {
-            raw.push(format!("--{flag}"));
-        }
-    }
-    crate::bench::command(&raw)
+    let whole = |n: u32| n as usize;
+    crate::bench::run(&crate::bench::BenchOptions {
+        data: a.data.clone(),
+        json: a.json,
+        repeats: a.repeat.map_or(3, whole),
+        scaling: a.scaling.then(|| crate::bench::ScalingLimits {
+            max_dofs: a.max_dofs.map_or(500, whole),
+            max_frames: a.max_frames.map_or(30_000, whole),
+        }),
+    })
 }
