@@ -21,6 +21,8 @@ use motion_engine::import::{bvh, fbx, gltf, load_clip, ImportError, ImportOption
 
 #[path = "hostile/fbx_cases.rs"]
 mod fbx_cases;
+#[path = "hostile/fbx_text.rs"]
+mod fbx_text;
 use serde_json::{json, Value};
 use std::cell::{Cell, RefCell};
 use std::fmt::Write as _;

@@ -473,6 +473,71 @@ fn ascii_many_models(count: usize) -> Vec<u8> {
     text.into_bytes()
 }
 
+/// The ASCII base with a skinned triangle bound to Hips: `weights` and `indexes` are the
+/// cluster's `Weights` and `Indexes` (3 each), `transform` its `Transform` matrix (16
+/// numbers), `vertices` the mesh's 9 coordinates.
+fn ascii_skinned(vertices: &str, indexes: &str, weights: &str, transform: &str) -> Vec<u8> {
+    let objects = format!(
+        r#"	Geometry: 30, "Geometry::Tri", "Mesh" {{
+		Vertices: *9 {{
+			a: {vertices}
+		}}
+		PolygonVertexIndex: *3 {{
+			a: 0,1,-3
+		}}
+		GeometryVersion: 124
+	}}
+	Model: 3, "Model::Tri", "Mesh" {{
+		Version: 232
+	}}
+	Deformer: 40, "Deformer::Skin", "Skin" {{
+		Version: 101
+		Link_DeformAcuracy: 50
+	}}
+	Deformer: 41, "SubDeformer::Cluster Hips", "Cluster" {{
+		Version: 100
+		Indexes: *3 {{
+			a: {indexes}
+		}}
+		Weights: *3 {{
+			a: {weights}
+		}}
+		Transform: *16 {{
+			a: {transform}
+		}}
+		TransformLink: *16 {{
+			a: 1,0,0,0,0,1,0,0,0,0,1,0,0,90,0,1
+		}}
+	}}
+	AnimationStack: 100"#
+    );
+    let links = "\tC: \"OO\",3,0\n\tC: \"OO\",30,3\n\tC: \"OO\",40,30\n\tC: \"OO\",41,40\n\tC: \"OO\",1,41\n}\n";
+    let text = String::from_utf8(ascii_base()).unwrap();
+    let text = text.replacen("\tAnimationStack: 100", &objects, 1);
+    let end = text.rfind("}").unwrap();
+    format!("{}{links}", &text[..end]).into_bytes()
+}
+
+/// `ascii_skinned` with good values but `edit` applied to (vertices, indexes, weights,
+/// transform).
+fn skinned_with(edit: impl FnOnce(&mut [&str; 4])) -> Vec<u8> {
+    let mut v = [
+        "0,0,0,10,0,0,0,10,0",
+        "0,1,2",
+        "1,0.5,0.25",
+        "1,0,0,0,0,1,0,0,0,0,1,0,0,-90,0,1",
+    ];
+    edit(&mut v);
+    ascii_skinned(v[0], v[1], v[2], v[3])
+}
+
+/// The FBX 6.1 file of fbx_text.rs with `from` replaced by `to` (once; it must occur).
+fn ascii6_rep(from: &str, to: &str) -> Vec<u8> {
+    let text = crate::fbx_text::ascii_6100_animated();
+    assert!(text.contains(from), "{from}");
+    text.replacen(from, to, 1).into_bytes()
+}
+
 pub fn fbx_cases() -> Vec<Case> {
     use Expect::{Either, Err, Ok};
     let ascii = ascii_base();
@@ -504,41 +569,41 @@ pub fn fbx_cases() -> Vec<Case> {
             )),
         ),
         Case::new("fbx_empty", "fbx", Err(&["empty"]), Vec::new()),
-        Case::new("fbx_one_byte", "fbx", Err(&["fbx"]), b";".to_vec()),
+        Case::new("fbx_one_byte", "fbx", Err(&["truncated"]), b";".to_vec()),
         Case::new(
             "fbx_text_not_fbx",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["not an fbx file"]),
             b"hello, I am not an FBX file\n".to_vec(),
         ),
         Case::new(
             "fbx_json_instead",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["not an fbx file"]),
             br#"{"asset": {"version": "2.0"}}"#.to_vec(),
         ),
         Case::new(
             "fbx_magic_only",
             "fbx",
-            Err(&["fbx"]),
+            Err(&["truncated"]),
             b"Kaydara FBX Binary  \x00".to_vec(),
         ),
         Case::new(
             "fbx_binary_header_only",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["empty file"]),
             cut(&bin, 27),
         ),
         Case::new(
             "fbx_binary_version_0",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["expected a skeleton"]),
             set_u32(bin.clone(), 23, 0),
         ),
         Case::new(
             "fbx_binary_version_huge",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["unsupported version"]),
             set_u32(bin.clone(), 23, u32::MAX),
         ),
         Case::new(
@@ -562,49 +627,49 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_binary_num_props_huge",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["cannot read the fbx file"]),
             set_u32(bin.clone(), 31, u32::MAX),
         ),
         Case::new(
             "fbx_binary_prop_len_huge",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["truncated"]),
             set_u32(bin.clone(), 35, u32::MAX),
         ),
         Case::new(
             "fbx_binary_array_count_huge",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["memory limit"]),
             binary_curve_values(array_prop(b'f', u32::MAX, 0, 8, &doubles)),
         ),
         Case::new(
             "fbx_binary_array_len_huge",
             "fbx",
-            Err(&["fbx"]),
+            Err(&["cannot read the fbx file"]),
             binary_curve_values(array_prop(b'f', 2, 0, u32::MAX, &doubles)),
         ),
         Case::new(
             "fbx_binary_array_len_short",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["cannot read the fbx file"]),
             binary_curve_values(array_prop(b'f', 2, 0, 4, &doubles)),
         ),
         Case::new(
             "fbx_binary_array_bad_encoding",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["cannot read the fbx file"]),
             binary_curve_values(array_prop(b'f', 2, 7, 8, &doubles)),
         ),
         Case::new(
             "fbx_binary_zlib_garbage",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["bad deflate"]),
             binary_curve_values(array_prop(b'f', 2, 1, 16, &[0xAB; 16])),
         ),
         Case::new(
             "fbx_binary_zlib_bomb_count",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["memory limit"]),
             binary_curve_values(array_prop(
                 b'f',
                 100_000_000,
@@ -616,13 +681,13 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_binary_unknown_prop_type",
             "fbx",
-            Err(&["fbx|skeleton"]),
+            Err(&["cannot read the fbx file"]),
             binary_curve_values(vec![b'Q', 1, 2, 3, 4]),
         ),
         Case::new(
             "fbx_binary_string_len_huge",
             "fbx",
-            Err(&["fbx"]),
+            Err(&["cannot read the fbx file"]),
             binary_curve_values({
                 let mut v = vec![b'S'];
                 v.extend(u32::MAX.to_le_bytes());
@@ -632,7 +697,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_binary_no_objects",
             "fbx",
-            Err(&["skeleton"]),
+            Err(&["expected a skeleton"]),
             binary_edit(|n| {
                 n.remove(2);
             }),
@@ -640,7 +705,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_binary_no_connections",
             "fbx",
-            Err(&["skeleton"]),
+            Err(&["expected a skeleton"]),
             binary_edit(|n| {
                 n.pop();
             }),
@@ -648,7 +713,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_binary_connection_cycle",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["cyclic node hierarchy"]),
             binary_edit(|n| {
                 n[3].children[0] = c("OO", 1, 2);
             }),
@@ -656,7 +721,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_binary_self_parent",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["cyclic node hierarchy"]),
             binary_edit(|n| {
                 n[3].children[0] = c("OO", 1, 1);
             }),
@@ -692,7 +757,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_ascii_unit_nan",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["non-finite"]),
             ascii_with(&[("{UNIT}", "nan")]),
         ),
         Case::new(
@@ -758,7 +823,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_ascii_stop_before_start",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["time span", "not usable"]),
             String::from_utf8(ascii.clone())
                 .unwrap()
                 .replace(&format!("\"\",{KTIME}\n"), "\"\",-46186158000\n")
@@ -767,7 +832,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_ascii_stop_in_a_century",
             "fbx",
-            Err(&["frames|limit"]),
+            Err(&["more than the limit"]),
             String::from_utf8(ascii.clone())
                 .unwrap()
                 .replace(
@@ -779,7 +844,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_ascii_stop_i64_max",
             "fbx",
-            Err(&["frames|limit|time"]),
+            Err(&["more than the limit"]),
             String::from_utf8(ascii.clone())
                 .unwrap()
                 .replace(&format!("\"\",{KTIME}\n"), &format!("\"\",{}\n", i64::MAX))
@@ -836,24 +901,29 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_ascii_truncated_in_objects",
             "fbx",
-            Err(&["fbx"]),
+            Err(&["cannot read the fbx file"]),
             cut(&ascii, ascii.len() / 2),
         ),
         Case::new(
             "fbx_ascii_truncated_in_header",
             "fbx",
-            Err(&["skeleton|fbx"]),
+            Err(&["cannot read the fbx file"]),
             cut(&ascii, 60),
         ),
-        Case::new("fbx_ascii_no_connections", "fbx", Err(&["skeleton"]), {
-            let t = String::from_utf8(ascii.clone()).unwrap();
-            let at = t.find("Connections:").unwrap();
-            t.as_bytes()[..at].to_vec()
-        }),
+        Case::new(
+            "fbx_ascii_no_connections",
+            "fbx",
+            Err(&["expected a skeleton"]),
+            {
+                let t = String::from_utf8(ascii.clone()).unwrap();
+                let at = t.find("Connections:").unwrap();
+                t.as_bytes()[..at].to_vec()
+            },
+        ),
         Case::new(
             "fbx_ascii_models_only_meshes",
             "fbx",
-            Err(&["skeleton"]),
+            Err(&["expected a skeleton"]),
             String::from_utf8(ascii.clone())
                 .unwrap()
                 .replace("\"LimbNode\" {\n\t\tVersion", "\"Mesh\" {\n\t\tVersion")
@@ -866,7 +936,7 @@ pub fn fbx_cases() -> Vec<Case> {
         Case::new(
             "fbx_ascii_connection_cycle",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["cyclic node hierarchy"]),
             rep("C: \"OO\",1,0", "C: \"OO\",1,2"),
         ),
         Case::new("either_fbx_ascii_non_utf8_name", "fbx", Either(&[]), {
@@ -875,21 +945,16 @@ pub fn fbx_cases() -> Vec<Case> {
             v[at] = 0xFF;
             v
         }),
-        Case::new(
-            "fbx_ascii_nul_bytes",
-            "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
-            {
-                let mut v = ascii.clone();
-                let at = v.len() / 3;
-                v[at..at + 8].fill(0);
-                v
-            },
-        ),
+        Case::new("fbx_ascii_nul_bytes", "fbx", Err(&["truncated"]), {
+            let mut v = ascii.clone();
+            let at = v.len() / 3;
+            v[at..at + 8].fill(0);
+            v
+        }),
         Case::new(
             "fbx_ascii_huge_number_token",
             "fbx",
-            Err(&["fbx|skeleton|finite|limit|time"]),
+            Err(&["cannot read the fbx file"]),
             rep("0,40,0", &"9".repeat(100_000)),
         ),
         Case::new(
@@ -903,6 +968,180 @@ pub fn fbx_cases() -> Vec<Case> {
         })
         .both(60, 256),
     ];
+    let ascii6 = crate::fbx_text::ascii_6100_animated().into_bytes();
+    cases.extend([
+        Case::new("ok_fbx_ascii_skinned", "fbx", Ok, skinned_with(|_| {})),
+        Case::new(
+            "fbx_ascii_skin_weight_huge",
+            "fbx",
+            Err(&["skin weight 1000000000000000000000000000000", "expected 0 to 1", "Hips"]),
+            skinned_with(|v| v[2] = "1,1e30,0.25"),
+        ),
+        Case::new(
+            "fbx_ascii_skin_weight_above_one",
+            "fbx",
+            Err(&["skin weight 1.5", "expected 0 to 1"]),
+            skinned_with(|v| v[2] = "1,1.5,0.25"),
+        ),
+        Case::new(
+            "fbx_ascii_skin_weight_negative",
+            "fbx",
+            Err(&["skin weight -2", "expected 0 to 1"]),
+            skinned_with(|v| v[2] = "1,-2,0.25"),
+        ),
+        Case::new(
+            "fbx_ascii_skin_weight_nan",
+            "fbx",
+            Err(&["skin weight nan", "expected 0 to 1"]),
+            skinned_with(|v| v[2] = "1,nan,0.25"),
+        ),
+        Case::new(
+            "fbx_ascii_skin_weight_inf",
+            "fbx",
+            Err(&["skin weight inf", "expected 0 to 1"]),
+            skinned_with(|v| v[2] = "1,1e999,0.25"),
+        ),
+        Case::new(
+            "fbx_ascii_skin_vertex_out_of_range",
+            "fbx",
+            Err(&["weights vertex 7", "3 vertices"]),
+            skinned_with(|v| v[1] = "0,1,7"),
+        ),
+        Case::new(
+            "fbx_ascii_skin_bind_matrix_nan",
+            "fbx",
+            Err(&["bind matrix", "non-finite"]),
+            skinned_with(|v| v[3] = "1,0,0,0,0,nan,0,0,0,0,1,0,0,-90,0,1"),
+        ),
+        Case::new(
+            "fbx_ascii_mesh_vertex_nan",
+            "fbx",
+            Err(&["mesh 'Tri'", "vertex position 1 is not finite"]),
+            skinned_with(|v| v[0] = "0,0,0,nan,0,0,0,10,0"),
+        ),
+        Case::new(
+            "fbx_ascii_frame_rate_huge",
+            "fbx",
+            Err(&["frame rate", "1 to 1000"]),
+            rep(
+                "P: \"TimeMode\", \"enum\", \"\", \"\",6",
+                "P: \"TimeMode\", \"enum\", \"\", \"\",14\n\t\tP: \"CustomFrameRate\", \"double\", \"Number\", \"\",1e9",
+            ),
+        ),
+        Case::new(
+            "fbx_ascii_garbage_after_header",
+            "fbx",
+            Err(&["cannot read the fbx file"]),
+            {
+                let mut v = b"; FBX 7.4.0 project file\n".to_vec();
+                let mut x = 0x2545_f491_u32;
+                for _ in 0..4096 {
+                    x ^= x << 13;
+                    x ^= x >> 17;
+                    x ^= x << 5;
+                    v.push((x >> 24) as u8);
+                }
+                v
+            },
+        ),
+        Case::new(
+            "fbx_ascii_braces_only",
+            "fbx",
+            Err(&["expected a skeleton"]),
+            b"; FBX 7.4.0 project file\nObjects: {\n}\nConnections: {\n}\n".to_vec(),
+        ),
+        Case::new(
+            "ok_fbx_ascii_translation_and_rotation_keys",
+            "fbx",
+            Ok,
+            crate::fbx_text::ascii_7400_animated().into_bytes(),
+        ),
+        Case::new("ok_fbx_ascii_6100", "fbx", Ok, ascii6.clone()),
+        Case::new(
+            "fbx_ascii_6100_garbage",
+            "fbx",
+            Err(&["cannot read the fbx file"]),
+            b"; FBX 6.1.0 project file\nFBXHeaderExtension:  {\n\tFBXVersion: 6100\n}\nObjects: {{{ ]] \"\"\" ,,, \n".to_vec(),
+        ),
+        Case::new(
+            "fbx_ascii_6100_no_limbs",
+            "fbx",
+            Err(&["expected a skeleton"]),
+            String::from_utf8(ascii6.clone())
+                .unwrap()
+                .replace("\"Limb\"", "\"Null\"")
+                .replace("TypeFlags: \"Skeleton\"", "TypeFlags: \"Null\"")
+                .into_bytes(),
+        ),
+        Case::new(
+            "fbx_ascii_6100_key_count_lies",
+            "fbx",
+            Err(&["cannot read the fbx file"]),
+            ascii6_rep("KeyCount: 2", "KeyCount: 5"),
+        ),
+        Case::new(
+            "fbx_ascii_6100_key_count_huge",
+            "fbx",
+            Err(&["memory limit"]),
+            ascii6_rep("KeyCount: 2", "KeyCount: 4000000000"),
+        ),
+        Case::new(
+            "fbx_ascii_6100_key_value_nan",
+            "fbx",
+            Err(&["animated transform is not finite"]),
+            ascii6_rep(",100,L", ",nan,L"),
+        ),
+        Case::new(
+            "fbx_ascii_6100_scale_zero",
+            "fbx",
+            Err(&["expected a positive scale"]),
+            ascii6_rep("\"A+\",1,1,1", "\"A+\",0,0,0"),
+        ),
+        Case::new(
+            "fbx_ascii_6100_translation_nan",
+            "fbx",
+            Err(&["non-finite|not finite"]),
+            ascii6_rep("\"A+\",0,90,0", "\"A+\",nan,90,0"),
+        ),
+        Case::new(
+            "fbx_ascii_6100_connect_cycle",
+            "fbx",
+            Err(&["cyclic node hierarchy"]),
+            ascii6_rep(
+                "Connect: \"OO\", \"Model::Hips\", \"Model::Scene\"",
+                "Connect: \"OO\", \"Model::Hips\", \"Model::Spine\"",
+            ),
+        ),
+        Case::new(
+            "fbx_ascii_6100_take_backwards",
+            "fbx",
+            Err(&["time span"]),
+            ascii6_rep(
+                &format!("LocalTime: 0,{KTIME}"),
+                &format!("LocalTime: {KTIME},0"),
+            ),
+        ),
+        Case::new(
+            "fbx_ascii_6100_truncated_in_takes",
+            "fbx",
+            Err(&["truncated"]),
+            {
+                let at = ascii6.windows(6).position(|w| w == b"Takes:").unwrap() + 120;
+                cut(&ascii6, at)
+            },
+        ),
+        Case::new(
+            "fbx_binary_zlib_truncated",
+            "fbx",
+            Err(&["bad deflate"]),
+            {
+                // Cut inside the stored block's data, before its last 4 bytes.
+                let z = zlib(&doubles);
+                let z = &z[..z.len() - 8];
+                binary_curve_values(array_prop(b'f', 2, 1, z.len() as u32, z))
+            },
+        ),
+    ]);
     for (k, at) in [40usize, 100, 200, 300, 400, 500, 700, 900]
         .into_iter()
         .enumerate()

@@ -357,7 +357,7 @@ pub fn parse_with_animations(
         metres_per_unit: 1.0,
     };
     assign_channels(&mut skeleton, &poses);
-    let mesh = read_mesh(&scene, &joint_of_node);
+    let mesh = read_mesh(&scene, &joint_of_node, file)?;
     let stem = Path::new(file)
         .file_stem()
         .and_then(|s| s.to_str())
@@ -406,16 +406,81 @@ fn assign_channels(skeleton: &mut Skeleton, poses: &[Pose]) {
     }
 }
 
+/// Skin weights are fractions of a vertex's binding, 0 to 1; exporters round, so weights
+/// from -WEIGHT_SLACK to 1 + WEIGHT_SLACK pass and others are refused.
+const WEIGHT_SLACK: f64 = 1e-3;
+
+/// A skinned mesh's clusters: every weight finite and within 0 to 1, every vertex index
+/// one of the mesh's vertices, every bind matrix finite; and the mesh's positions finite.
+fn check_skin(mesh: &ufbx::Mesh, skin: &ufbx::SkinDeformer, file: &str) -> Result<(), ImportError> {
+    let mesh_name = mesh.element.name.to_string();
+    for cluster in skin.clusters.iter() {
+        let cluster_name = cluster
+            .bone_node
+            .as_ref()
+            .map(|b| b.element.name.to_string())
+            .filter(|n| !n.is_empty())
+            .unwrap_or_else(|| cluster.element.name.to_string());
+        let what = format!("mesh '{mesh_name}', skin cluster of bone '{cluster_name}'");
+        for (&vertex, &weight) in cluster.vertices.iter().zip(cluster.weights.iter()) {
+            if !weight.is_finite() || !(-WEIGHT_SLACK..=1.0 + WEIGHT_SLACK).contains(&weight) {
+                return Err(err(
+                    file,
+                    format!(
+                        "{what}: vertex {vertex} has the skin weight {weight} (expected 0 to 1)"
+                    ),
+                ));
+            }
+            // The skin's vertices: those of the largest mesh it deforms.
+            let count = skin.vertices.len().max(mesh.num_vertices);
+            if vertex as usize >= count {
+                return Err(err(
+                    file,
+                    format!("{what}: weights vertex {vertex}, but the mesh has {count} vertices"),
+                ));
+            }
+        }
+        let m = &cluster.geometry_to_bone;
+        let values = [
+            m.m00, m.m01, m.m02, m.m03, m.m10, m.m11, m.m12, m.m13, m.m20, m.m21, m.m22, m.m23,
+        ];
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(err(
+                file,
+                format!("{what}: its bind matrix has a non-finite value"),
+            ));
+        }
+    }
+    if let Some(i) = mesh
+        .vertex_position
+        .values
+        .iter()
+        .position(|p| !vec3(*p).is_finite())
+    {
+        return Err(err(
+            file,
+            format!("mesh '{mesh_name}': vertex position {i} is not finite"),
+        ));
+    }
+    Ok(())
+}
+
 /// The skinned meshes whose clusters bind to joints, a vertex per triangle corner, in
 /// geometry space with each cluster's geometry-to-bone matrix as its inverse bind
-/// matrix. `None` when there is none (or it is too large to keep).
-fn read_mesh(scene: &ufbx::Scene, joint_of_node: &[Option<usize>]) -> Option<SkinnedMesh> {
+/// matrix. `None` when there is none (or it is too large to keep); an error when a skin
+/// is broken (see `check_skin`).
+fn read_mesh(
+    scene: &ufbx::Scene,
+    joint_of_node: &[Option<usize>],
+    file: &str,
+) -> Result<Option<SkinnedMesh>, ImportError> {
     let mut out = SkinnedMesh::default();
     let mut corners = 0usize;
     for mesh in scene.meshes.iter() {
         let Some(skin) = mesh.skin_deformers.iter().next() else {
             continue;
         };
+        check_skin(mesh, skin, file)?;
         let base = out.skin_joints.len();
         let mut slot_ok = Vec::with_capacity(skin.clusters.len());
         for cluster in skin.clusters.iter() {
@@ -436,7 +501,7 @@ fn read_mesh(scene: &ufbx::Scene, joint_of_node: &[Option<usize>]) -> Option<Ski
             out.inverse_bind_matrices.push(ibm);
         }
         if out.skin_joints.len() > usize::from(u16::MAX) {
-            return None;
+            return Ok(None);
         }
         let (positions, normals) = (&mesh.vertex_position, &mesh.vertex_normal);
         if !positions.exists {
@@ -455,7 +520,7 @@ fn read_mesh(scene: &ufbx::Scene, joint_of_node: &[Option<usize>]) -> Option<Ski
             let count = mesh.triangulate_face(&mut tri, *face) as usize;
             corners += 3 * count;
             if corners > MAX_CORNERS {
-                return None;
+                return Ok(None);
             }
             for &index in &tri[..(3 * count).min(tri.len())] {
                 let index = index as usize;
@@ -503,7 +568,7 @@ fn read_mesh(scene: &ufbx::Scene, joint_of_node: &[Option<usize>]) -> Option<Ski
             out.primitives.push(prim);
         }
     }
-    (!out.primitives.is_empty()).then_some(out)
+    Ok((!out.primitives.is_empty()).then_some(out))
 }
 
 #[cfg(test)]
