@@ -5,9 +5,12 @@
 //! (tests/blender/export_fbx.py); our importers read both, and at every frame every joint
 //! of the glTF is within 1e-4 h of the FBX joint of the same name (Mixamo's namespace
 //! dropped). A hand-written ASCII FBX checks the unit and axis conversion and the names
-//! without Blender.
+//! without Blender, and an animated skeleton written at test time as ASCII FBX 7.4 and
+//! as FBX 6.1 (tests/hostile/fbx_text.rs) the joint positions at every frame.
 
 mod common;
+#[path = "hostile/fbx_text.rs"]
+mod fbx_text;
 
 use motion_engine::clip::Clip;
 use motion_engine::import::{fbx, load_clip, ImportOptions};
@@ -196,4 +199,58 @@ fn an_ascii_fbx_in_centimetres_z_up_reads_in_metres_y_up() {
         (spine - glam::DVec3::new(0.0, 1.5, 0.0)).length() < 1e-9,
         "spine at {spine}"
     );
+}
+
+/// ASCII FBX 7.4 and 6.1 written at test time: both read as Hips and Spine at 30 fps, 31
+/// frames over the one-second take, and at every frame each joint is where the keys put
+/// it (in metres: Hips at (t, 0.9, 0), Spine 0.4 m from it turned 90°·t about Z).
+#[test]
+fn animated_ascii_fbx_7_4_and_6_1_read_to_the_keyed_joint_positions() {
+    for (file, text, stack) in [
+        ("turn_7400.fbx", fbx_text::ascii_7400_animated(), "Turn"),
+        ("turn_6100.fbx", fbx_text::ascii_6100_animated(), "Turn"),
+    ] {
+        let (clip, stacks) = fbx::parse_with_animations(text.as_bytes(), file, None)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(stacks, [stack], "{file}: animation stacks");
+        let names: Vec<&str> = clip
+            .skeleton
+            .joints
+            .iter()
+            .map(|j| j.name.as_str())
+            .collect();
+        assert_eq!(names, ["Hips", "Spine"], "{file}");
+        assert_eq!(
+            clip.skeleton.joints[1].parent,
+            Some(0),
+            "{file}: Spine's parent"
+        );
+        assert_eq!(clip.fps, 30.0, "{file}: frame rate");
+        assert_eq!(clip.frame_count(), 31, "{file}: frames");
+        let mut worst = 0.0f64;
+        for k in 0..clip.frame_count() {
+            let t = k as f64 / 30.0;
+            let angle = std::f64::consts::FRAC_PI_2 * t;
+            let hips = glam::DVec3::new(t, 0.9, 0.0);
+            let spine = hips + 0.4 * glam::DVec3::new(-angle.sin(), angle.cos(), 0.0);
+            let world = clip.world_transforms(k);
+            for (got, want) in [(world[0].position, hips), (world[1].position, spine)] {
+                worst = worst.max((got - want).length());
+                assert!(
+                    (got - want).length() < 1e-6,
+                    "{file} frame {k}: a joint at {got}, expected {want}"
+                );
+            }
+        }
+        println!("{file}: 31 frames, worst joint {worst:.1e} m from the keys");
+        // By name too, and a wrong name is an error naming the file and the stacks.
+        assert!(fbx::parse(text.as_bytes(), file, Some("Turn")).is_ok());
+        let e = fbx::parse(text.as_bytes(), file, Some("Nope"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(file) && e.contains("Nope") && e.contains("Turn"),
+            "{e}"
+        );
+    }
 }
