@@ -11,8 +11,9 @@
 //! - Khronos's validator reports no errors and no warnings (also for a .gltf export);
 //! - three.js loads as many SkinnedMeshes and bones as from the original, with every
 //!   clip and no unbound track or warning;
-//! - Blender imports the Fox with its texture, material and UVs and with the new and
-//!   the kept animations.
+//! - Blender imports every one of them with the original's armatures, meshes (UVs,
+//!   materials, skin), materials, textures and images and with the kept animations
+//!   plus the new one (the Fox: its 1 728 vertices, its texture, Survey, Walk and Run).
 //!
 //! A missing validator, three.js or Blender fails with how to install it (see
 //! tests/common `missing`).
@@ -441,33 +442,11 @@ fn three_js_loads_the_character_with_every_clip() {
     }
 }
 
-#[test]
-fn blender_imports_the_fox_with_its_texture_and_every_animation() {
-    let Some(python) = common::blender_python() else {
-        return;
-    };
-    let Some(fox) = data("mocap/quadruped/fox.glb") else {
-        return;
-    };
-    let dir = tempfile::tempdir().unwrap();
-    let b = load_clip(
-        &fox,
-        &ImportOptions {
-            animation: Some("Walk".into()),
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let out = dir.path().join("fox_onto.glb");
-    write_onto(
-        &out,
-        &moved(&b),
-        &options(&fox, Some("Walk"), "Walk (moved)", true),
-    )
-    .unwrap();
-    let spec = dir.path().join("spec.json");
-    std::fs::write(&spec, serde_json::to_vec(&[&fox, &out]).unwrap()).unwrap();
-    let output = Command::new(&python)
+/// Blender's report (tests/blender/check_onto.py) on each file, in order.
+fn blender_reports(python: &Path, files: &[PathBuf], dir: &Path) -> Vec<Value> {
+    let spec = dir.join("spec.json");
+    std::fs::write(&spec, serde_json::to_vec(files).unwrap()).unwrap();
+    let output = Command::new(python)
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/blender/check_onto.py"))
         .arg(&spec)
         .output()
@@ -478,32 +457,106 @@ fn blender_imports_the_fox_with_its_texture_and_every_animation() {
         "check_onto.py failed:\n{stdout}\n{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    let r: Vec<Value> = stdout
+    let reports: Vec<Value> = stdout
         .lines()
         .filter_map(|l| l.strip_prefix("ONTO "))
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    let (orig, ours) = (&r[0], &r[1]);
-    println!("original: {orig}\nexport: {ours}");
-    for key in ["armatures", "meshes", "materials", "images"] {
-        assert_eq!(orig[key], ours[key], "Blender's {key}");
+    assert_eq!(reports.len(), files.len(), "a Blender report per file");
+    reports
+}
+
+/// Blender imports B' written onto each character (the other animations kept) with the
+/// armatures, meshes (vertices, UV layers, materials, skin), materials with their
+/// images, and images of the original, and with the original's actions plus the new one.
+#[test]
+fn blender_imports_every_character_with_its_textures_and_every_animation() {
+    let Some(python) = common::blender_python() else {
+        return;
+    };
+    let Some(chars) = characters() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for (path, animation) in &chars {
+        let b = load_clip(
+            path,
+            &ImportOptions {
+                animation: animation.map(str::to_owned),
+                ..Default::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let stem = path.file_stem().unwrap().to_string_lossy().to_string();
+        let out = dir.path().join(format!("{stem}_onto.glb"));
+        write_onto(
+            &out,
+            &moved(&b),
+            &options(path, *animation, "Walk (moved)", true),
+        )
+        .unwrap_or_else(|e| panic!("{stem}: {e}"));
+        files.push(path.clone());
+        files.push(out);
     }
-    let mesh = &ours["meshes"][0];
+    let reports = blender_reports(&python, &files, dir.path());
+    let strings = |v: &Value| -> Vec<String> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a.as_str().unwrap().to_string())
+            .collect()
+    };
+    let textured = |r: &Value| {
+        r["materials"]
+            .as_object()
+            .unwrap()
+            .values()
+            .filter(|imgs| !imgs.as_array().unwrap().is_empty())
+            .count()
+    };
+    for pair in reports.chunks(2) {
+        let (orig, ours) = (&pair[0], &pair[1]);
+        let name = ours["path"].as_str().unwrap();
+        for key in ["armatures", "meshes", "materials", "images"] {
+            assert_eq!(orig[key], ours[key], "{name}: Blender's {key}");
+        }
+        let (orig_actions, actions) = (strings(&orig["actions"]), strings(&ours["actions"]));
+        assert_eq!(
+            actions.len(),
+            orig_actions.len() + 1,
+            "{name}: Blender's actions {actions:?}, the original's {orig_actions:?}"
+        );
+        for a in &orig_actions {
+            assert!(actions.contains(a), "{name}: {actions:?} lacks {a}");
+        }
+        assert!(
+            actions.iter().any(|a| a.starts_with("Walk (moved)")),
+            "{name}: {actions:?} lacks the new animation"
+        );
+        let meshes = ours["meshes"].as_array().unwrap();
+        assert!(!meshes.is_empty(), "{name}: no mesh");
+        assert!(
+            meshes.iter().any(|m| m["skinned"].as_bool().unwrap()),
+            "{name}: no skinned mesh: {meshes:?}"
+        );
+        println!(
+            "{name}: {} armature(s), {} mesh(es) ({} vertices), {} material(s) ({} textured), {} image(s), actions {actions:?}",
+            ours["armatures"].as_array().unwrap().len(),
+            meshes.len(),
+            meshes.iter().map(|m| m["vertices"].as_u64().unwrap()).sum::<u64>(),
+            ours["materials"].as_object().unwrap().len(),
+            textured(ours),
+            ours["images"].as_object().unwrap().len(),
+        );
+    }
+    // The Fox: its 1 728 vertices with UVs, its texture, and its three animations.
+    let fox = &reports[1];
+    let mesh = &fox["meshes"][0];
     assert_eq!(mesh["vertices"], 1728, "the Fox's vertices: {mesh}");
     assert!(mesh["uv_layers"].as_u64().unwrap() >= 1, "UVs: {mesh}");
-    assert!(mesh["skinned"].as_bool().unwrap(), "skinned: {mesh}");
-    let textured = ours["materials"]
-        .as_object()
-        .unwrap()
-        .values()
-        .any(|imgs| !imgs.as_array().unwrap().is_empty());
-    assert!(textured, "a material with the texture: {ours}");
-    let actions: Vec<&str> = ours["actions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a.as_str().unwrap())
-        .collect();
+    assert!(textured(fox) >= 1, "a material with the texture: {fox}");
+    let actions = strings(&fox["actions"]);
     for want in ["Survey", "Walk", "Run", "Walk (moved)"] {
         assert!(
             actions.iter().any(|a| a.starts_with(want)),
