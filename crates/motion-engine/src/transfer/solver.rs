@@ -445,20 +445,38 @@ fn constraint_values(x: &Coordinations, at: &Coordinations) -> DVector<f64> {
 const MAX_DAMPING: f64 = 1e16;
 
 /// The exact Newton model is tried for the next iteration once a step gained at least
-/// this share of its prediction at damping below 1e-2; the first failure falls back to
-/// Gauss–Newton. Measured (`bench --scaling`, LM iterations on the README case, the Xia
+/// this share of its prediction at damping below `NEWTON_MAX_DAMPING`; the first
+/// failure falls back to Gauss–Newton. Measured (`bench --scaling`, LM iterations on the README case, the Xia
 /// CMU-style walk, Xia with 108 finger DOFs, and the README case with the reference
-/// settings): a gain of 0.5 took 26, 31, 45 and 38; 0.1 takes 25, 18, 38 and 36, to the
-/// same minima. Gauss–Newton gains sit at 0.2–0.3 for twenty iterations on the Xia walk:
+/// settings; damping below 1e-2 then): a gain of 0.5 took 26, 31, 45 and 38; 0.1 took
+/// 25, 18, 38 and 36, to the same minima. Gauss–Newton gains sit at 0.2–0.3 for twenty iterations on the Xia walk:
 /// the retraction onto orthogonal F is curvature that model does not see. Keeping
 /// Newton with more damping where its Hessian is indefinite (up to 1e-2) took 17, 13,
 /// 58 and 63, and the finger rig to a minimum 0.17 % higher.
 const NEWTON_MIN_GAIN: f64 = 0.1;
 
+/// ... and the damping is below this. Measured (LM iterations; the README case, Xia,
+/// Xia + 108 finger DOFs, A' ×4, the reference settings | the six demo cases), with
+/// the gain ratio's fix in `predicted_decrease`: below 1e-2, 23/18/38/23/36 |
+/// 14/18/65/96/23/24; below 1, 14/18/38/29/36 | 14/18/65/85/22/24, to the same minima
+/// or lower ones (dog-sneaky 164.669878 against 164.669888). Gauss–Newton sat at
+/// damping 0.02 with gains of 0.2–0.4 for twelve iterations on the README case.
+const NEWTON_MAX_DAMPING: f64 = 1.0;
+
 /// E's decrease predicted by the quadratic model for step δ (E = Σr², g and H are
-/// the half-gradient and half-Hessian): −2(gᵀδ + ½ δᵀHδ).
-fn predicted_decrease(model: &Model, delta: &DVector<f64>) -> f64 {
-    -2.0 * (model.gradient().dot(delta) + 0.5 * model.curvature_along(delta))
+/// the half-gradient and half-Hessian): −2(gᵀδ + ½ δᵀH₀δ), H₀ being H without the
+/// constraints' curvature `added` to it. The step carries the second-order correction,
+/// whose gᵀδ already holds that curvature (g's part normal to the constraints times
+/// the correction); counted twice, the prediction was twice the actual decrease near
+/// the minimum (gain 0.43–0.50), the damping never fell and the last iterations
+/// converged linearly (E − E* down ×10 an iteration instead of squared).
+fn predicted_decrease(model: &Model, delta: &DVector<f64>, added: &[(usize, usize, f64)]) -> f64 {
+    let constraint_curvature: f64 = added
+        .iter()
+        .map(|&(i, j, mu)| 2.0 * mu * delta[i] * delta[j])
+        .sum();
+    -2.0 * (model.gradient().dot(delta)
+        + 0.5 * (model.curvature_along(delta) - constraint_curvature))
 }
 
 /// Doubles the step while E keeps falling (at most 5 doublings).
@@ -679,9 +697,10 @@ fn solve_on(
         if iterations >= settings.max_iterations {
             break StopReason::IterationCap;
         }
+        let mut curvature = Vec::new();
         if settings.orthogonal && newton && projected_gradient_norm < 0.01 * (1.0 + terms.total) {
-            let entries = constraint_curvature(ne.gradient(), &c, &x);
-            ne.add_curvature(entries);
+            curvature = constraint_curvature(ne.gradient(), &c, &x);
+            ne.add_curvature(curvature.clone());
         }
         let x_vec = x.to_vector();
         let mut accepted = None;
@@ -694,7 +713,7 @@ fn solve_on(
                 nu *= 2.0;
                 continue;
             };
-            let predicted = predicted_decrease(&ne, &delta);
+            let predicted = predicted_decrease(&ne, &delta, &curvature);
             let raw = Coordinations::from_vector(&(&x_vec + &delta), d, l);
             let candidate = orthogonalized(raw, settings.orthogonal);
             let t = evaluate(problem, &candidate);
@@ -732,7 +751,7 @@ fn solve_on(
         };
         iterations += 1;
         let used_newton = newton;
-        newton = rho > NEWTON_MIN_GAIN && lambda < 1e-2;
+        newton = rho > NEWTON_MIN_GAIN && lambda < NEWTON_MAX_DAMPING;
         let decrease = (terms.total - new_terms.total) / terms.total.max(1e-300);
         x = candidate;
         terms = new_terms;
