@@ -559,21 +559,16 @@ fn solve_with(
         progress(&it)
     });
     let solution = held.expand(&reduced.solution);
-    let terms = evaluate(problem, &solution);
-    let initial_terms = initial_terms.unwrap_or(reduced.initial_terms);
-    // E on every DOF equals the reduced problem's E up to rounding (the held DOFs'
-    // transforms are baked into the reduced kinematics): the history's ends are the
-    // values reported.
+    // E and its terms stay the reduced problem's, as every iterate and the history
+    // report them: on every DOF they are the same up to rounding (the held DOFs add
+    // nothing to the priors; their transforms are baked into the reduced kinematics).
+    // A warm start's E is taken where the caller put it, held DOFs and all.
     let mut history = reduced.history.clone();
-    if let Some(first) = history.first_mut() {
-        *first = initial_terms.total;
-    }
-    if let Some(last) = history.last_mut() {
-        *last = terms.total;
+    if let (Some(initial), Some(first)) = (initial_terms, history.first_mut()) {
+        *first = initial.total;
     }
     SolveResult {
-        terms,
-        initial_terms,
+        initial_terms: initial_terms.unwrap_or(reduced.initial_terms),
         solution,
         history,
         ..reduced
