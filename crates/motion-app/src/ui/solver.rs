@@ -298,7 +298,7 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
             )
         } else {
             (
-                format!("⚠ {off} measure(s) off"),
+                format!("(!) {off} measure(s) off"),
                 ui.visuals().warn_fg_color,
             )
         };
@@ -319,7 +319,7 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
             ui.end_row();
             for m in &q {
                 let name = if m.off {
-                    ui.colored_label(ui.visuals().warn_fg_color, format!("⚠ {}", m.name))
+                    ui.colored_label(ui.visuals().warn_fg_color, format!("(!) {}", m.name))
                 } else {
                     ui.label(m.name)
                 };
