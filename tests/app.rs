@@ -9,7 +9,7 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
 use motion_app::app::{App, AppOptions};
 use motion_app::state::scene::{Figure, PickKind};
-use motion_app::state::session::Slot;
+use motion_app::state::session::{ClipOrigin, Slot};
 use motion_app::state::Command;
 use motion_engine::constraints::from_body_dofs;
 use motion_engine::transfer::StopReason;
@@ -1105,4 +1105,95 @@ fn an_orbit_and_a_view_toggle_reach_the_autosave() {
         motion_app::state::session::Session::load(&path)
             .is_ok_and(|s| s.camera == camera && s.view.show_bones)
     });
+}
+
+/// The JSON chunk of a .glb file.
+fn glb_json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[0..4], b"glTF", "{}: a glb", path.display());
+    let len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    serde_json::from_slice(&bytes[20..20 + len]).unwrap()
+}
+
+fn names_of(doc: &serde_json::Value, key: &str) -> Vec<String> {
+    doc[key]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|v| v["name"].as_str().unwrap_or("").to_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// File → Export B' onto B's own file, from the app: the Fox, solved from the demo
+/// human, comes back with its materials, textures, images and every animation, plus
+/// B' under the default name; and an FBX dropped on A' loads like any clip.
+#[test]
+fn the_app_exports_onto_the_fox_and_takes_an_fbx() {
+    let Some(fox) = mocap("quadruped/fox.glb") else {
+        return;
+    };
+    let mut h = demo("dog-march");
+    let b_card = h.state().ui_state().slot_rect(Slot::Target).unwrap();
+    drop_files(&mut h, Some(b_card.center()), std::slice::from_ref(&fox));
+    step_until(&mut h, "the Fox to load", |a| {
+        a.state()
+            .project()
+            .slot(Slot::Target)
+            .is_some_and(|l| l.clip.mesh.is_some())
+            && idle(a)
+    });
+    assert!(
+        h.state().state().export_settings().onto_b,
+        "onto B's file is the default when B is a glTF file"
+    );
+    solve(&mut h, "Run");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fox onto.glb");
+    h.state_mut().apply(Command::Export(out.clone()));
+    step_until(&mut h, "the export", |a| out.is_file() && idle(a));
+    let (original, exported) = (glb_json(&fox), glb_json(&out));
+    let (before, after) = (
+        names_of(&original, "animations"),
+        names_of(&exported, "animations"),
+    );
+    assert_eq!(after.len(), before.len() + 1, "{before:?} → {after:?}");
+    for name in &before {
+        assert!(after.contains(name), "{name} kept: {after:?}");
+    }
+    for key in ["materials", "textures", "images", "meshes", "skins"] {
+        assert_eq!(
+            original[key].as_array().map(Vec::len),
+            exported[key].as_array().map(Vec::len),
+            "{key} kept"
+        );
+    }
+    let back = motion_engine::import::load_clip(&out, &Default::default()).unwrap();
+    assert!(back.mesh.is_some(), "the export carries the Fox's mesh");
+
+    let fbx = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/corpus/ok_fbx_ascii_translation_and_rotation_keys.fbx");
+    let a2_card = h.state().ui_state().slot_rect(Slot::SourceNew).unwrap();
+    drop_files(&mut h, Some(a2_card.center()), std::slice::from_ref(&fbx));
+    step_until(&mut h, "the FBX to load", |a| {
+        let loaded =
+            a.state().project().slot(Slot::SourceNew).is_some_and(
+                |l| matches!(&l.source.origin, ClipOrigin::File { path } if *path == fbx),
+            );
+        (loaded || a.state().project().slot_error(Slot::SourceNew).is_some()) && idle(a)
+    });
+    assert_eq!(
+        h.state().state().project().slot_error(Slot::SourceNew),
+        None,
+        "the FBX loads into A'"
+    );
+    let clip = &h
+        .state()
+        .state()
+        .project()
+        .slot(Slot::SourceNew)
+        .unwrap()
+        .clip;
+    assert!(clip.frame_count() > 1 && clip.skeleton.len() >= 2);
 }
