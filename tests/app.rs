@@ -1106,3 +1106,150 @@ fn an_orbit_and_a_view_toggle_reach_the_autosave() {
             .is_ok_and(|s| s.camera == camera && s.view.show_bones)
     });
 }
+
+/// Pixels of `rect` (points; the harness draws one pixel per point) in the colour of
+/// the source (blue) and of the target (orange) characters' bodies and labels.
+fn blue_and_orange_pixels(
+    pixel: impl Fn(u32, u32) -> [u8; 4],
+    (width, height): (u32, u32),
+    rect: eframe::egui::Rect,
+) -> (usize, usize) {
+    let (mut blue, mut orange) = (0, 0);
+    let x0 = rect.left().max(0.0) as u32;
+    let y0 = rect.top().max(0.0) as u32;
+    let x1 = (rect.right() as u32).min(width);
+    let y1 = (rect.bottom() as u32).min(height);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let [r, g, b, _] = pixel(x, y).map(i32::from);
+            if b > 90 && b > r + 40 && b > g {
+                blue += 1;
+            }
+            if r > 120 && r > b + 60 && r > g + 20 {
+                orange += 1;
+            }
+        }
+    }
+    (blue, orange)
+}
+
+#[test]
+fn the_split_view_shows_a_prime_and_b_prime_each_in_its_own_pane() {
+    use motion_app::state::session::{PaneLayout, Session};
+    let mut h = demo("dog-march");
+    solve(&mut h, "Run");
+    h.state_mut().apply(Command::Seek(1.0));
+    h.state_mut().apply(Command::ClearStatus);
+    h.state_mut().apply(Command::SetCamera(Default::default()));
+    h.state_mut().apply(Command::FrameAll);
+    h.step();
+    h.step();
+    let viewport = h.state().ui_state().viewport();
+    assert_eq!(viewport.panes.len(), 1, "a single view to begin with");
+    assert_eq!(
+        viewport.panes[0].figures,
+        [Figure::SourceNew, Figure::Result]
+    );
+    let rect = viewport.rect.unwrap();
+    let single = h.render().expect("the single view renders");
+
+    h.get_by_label("View").click();
+    h.step();
+    h.step(); // the menu opens
+    h.get_by_label("Split view: A' and B' apart").click();
+    h.step();
+    h.key_press(eframe::egui::Key::Escape);
+    h.step();
+    h.step();
+    h.step();
+    assert_eq!(
+        h.state().state().project().view().panes,
+        PaneLayout::SideBySide
+    );
+    let viewport = h.state().ui_state().viewport();
+    let panes = viewport.panes.clone();
+    assert_eq!(panes.len(), 2, "A' and B' in two panes");
+    assert_eq!(panes[0].figures, [Figure::SourceNew], "A' on the left");
+    assert_eq!(panes[1].figures, [Figure::Result], "B' on the right");
+    assert!((panes[0].rect.right() - panes[1].rect.left()).abs() < 1.0);
+    assert!((panes[0].rect.width() - rect.width() / 2.0).abs() < 1.0);
+    for p in &panes {
+        assert!(
+            p.vertex_counts.0 > 1000,
+            "a body is drawn in {:?}",
+            p.figures
+        );
+    }
+    // Each pane is framed on its own character: its joints project inside the pane,
+    // around its middle; the dog is seen from nearer (one camera, scaled to each).
+    for p in &panes {
+        let size = glam::Vec2::new(p.rect.width(), p.rect.height());
+        let joints: Vec<glam::Vec2> = viewport
+            .pickables
+            .iter()
+            .filter(|q| q.pick.figure == p.figures[0])
+            .map(|q| p.camera.project(q.position, size).unwrap().0)
+            .collect();
+        assert!(!joints.is_empty());
+        let mean = joints.iter().copied().sum::<glam::Vec2>() / joints.len() as f32;
+        assert!(
+            (mean.x - size.x / 2.0).abs() < 0.2 * size.x,
+            "{:?} is off the middle of its pane: {mean} in {size}",
+            p.figures
+        );
+        for j in &joints {
+            assert!(j.x >= 0.0 && j.x <= size.x && j.y >= 0.0 && j.y <= size.y);
+        }
+    }
+    assert!(
+        panes[1].camera.distance < 0.8 * panes[0].camera.distance,
+        "the dog's pane is seen from nearer: {} vs {}",
+        panes[1].camera.distance,
+        panes[0].camera.distance
+    );
+    assert_eq!(
+        panes[0].camera.yaw, panes[1].camera.yaw,
+        "the orbit is shared"
+    );
+    let split = h.render().expect("the split view renders");
+    let pixel = |x, y| split.get_pixel(x, y).0;
+    let dims = split.dimensions();
+    let (left_blue, left_orange) = blue_and_orange_pixels(pixel, dims, panes[0].rect);
+    let (right_blue, right_orange) = blue_and_orange_pixels(pixel, dims, panes[1].rect);
+    assert!(
+        left_blue > 1500 && left_orange < 100,
+        "the left pane shows A' (blue): {left_blue} blue, {left_orange} orange pixels"
+    );
+    assert!(
+        right_orange > 1500 && right_blue < 100,
+        "the right pane shows B' (orange): {right_blue} blue, {right_orange} orange pixels"
+    );
+    let changed = (rect.top() as u32..rect.bottom() as u32)
+        .flat_map(|y| (rect.left() as u32..rect.right() as u32).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let (a, b) = (single.get_pixel(x, y).0, split.get_pixel(x, y).0);
+            a.iter().zip(b).any(|(p, q)| p.abs_diff(q) > 24)
+        })
+        .count();
+    assert!(
+        changed as f32 > 0.05 * rect.area(),
+        "the split view differs from the single view: {changed} pixels changed"
+    );
+    let options = SnapshotOptions::new()
+        .threshold(2.0)
+        .max_failed_pixels(6000);
+    if let Some(r) = h.query_by_label_contains("Last solve").map(|n| n.rect()) {
+        h.mask(r);
+    }
+    h.snapshot_options("demo_split_view", &options);
+    // The split is kept with the session.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("split.session.json");
+    h.state_mut().apply(Command::SaveSession(path.clone()));
+    h.step();
+    step_until(&mut h, "the session to be saved", |_| path.exists());
+    assert_eq!(
+        Session::load(&path).unwrap().view.panes,
+        PaneLayout::SideBySide
+    );
+}

@@ -68,6 +68,19 @@ impl OrbitCamera {
         self.distance = (self.distance * (-steps * 0.1).exp()).clamp(0.05, 500.0);
     }
 
+    /// This camera scaled by `k` about the world origin (on the ground under the
+    /// characters): a point `p` seen by `self` appears where `k p` appears to the scaled
+    /// camera. A pane of the split view sees its character through the shared camera
+    /// scaled by the character's size, so that a dog fills its pane as a human fills his.
+    #[must_use]
+    pub fn scaled(&self, k: f32) -> OrbitCamera {
+        OrbitCamera {
+            target: self.target * k,
+            distance: self.distance * k,
+            ..*self
+        }
+    }
+
     /// Looks at the box `min..max` so all of it fits a view of `aspect` (width/height).
     pub fn frame(&mut self, min: Vec3, max: Vec3, aspect: f32) {
         if !(min.is_finite() && max.is_finite()) || min.cmpgt(max).any() {
@@ -121,6 +134,24 @@ mod tests {
                 "{p}"
             );
         }
+    }
+
+    #[test]
+    fn a_scaled_camera_sees_the_scaled_point_where_the_camera_saw_the_point() {
+        let mut cam = OrbitCamera::default();
+        cam.orbit(Vec2::new(35.0, -12.0));
+        let size = Vec2::new(640.0, 480.0);
+        let p = Vec3::new(0.3, 1.1, -0.4);
+        let (seen, _) = cam.project(p, size).unwrap();
+        let small = cam.scaled(0.4);
+        let (seen_small, _) = small.project(0.4 * p, size).unwrap();
+        assert!((seen - seen_small).length() < 1e-2, "{seen} {seen_small}");
+        // The unscaled point is elsewhere for the scaled camera.
+        let (elsewhere, _) = small.project(p, size).unwrap();
+        assert!((seen - elsewhere).length() > 10.0, "{seen} {elsewhere}");
+        let back = small.scaled(1.0 / 0.4);
+        assert!((back.target - cam.target).length() < 1e-5);
+        assert!((back.distance - cam.distance).abs() < 1e-5);
     }
 
     #[test]

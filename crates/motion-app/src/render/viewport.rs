@@ -2,7 +2,9 @@
 //! `callback_resources`; each frame a small `ViewportCallback` carries the scene's
 //! vertices and camera. `prepare` renders into an offscreen multisampled colour +
 //! depth target (egui's own pass has no depth buffer) and `paint` composites the
-//! resolved image into egui's pass.
+//! resolved image into egui's pass. The split view draws one callback per pane; each
+//! pane has its own uniforms, vertex buffers and targets (all panes' `prepare` run
+//! before any `paint`), the pipelines are shared.
 
 use super::scene::{LineVertex, LitVertex, SceneGeometry};
 use eframe::egui_wgpu::{self, wgpu};
@@ -37,17 +39,11 @@ struct Targets {
     composite_bind: wgpu::BindGroup,
 }
 
-/// GPU state of the viewport; lives in `callback_resources`.
-pub struct ViewportRenderer {
-    lit_pipeline: wgpu::RenderPipeline,
-    line_pipeline: wgpu::RenderPipeline,
-    overlay_pipeline: wgpu::RenderPipeline,
-    composite_pipeline: wgpu::RenderPipeline,
+/// What one pane of the viewport draws with: its camera's uniforms, its vertices and
+/// its offscreen targets.
+struct PaneGpu {
     frame_buffer: wgpu::Buffer,
     frame_bind: wgpu::BindGroup,
-    composite_layout: wgpu::BindGroupLayout,
-    composite_params: wgpu::Buffer,
-    sampler: wgpu::Sampler,
     lit_vertices: Option<(wgpu::Buffer, u64)>,
     line_vertices: Option<(wgpu::Buffer, u64)>,
     overlay_vertices: Option<(wgpu::Buffer, u64)>,
@@ -55,6 +51,19 @@ pub struct ViewportRenderer {
     line_count: u32,
     overlay_count: u32,
     targets: Option<Targets>,
+}
+
+/// GPU state of the viewport; lives in `callback_resources`.
+pub struct ViewportRenderer {
+    lit_pipeline: wgpu::RenderPipeline,
+    line_pipeline: wgpu::RenderPipeline,
+    overlay_pipeline: wgpu::RenderPipeline,
+    composite_pipeline: wgpu::RenderPipeline,
+    frame_layout: wgpu::BindGroupLayout,
+    composite_layout: wgpu::BindGroupLayout,
+    composite_params: wgpu::Buffer,
+    sampler: wgpu::Sampler,
+    panes: Vec<PaneGpu>,
 }
 
 fn vertex_layout<'a>(
@@ -100,20 +109,6 @@ impl ViewportRenderer {
                     min_binding_size: None,
                 },
                 count: None,
-            }],
-        });
-        let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("viewport frame"),
-            size: std::mem::size_of::<FrameUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("viewport frame"),
-            layout: &frame_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: frame_buffer.as_entire_binding(),
             }],
         });
         let scene_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -282,23 +277,52 @@ impl ViewportRenderer {
             line_pipeline,
             overlay_pipeline,
             composite_pipeline,
-            frame_buffer,
-            frame_bind,
+            frame_layout,
             composite_layout,
             composite_params,
             sampler,
-            lit_vertices: None,
-            line_vertices: None,
-            overlay_vertices: None,
-            lit_count: 0,
-            line_count: 0,
-            overlay_count: 0,
-            targets: None,
+            panes: Vec::new(),
         }
     }
 
-    fn ensure_targets(&mut self, device: &wgpu::Device, size: [u32; 2]) {
-        if self.targets.as_ref().is_some_and(|t| t.size == size) {
+    /// Pane `index`'s buffers, made on its first frame.
+    fn pane(&mut self, device: &wgpu::Device, index: usize) -> &mut PaneGpu {
+        while self.panes.len() <= index {
+            let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("viewport frame"),
+                size: std::mem::size_of::<FrameUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("viewport frame"),
+                layout: &self.frame_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: frame_buffer.as_entire_binding(),
+                }],
+            });
+            self.panes.push(PaneGpu {
+                frame_buffer,
+                frame_bind,
+                lit_vertices: None,
+                line_vertices: None,
+                overlay_vertices: None,
+                lit_count: 0,
+                line_count: 0,
+                overlay_count: 0,
+                targets: None,
+            });
+        }
+        &mut self.panes[index]
+    }
+
+    fn ensure_targets(&mut self, device: &wgpu::Device, index: usize, size: [u32; 2]) {
+        if self.panes[index]
+            .targets
+            .as_ref()
+            .is_some_and(|t| t.size == size)
+        {
             return;
         }
         let texture = |label: &str, format, samples, usage| {
@@ -346,7 +370,7 @@ impl ViewportRenderer {
                 },
             ],
         });
-        self.targets = Some(Targets {
+        self.panes[index].targets = Some(Targets {
             size,
             msaa,
             depth,
@@ -396,19 +420,21 @@ impl ViewportRenderer {
             view.size_px[0].clamp(1, 8192),
             view.size_px[1].clamp(1, 8192),
         ];
-        self.ensure_targets(device, size);
+        self.pane(device, view.pane);
+        self.ensure_targets(device, view.pane, size);
+        let pane = &mut self.panes[view.pane];
         let frame = FrameUniform {
             clip_from_world: clip_from_world.to_cols_array_2d(),
             light_dir: light_dir.extend(0.0).into(),
         };
-        queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
+        queue.write_buffer(&pane.frame_buffer, 0, bytemuck::bytes_of(&frame));
         let lit: &[u8] = bytemuck::cast_slice(&geometry.lit);
         let lines: &[u8] = bytemuck::cast_slice(&geometry.lines);
-        Self::upload(device, queue, &mut self.lit_vertices, lit, "viewport lit");
+        Self::upload(device, queue, &mut pane.lit_vertices, lit, "viewport lit");
         Self::upload(
             device,
             queue,
-            &mut self.line_vertices,
+            &mut pane.line_vertices,
             lines,
             "viewport lines",
         );
@@ -416,14 +442,15 @@ impl ViewportRenderer {
         Self::upload(
             device,
             queue,
-            &mut self.overlay_vertices,
+            &mut pane.overlay_vertices,
             overlay,
             "viewport overlay",
         );
-        self.lit_count = geometry.lit.len() as u32;
-        self.line_count = geometry.lines.len() as u32;
-        self.overlay_count = geometry.overlay.len() as u32;
-        let Some(targets) = &self.targets else { return };
+        pane.lit_count = geometry.lit.len() as u32;
+        pane.line_count = geometry.lines.len() as u32;
+        pane.overlay_count = geometry.overlay.len() as u32;
+        let pane = &self.panes[view.pane];
+        let Some(targets) = &pane.targets else { return };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("viewport scene"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -447,26 +474,28 @@ impl ViewportRenderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_bind_group(0, &self.frame_bind, &[]);
-        if let (Some((buffer, _)), true) = (&self.line_vertices, self.line_count > 0) {
+        pass.set_bind_group(0, &pane.frame_bind, &[]);
+        if let (Some((buffer, _)), true) = (&pane.line_vertices, pane.line_count > 0) {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, buffer.slice(..));
-            pass.draw(0..self.line_count, 0..1);
+            pass.draw(0..pane.line_count, 0..1);
         }
-        if let (Some((buffer, _)), true) = (&self.lit_vertices, self.lit_count > 0) {
+        if let (Some((buffer, _)), true) = (&pane.lit_vertices, pane.lit_count > 0) {
             pass.set_pipeline(&self.lit_pipeline);
             pass.set_vertex_buffer(0, buffer.slice(..));
-            pass.draw(0..self.lit_count, 0..1);
+            pass.draw(0..pane.lit_count, 0..1);
         }
-        if let (Some((buffer, _)), true) = (&self.overlay_vertices, self.overlay_count > 0) {
+        if let (Some((buffer, _)), true) = (&pane.overlay_vertices, pane.overlay_count > 0) {
             pass.set_pipeline(&self.overlay_pipeline);
             pass.set_vertex_buffer(0, buffer.slice(..));
-            pass.draw(0..self.overlay_count, 0..1);
+            pass.draw(0..pane.overlay_count, 0..1);
         }
     }
 
-    fn composite(&self, pass: &mut wgpu::RenderPass<'static>) {
-        let Some(targets) = &self.targets else { return };
+    fn composite(&self, pane: usize, pass: &mut wgpu::RenderPass<'static>) {
+        let Some(targets) = self.panes.get(pane).and_then(|p| p.targets.as_ref()) else {
+            return;
+        };
         pass.set_pipeline(&self.composite_pipeline);
         pass.set_bind_group(0, &targets.composite_bind, &[]);
         pass.draw(0..3, 0..1);
@@ -475,6 +504,8 @@ impl ViewportRenderer {
 
 /// One frame's viewport: what to draw and from where.
 pub struct ViewportCallback {
+    /// Which pane of the viewport (0 for a single view): its own buffers and targets.
+    pub pane: usize,
     pub geometry: Arc<SceneGeometry>,
     pub clip_from_world: Mat4,
     pub light_dir: Vec3,
@@ -503,7 +534,7 @@ impl egui_wgpu::CallbackTrait for ViewportCallback {
         callback_resources: &egui_wgpu::CallbackResources,
     ) {
         if let Some(renderer) = callback_resources.get::<ViewportRenderer>() {
-            renderer.composite(render_pass);
+            renderer.composite(self.pane, render_pass);
         }
     }
 }

@@ -128,6 +128,10 @@ impl Project {
 
     pub(crate) fn set_view(&mut self, view: ViewOptions) -> bool {
         let changed = self.session.view != view;
+        // Panes apart (or together again) frame their characters afresh.
+        if view.panes != self.session.view.panes {
+            self.frame_all_requested = true;
+        }
         self.session.view = view;
         changed
     }

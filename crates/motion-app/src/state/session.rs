@@ -151,6 +151,27 @@ pub struct ViewOptions {
     pub follow: bool,
     pub looping: bool,
     pub speed: f32,
+    /// One view of every figure, or A' and B' in panes of their own.
+    pub panes: PaneLayout,
+}
+
+/// How the viewport shows the characters (View menu). The panes share the one
+/// timeline and the camera's orbit and zoom; each frames its own character.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PaneLayout {
+    /// All the figures in one view, left to right.
+    #[default]
+    Single,
+    /// A' (with A) on the left, B' (with B) on the right.
+    SideBySide,
+    /// B' (with B) fills the viewport; A' (with A) in an inset at the top right.
+    PictureInPicture,
+}
+
+impl PaneLayout {
+    pub fn is_split(self) -> bool {
+        self != PaneLayout::Single
+    }
 }
 
 impl Default for ViewOptions {
@@ -164,6 +185,7 @@ impl Default for ViewOptions {
             follow: true,
             looping: true,
             speed: 1.0,
+            panes: PaneLayout::Single,
         }
     }
 }

@@ -209,3 +209,83 @@ pub fn turn(joint: String, channel: usize, frame: usize, degrees: f64) -> Comman
         }
     })
 }
+
+/// A drag that starts on a ring of the gizmo turns that channel of the joint, keyed
+/// in the pose constraint at the current frame (made from B's current pose if there
+/// is none).
+pub(super) fn gizmo_drag(
+    ui: &egui::Ui,
+    state: &AppState,
+    ui_state: &mut super::UiState,
+    response: &egui::Response,
+    gizmo: Option<&Gizmo>,
+    out: &mut Vec<Command>,
+) {
+    let primary = egui::PointerButton::Primary;
+    let Some(g) = gizmo else {
+        ui_state.gizmo_drag = None;
+        return;
+    };
+    let frame = state.current_frame();
+    if response.drag_started_by(primary) {
+        let origin = ui.input(|i| i.pointer.press_origin());
+        if let Some(ring) = origin.and_then(|p| g.ring_at(p)) {
+            ui_state.gizmo_drag = Some(GizmoDrag {
+                joint: g.joint,
+                channel: ring.channel,
+                last_angle: g.angle_of(origin.unwrap_or(g.centre)),
+                facing: ring.facing,
+            });
+            key_joint(state, frame, &g.joint_name, out);
+        }
+    }
+    let Some(mut drag) = ui_state.gizmo_drag.filter(|d| d.joint == g.joint) else {
+        ui_state.gizmo_drag = None;
+        return;
+    };
+    if let Some(p) = response.interact_pointer_pos() {
+        let angle = g.angle_of(p);
+        let mut swept = angle - drag.last_angle;
+        if swept > std::f32::consts::PI {
+            swept -= std::f32::consts::TAU;
+        } else if swept < -std::f32::consts::PI {
+            swept += std::f32::consts::TAU;
+        }
+        if swept != 0.0 {
+            let degrees = f64::from(swept * drag.facing).to_degrees();
+            out.push(turn(g.joint_name.clone(), drag.channel, frame, degrees));
+        }
+        drag.last_angle = angle;
+    }
+    ui_state.gizmo_drag =
+        (response.dragged_by(primary) && !response.drag_stopped()).then_some(drag);
+}
+
+/// Makes sure the constraint at `frame` holds `joint` (from B's current pose) and
+/// selects it, so the viewport previews the edit.
+fn key_joint(state: &AppState, frame: usize, joint: &str, out: &mut Vec<Command>) {
+    match constraint_at(state, frame) {
+        Some(i) => {
+            out.push(Command::SelectConstraint(Some(i)));
+            if !state.project().document().constraints[i]
+                .joints
+                .contains_key(joint)
+            {
+                let held = super::constraints::current_constraint(state, frame, Some(joint))
+                    .and_then(|mut c| c.joints.remove(joint));
+                if let Some(angles) = held {
+                    let name = joint.to_owned();
+                    out.push(Command::edit("constraint joint", move |d| {
+                        if let Some(c) = d.constraints.get_mut(i) {
+                            c.joints.insert(name, angles);
+                        }
+                    }));
+                }
+            }
+        }
+        None => {
+            let c = super::constraints::current_constraint(state, frame, Some(joint));
+            super::constraints::add_constraint(state, out, c);
+        }
+    }
+}

@@ -1,5 +1,6 @@
 //! The menu bar: files, session, export, undo, view options and the demo cases.
 
+use crate::state::session::PaneLayout;
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
 
@@ -117,6 +118,30 @@ pub fn menu_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
                 egui::Checkbox::new(&mut v.all_pair_lines, "All pair lines"),
             );
             ui.checkbox(&mut v.follow, "Walk in place");
+            ui.separator();
+            let mut split = v.panes.is_split();
+            if ui
+                .checkbox(&mut split, "Split view: A' and B' apart")
+                .on_hover_text(
+                    "A' and B' each in a pane framed on its own character, on the one \
+                     timeline; a drag or scroll in either pane turns and zooms both",
+                )
+                .changed()
+            {
+                v.panes = if split {
+                    PaneLayout::SideBySide
+                } else {
+                    PaneLayout::Single
+                };
+            }
+            ui.add_enabled_ui(split, |ui| {
+                ui.radio_value(&mut v.panes, PaneLayout::SideBySide, "Side by side");
+                ui.radio_value(
+                    &mut v.panes,
+                    PaneLayout::PictureInPicture,
+                    "Picture in picture (A' inset)",
+                );
+            });
             if v != *state.project().view() {
                 out.push(Command::SetView(v));
             }

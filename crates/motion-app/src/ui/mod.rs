@@ -11,6 +11,8 @@ mod eigen;
 pub mod gizmo;
 pub mod layout;
 mod menu;
+mod overlays;
+pub mod panes;
 mod slots;
 mod solver;
 mod timeline;
@@ -21,7 +23,7 @@ use crate::state::session::Slot;
 use crate::state::status::Level;
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
-pub use viewport::ViewportState;
+pub use viewport::{PaneView, ViewportState};
 
 /// The panels' own state: neither part of the document nor read by the app, except the
 /// layout, which a saved session takes as it stands.

@@ -1,12 +1,14 @@
-//! The 3D viewport: A' and B' side by side (and the examples A and B when asked),
-//! orbit (drag), pan (right or middle drag, or Shift+drag), zoom (scroll), frame all
-//! (F); a click picks a marker or joint, named in a tooltip; in pairing mode two clicks
-//! make a manual pair.
+//! The 3D viewport: A' and B' side by side (and the examples A and B when asked), in
+//! one view or in panes of their own (`panes`); orbit (drag), pan (right or middle
+//! drag, or Shift+drag), zoom (scroll), frame all (F); a click picks a marker or
+//! joint, named in a tooltip; in pairing mode two clicks make a manual pair.
 
 use super::UiState;
 use crate::render::scene::SceneStyle;
 use crate::render::ViewportCallback;
-use crate::state::scene::{self, Figure, FigureInput, Pick, PickKind, Pickable, SceneInput};
+use crate::state::scene::{
+    self, Figure, FigureInput, Pick, PickKind, Pickable, PreparedScene, SceneInput,
+};
 use crate::state::session::Slot;
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Sense, Ui};
@@ -20,8 +22,9 @@ use std::sync::Arc;
 #[derive(Default)]
 pub struct ViewportState {
     pub rect: Option<egui::Rect>,
+    /// Every pane's pickables, each in its pane's world (seen through `PaneView::camera`).
     pub pickables: Vec<Pickable>,
-    /// Vertices drawn last frame (lit, lines): for tests.
+    /// Vertices drawn last frame (lit, lines), all panes together: for tests.
     pub vertex_counts: (usize, usize),
     /// Correspondence lines drawn last frame.
     pub pair_lines: usize,
@@ -29,15 +32,30 @@ pub struct ViewportState {
     pub hovered: Option<Pick>,
     /// The rotation gizmo drawn last frame.
     pub gizmo: Option<super::gizmo::Gizmo>,
+    /// The panes drawn last frame: one for a single view, two for the split view.
+    pub panes: Vec<PaneView>,
+}
+
+/// One pane as drawn last frame.
+#[derive(Clone, Debug)]
+pub struct PaneView {
+    pub rect: egui::Rect,
+    /// The figures drawn in it, left to right.
+    pub figures: Vec<Figure>,
+    /// The camera it was seen through: the shared camera scaled to its character.
+    pub camera: crate::render::OrbitCamera,
+    /// Vertices drawn (lit, lines).
+    pub vertex_counts: (usize, usize),
 }
 
 fn figure_inputs<'a>(
     state: &'a AppState,
     preview: Option<&'a motion_engine::clip::Clip>,
+    figures: &[Figure],
 ) -> Vec<FigureInput<'a>> {
     let mut out = Vec::new();
     let solve = state.solve();
-    for figure in scene::figure_order(state.project().view().show_examples) {
+    for &figure in figures {
         let (slot, color) = match figure {
             Figure::Source => (Slot::Source, SceneStyle::EXAMPLE),
             Figure::SourceNew => (Slot::SourceNew, SceneStyle::SOURCE),
@@ -109,55 +127,251 @@ fn pair_click(state: &AppState, pick: Pick, out: &mut Vec<Command>) {
     }));
 }
 
+/// One pane's scene, prepared before the panes take their input.
+struct Pane {
+    rect: egui::Rect,
+    size: Vec2,
+    prepared: PreparedScene,
+    /// The pane's scale of the shared camera (`panes::pane_scales`).
+    scale: f32,
+    /// Whether B' is in this pane (its gizmo is).
+    has_result: bool,
+}
+
 pub fn viewport_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &mut Vec<Command>) {
     let rect = ui.available_rect_before_wrap();
-    let response = ui.allocate_rect(rect, Sense::click_and_drag());
-    let ppp = ui.ctx().pixels_per_point();
-    let size = Vec2::new(rect.width().max(1.0), rect.height().max(1.0));
+    ui.allocate_rect(rect, Sense::hover());
     let preview = scene::constraint_preview(state);
-    let view = state.project().view();
-    let solve = state.solve();
-    let selection = state.selection();
-    let prepared = {
-        let figures = figure_inputs(state, preview.as_ref());
-        let input = SceneInput {
-            figures,
-            correspondence: solve.prepared().map(|p| &p.correspondence),
-            show_markers: view.show_markers || selection.is_pairing(),
-            show_bones: view.show_bones,
-            show_pair_lines: view.show_pair_lines,
-            all_pair_lines: view.all_pair_lines,
-            follow: view.follow,
-            selection: selection.pick(),
-            hovered: ui_state.viewport.hovered,
-            pending_pair_source: selection.pending_pair_source(),
-        };
-        scene::prepare_scene(&input)
-    };
+    let panes = prepare_panes(state, ui_state, preview.as_ref(), rect);
     // The camera of this frame: the state's, framed or moved by this frame's input; a
     // change goes back as a command (and so into the autosave).
     let mut camera = *state.project().camera();
-    let framed = state.project().frame_all_requested() && !prepared.geometry.is_empty();
+    let framed = state.project().frame_all_requested()
+        && panes.iter().any(|p| !p.prepared.geometry.is_empty());
     if framed {
-        camera.frame(
-            prepared.geometry.min,
-            prepared.geometry.max,
-            size.x / size.y,
-        );
+        let bounds: Vec<_> = panes
+            .iter()
+            .filter(|p| !p.prepared.geometry.is_empty())
+            .map(|p| (p.prepared.geometry.min, p.prepared.geometry.max, p.scale))
+            .collect();
+        super::panes::frame_panes(&mut camera, &bounds, panes[0].size.x / panes[0].size.y);
     }
-    let shift = ui.input(|i| i.modifiers.shift);
-    let gizmo = selection.pick().and_then(|_| {
-        let shown = preview
-            .as_ref()
-            .or(solve.result_clip().map(|c| &**c))
-            .or(state.project().slot(Slot::Target).map(|l| &*l.clip))?;
-        super::gizmo::gizmo(state, shown, &prepared.pickables, rect, &camera)
+    let mut hovered = None;
+    let mut gizmo = None;
+    let mut drawn = Vec::new();
+    let mut pickables = Vec::new();
+    let mut pair_lines = 0;
+    for (index, pane) in panes.into_iter().enumerate() {
+        let done = pane_ui(
+            ui,
+            state,
+            ui_state,
+            (index, pane),
+            &mut camera,
+            preview.as_ref(),
+            out,
+        );
+        hovered = hovered.or(done.hovered);
+        gizmo = gizmo.or(done.gizmo);
+        pair_lines += done.pair_lines;
+        pickables.extend(done.pickables);
+        drawn.push(done.view);
+    }
+    if framed {
+        out.push(Command::Framed(camera));
+    } else if camera != *state.project().camera() {
+        out.push(Command::SetCamera(camera));
+    }
+    let counts = drawn.iter().fold((0, 0), |(l, n), p| {
+        (l + p.vertex_counts.0, n + p.vertex_counts.1)
     });
-    let gizmo_hovered = gizmo
-        .as_ref()
-        .zip(response.hover_pos())
-        .and_then(|(g, p)| g.ring_at(p).map(|r| r.channel));
-    gizmo_drag(ui, state, ui_state, &response, gizmo.as_ref(), out);
+    ui_state.viewport.hovered = hovered;
+    ui_state.viewport.pair_lines = pair_lines;
+    ui_state.viewport.vertex_counts = counts;
+    if let Some((g, ring_hovered)) = &gizmo {
+        let axes = state
+            .project()
+            .slot(Slot::Target)
+            .and_then(|l| l.clip.skeleton.joints.get(g.joint))
+            .map(|j| j.rotation_channel_axes())
+            .unwrap_or_default();
+        let active = ui_state.gizmo_drag.map(|d| d.channel);
+        super::gizmo::paint(ui.painter(), g, &axes, active, *ring_hovered);
+    }
+    ui_state.viewport.gizmo = gizmo.map(|(g, _)| g);
+    super::overlays::overlays_ui(ui, state, rect, &pickables, preview.is_some(), out);
+    ui_state.viewport.rect = Some(rect);
+    ui_state.viewport.pickables = pickables;
+    ui_state.viewport.panes = drawn;
+}
+
+/// The panes of the view and their scenes, each with its scale of the shared camera.
+fn prepare_panes(
+    state: &AppState,
+    ui_state: &UiState,
+    preview: Option<&motion_engine::clip::Clip>,
+    rect: egui::Rect,
+) -> Vec<Pane> {
+    let view = state.project().view();
+    let specs = super::panes::pane_specs(view.panes, rect, view.show_examples);
+    let mut sizes = Vec::new();
+    let mut panes: Vec<Pane> = specs
+        .into_iter()
+        .map(|spec| {
+            let figures = figure_inputs(state, preview, &spec.figures);
+            sizes.push(figures.iter().map(|f| f.scale_m).fold(0.0f32, f32::max));
+            Pane {
+                rect: spec.rect,
+                size: Vec2::new(spec.rect.width().max(1.0), spec.rect.height().max(1.0)),
+                prepared: prepare_pane(state, ui_state, figures),
+                scale: 1.0,
+                has_result: spec.figures.contains(&Figure::Result),
+            }
+        })
+        .collect();
+    for (pane, k) in panes
+        .iter_mut()
+        .zip(super::panes::pane_scales(view.panes, &sizes))
+    {
+        pane.scale = k;
+    }
+    panes
+}
+
+/// What a pane leaves for the viewport as a whole.
+struct PaneDone {
+    view: PaneView,
+    pickables: Vec<Pickable>,
+    hovered: Option<Pick>,
+    /// B''s pane: the gizmo, and its ring under the pointer.
+    gizmo: Option<(super::gizmo::Gizmo, Option<usize>)>,
+    pair_lines: usize,
+}
+
+/// One pane: its input (the gizmo in B''s pane, the camera, hover and click) and its
+/// drawing. `camera` is the shared camera; the pane sees it scaled.
+fn pane_ui(
+    ui: &Ui,
+    state: &AppState,
+    ui_state: &mut UiState,
+    (index, mut pane): (usize, Pane),
+    camera: &mut crate::render::OrbitCamera,
+    preview: Option<&motion_engine::clip::Clip>,
+    out: &mut Vec<Command>,
+) -> PaneDone {
+    let response = ui.interact(
+        pane.rect,
+        egui::Id::unique(("viewport pane", index)),
+        Sense::click_and_drag(),
+    );
+    // Input turns this pane's camera; the shared camera is it unscaled.
+    let mut pane_camera = camera.scaled(pane.scale);
+    let mut gizmo = None;
+    if pane.has_result {
+        let g = pane_gizmo(state, preview, &pane, &pane_camera);
+        let ring = g
+            .as_ref()
+            .zip(response.hover_pos())
+            .and_then(|(g, p)| g.ring_at(p).map(|r| r.channel));
+        super::gizmo::gizmo_drag(ui, state, ui_state, &response, g.as_ref(), out);
+        gizmo = g.map(|g| (g, ring));
+    }
+    if camera_input(ui, ui_state, &response, &mut pane_camera, pane.size) {
+        *camera = pane_camera.scaled(1.0 / pane.scale);
+    }
+    let pane_camera = camera.scaled(pane.scale);
+    let rect = pane.rect;
+    let local = |p: egui::Pos2| Vec2::new(p.x - rect.left(), p.y - rect.top());
+    let pick = |p: egui::Pos2| {
+        scene::pick_at(
+            &pane.prepared.pickables,
+            &pane_camera,
+            pane.size,
+            local(p),
+            10.0,
+        )
+    };
+    let mut hovered = None;
+    if let Some(i) = response.hover_pos().and_then(pick) {
+        response
+            .clone()
+            .on_hover_text_at_pointer(&pane.prepared.pickables[i].name);
+        hovered = Some(pane.prepared.pickables[i].pick);
+    }
+    if response.clicked() {
+        let picked = response
+            .interact_pointer_pos()
+            .and_then(pick)
+            .map(|i| pane.prepared.pickables[i].pick);
+        if let (true, Some(pick)) = (state.selection().is_pairing(), picked) {
+            pair_click(state, pick, out);
+        }
+        out.push(Command::Select(picked));
+    }
+    let geometry = std::mem::take(&mut pane.prepared.geometry);
+    let vertex_counts = (geometry.lit.len(), geometry.lines.len());
+    draw_pane(ui, state, index, &pane, Arc::new(geometry), &pane_camera);
+    PaneDone {
+        view: PaneView {
+            rect: pane.rect,
+            figures: pane.prepared.labels.iter().map(|(f, _)| *f).collect(),
+            camera: pane_camera,
+            vertex_counts,
+        },
+        pickables: pane.prepared.pickables,
+        hovered,
+        gizmo,
+        pair_lines: pane.prepared.pair_lines,
+    }
+}
+
+fn prepare_pane<'a>(
+    state: &'a AppState,
+    ui_state: &UiState,
+    figures: Vec<FigureInput<'a>>,
+) -> PreparedScene {
+    let view = state.project().view();
+    let selection = state.selection();
+    let input = SceneInput {
+        figures,
+        correspondence: state.solve().prepared().map(|p| &p.correspondence),
+        show_markers: view.show_markers || selection.is_pairing(),
+        show_bones: view.show_bones,
+        show_pair_lines: view.show_pair_lines,
+        all_pair_lines: view.all_pair_lines,
+        follow: view.follow,
+        selection: selection.pick(),
+        hovered: ui_state.viewport.hovered,
+        pending_pair_source: selection.pending_pair_source(),
+    };
+    scene::prepare_scene(&input)
+}
+
+/// The gizmo of the selected joint of B' (or its constraint preview), in B''s pane.
+fn pane_gizmo(
+    state: &AppState,
+    preview: Option<&motion_engine::clip::Clip>,
+    pane: &Pane,
+    camera: &crate::render::OrbitCamera,
+) -> Option<super::gizmo::Gizmo> {
+    state.selection().pick()?;
+    let shown = preview
+        .or(state.solve().result_clip().map(|c| &**c))
+        .or(state.project().slot(Slot::Target).map(|l| &*l.clip))?;
+    super::gizmo::gizmo(state, shown, &pane.prepared.pickables, pane.rect, camera)
+}
+
+/// Orbit (drag), pan (right or middle drag, Shift+drag) and zoom (scroll) of the
+/// pane's camera; returns whether it moved.
+fn camera_input(
+    ui: &Ui,
+    ui_state: &UiState,
+    response: &egui::Response,
+    camera: &mut crate::render::OrbitCamera,
+    size: Vec2,
+) -> bool {
+    let before = *camera;
+    let shift = ui.input(|i| i.modifiers.shift);
     if ui_state.gizmo_drag.is_some() {
         // The drag turns the joint, not the camera.
     } else if response.dragged_by(egui::PointerButton::Secondary)
@@ -176,242 +390,49 @@ pub fn viewport_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &
             camera.zoom(scroll / 50.0);
         }
     }
-    if framed {
-        out.push(Command::Framed(camera));
-    } else if camera != *state.project().camera() {
-        out.push(Command::SetCamera(camera));
-    }
-    let local = |p: egui::Pos2| Vec2::new(p.x - rect.left(), p.y - rect.top());
-    let hovered = response
-        .hover_pos()
-        .and_then(|p| scene::pick_at(&prepared.pickables, &camera, size, local(p), 10.0));
-    if response.clicked() {
-        let picked = response
-            .interact_pointer_pos()
-            .and_then(|p| scene::pick_at(&prepared.pickables, &camera, size, local(p), 10.0))
-            .map(|i| prepared.pickables[i].pick);
-        if let (true, Some(pick)) = (selection.is_pairing(), picked) {
-            pair_click(state, pick, out);
-        }
-        out.push(Command::Select(picked));
-    }
-    if let Some(i) = hovered {
-        response
-            .clone()
-            .on_hover_text_at_pointer(&prepared.pickables[i].name);
-    }
-    ui_state.viewport.hovered = hovered.map(|i| prepared.pickables[i].pick);
-    ui_state.viewport.pair_lines = prepared.pair_lines;
+    *camera != before
+}
+
+/// The pane's paint callback, its figures' names and, in a split view, its frame.
+fn draw_pane(
+    ui: &Ui,
+    state: &AppState,
+    index: usize,
+    pane: &Pane,
+    geometry: Arc<crate::render::scene::SceneGeometry>,
+    camera: &crate::render::OrbitCamera,
+) {
+    let ppp = ui.ctx().pixels_per_point();
+    let rect = pane.rect;
     let size_px = [
         (rect.width() * ppp).round().max(1.0) as u32,
         (rect.height() * ppp).round().max(1.0) as u32,
     ];
     let eye_dir = (camera.eye() - camera.target).normalize_or_zero();
     let light_dir = (eye_dir + glam::Vec3::new(0.4, 1.0, 0.2)).normalize_or_zero();
-    ui_state.viewport.vertex_counts = (prepared.geometry.lit.len(), prepared.geometry.lines.len());
     let callback = ViewportCallback {
-        geometry: Arc::new(prepared.geometry),
-        clip_from_world: camera.clip_from_world(size.x / size.y),
+        pane: index,
+        geometry,
+        clip_from_world: camera.clip_from_world(pane.size.x / pane.size.y),
         light_dir,
         size_px,
     };
     ui.painter()
         .add(egui_wgpu::Callback::new_paint_callback(rect, callback));
-    figure_labels_ui(
+    if state.project().view().panes.is_split() {
+        ui.painter().rect_stroke(
+            rect.shrink(0.5),
+            0.0,
+            egui::Stroke::new(1.0, ui.visuals().widgets.noninteractive.bg_stroke.color),
+            egui::StrokeKind::Inside,
+        );
+    }
+    super::overlays::figure_labels_ui(
         ui,
         rect,
-        &camera,
-        size,
-        &prepared.labels,
-        solve.result_clip().is_some(),
+        camera,
+        pane.size,
+        &pane.prepared.labels,
+        state.solve().result_clip().is_some(),
     );
-    if let Some(g) = &gizmo {
-        let axes = state
-            .project()
-            .slot(Slot::Target)
-            .and_then(|l| l.clip.skeleton.joints.get(g.joint))
-            .map(|j| j.rotation_channel_axes())
-            .unwrap_or_default();
-        let active = ui_state.gizmo_drag.map(|d| d.channel);
-        super::gizmo::paint(ui.painter(), g, &axes, active, gizmo_hovered);
-    }
-    ui_state.viewport.gizmo = gizmo;
-    if let Some(sel) = selection.pick() {
-        if let Some(p) = prepared.pickables.iter().find(|p| p.pick == sel) {
-            let text = format!("Selected: {}", p.name);
-            ui.painter().text(
-                rect.left_top() + egui::vec2(8.0, 8.0),
-                egui::Align2::LEFT_TOP,
-                text,
-                egui::FontId::proportional(14.0),
-                ui.visuals().strong_text_color(),
-            );
-        }
-    }
-    if state.project().slots_empty() && !state.jobs().is_loading() {
-        first_run_hint_ui(ui, rect, out);
-    }
-    if preview.is_some() {
-        ui.painter().text(
-            rect.left_bottom() + egui::vec2(8.0, -8.0),
-            egui::Align2::LEFT_BOTTOM,
-            "Previewing the selected pose constraint: re-solve to apply it",
-            egui::FontId::proportional(14.0),
-            ui.visuals().warn_fg_color,
-        );
-    }
-    ui_state.viewport.rect = Some(rect);
-    ui_state.viewport.pickables = prepared.pickables;
-}
-
-/// A drag that starts on a ring of the gizmo turns that channel of the joint, keyed
-/// in the pose constraint at the current frame (made from B's current pose if there
-/// is none).
-fn gizmo_drag(
-    ui: &Ui,
-    state: &AppState,
-    ui_state: &mut UiState,
-    response: &egui::Response,
-    gizmo: Option<&super::gizmo::Gizmo>,
-    out: &mut Vec<Command>,
-) {
-    use super::gizmo::GizmoDrag;
-    let primary = egui::PointerButton::Primary;
-    let Some(g) = gizmo else {
-        ui_state.gizmo_drag = None;
-        return;
-    };
-    let frame = state.current_frame();
-    if response.drag_started_by(primary) {
-        let origin = ui.input(|i| i.pointer.press_origin());
-        if let Some(ring) = origin.and_then(|p| g.ring_at(p)) {
-            ui_state.gizmo_drag = Some(GizmoDrag {
-                joint: g.joint,
-                channel: ring.channel,
-                last_angle: g.angle_of(origin.unwrap_or(g.centre)),
-                facing: ring.facing,
-            });
-            key_joint(state, frame, &g.joint_name, out);
-        }
-    }
-    let Some(mut drag) = ui_state.gizmo_drag.filter(|d| d.joint == g.joint) else {
-        ui_state.gizmo_drag = None;
-        return;
-    };
-    if let Some(p) = response.interact_pointer_pos() {
-        let angle = g.angle_of(p);
-        let mut swept = angle - drag.last_angle;
-        if swept > std::f32::consts::PI {
-            swept -= std::f32::consts::TAU;
-        } else if swept < -std::f32::consts::PI {
-            swept += std::f32::consts::TAU;
-        }
-        if swept != 0.0 {
-            let degrees = f64::from(swept * drag.facing).to_degrees();
-            out.push(super::gizmo::turn(
-                g.joint_name.clone(),
-                drag.channel,
-                frame,
-                degrees,
-            ));
-        }
-        drag.last_angle = angle;
-    }
-    ui_state.gizmo_drag =
-        (response.dragged_by(primary) && !response.drag_stopped()).then_some(drag);
-}
-
-/// Makes sure the constraint at `frame` holds `joint` (from B's current pose) and
-/// selects it, so the viewport previews the edit.
-fn key_joint(state: &AppState, frame: usize, joint: &str, out: &mut Vec<Command>) {
-    match super::gizmo::constraint_at(state, frame) {
-        Some(i) => {
-            out.push(Command::SelectConstraint(Some(i)));
-            if !state.project().document().constraints[i]
-                .joints
-                .contains_key(joint)
-            {
-                let held = super::constraints::current_constraint(state, frame, Some(joint))
-                    .and_then(|mut c| c.joints.remove(joint));
-                if let Some(angles) = held {
-                    let name = joint.to_owned();
-                    out.push(Command::edit("constraint joint", move |d| {
-                        if let Some(c) = d.constraints.get_mut(i) {
-                            c.joints.insert(name, angles);
-                        }
-                    }));
-                }
-            }
-        }
-        None => {
-            let c = super::constraints::current_constraint(state, frame, Some(joint));
-            super::constraints::add_constraint(state, out, c);
-        }
-    }
-}
-
-/// An empty viewport says how to begin: drop clips, or open a demo.
-fn first_run_hint_ui(ui: &mut Ui, rect: egui::Rect, out: &mut Vec<Command>) {
-    let hint = egui::Rect::from_center_size(rect.center(), egui::vec2(520.0, 230.0));
-    let mut child = ui.new_child(egui::UiBuilder::new().max_rect(hint));
-    egui::Frame::popup(child.style()).show(&mut child, |ui| {
-        ui.vertical_centered(|ui| {
-            ui.heading("Motion Analogies: make B do what A' does");
-            ui.label(
-                "Drag three clips into the window (BVH, glTF or FBX): A, the source character's \
-                 example motion; A', its new motion; B, the target character.",
-            );
-            ui.add_space(6.0);
-            ui.label("Or open a demo:");
-            ui.horizontal_wrapped(|ui| {
-                for case in motion_engine::demo::CASES {
-                    if ui.button(format!("Open demo {case}")).clicked() {
-                        out.push(Command::LoadDemo(case.to_owned()));
-                    }
-                }
-            });
-        });
-    });
-}
-
-/// Each figure's name over its head: what A, A', B and B' are, on the screen.
-fn figure_labels_ui(
-    ui: &Ui,
-    rect: egui::Rect,
-    camera: &crate::render::OrbitCamera,
-    size: Vec2,
-    labels: &[(Figure, glam::Vec3)],
-    solved: bool,
-) {
-    for (figure, at) in labels {
-        let Some((screen, _)) = camera.project(*at, size) else {
-            continue;
-        };
-        let pos = rect.left_top() + egui::vec2(screen.x, screen.y);
-        if !rect.contains(pos) {
-            continue;
-        }
-        let text = match figure {
-            Figure::Source => "A: source example",
-            Figure::SourceNew => "A': source, new motion",
-            Figure::Result if solved => "B': result (B doing A')",
-            Figure::Result => "B (not solved yet)",
-            Figure::Target => "B: target example",
-        };
-        let color = match figure {
-            Figure::SourceNew => egui::Color32::from_rgb(120, 170, 240),
-            Figure::Result => egui::Color32::from_rgb(240, 150, 90),
-            _ => egui::Color32::from_gray(200),
-        };
-        let galley =
-            ui.painter()
-                .layout_no_wrap(text.to_owned(), egui::FontId::proportional(16.0), color);
-        let r = egui::Align2::CENTER_BOTTOM.anchor_size(pos, galley.size());
-        ui.painter().rect_filled(
-            r.expand2(egui::vec2(6.0, 2.0)),
-            4.0,
-            egui::Color32::from_black_alpha(150),
-        );
-        ui.painter().galley(r.min, galley, color);
-    }
 }
