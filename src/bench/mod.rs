@@ -65,6 +65,8 @@ pub struct DemoCase {
     /// synthesises spider-walk).
     pub request_secs: f64,
     pub solve_secs: f64,
+    /// The synthesis of B' from the solution (planted feet).
+    pub synthesize_secs: f64,
     /// Request, prepare, solve and synthesis (no export).
     pub total_secs: f64,
     pub facts: SolveFacts,
@@ -186,6 +188,7 @@ fn human_to_dog(dir: &Path, repeats: usize) -> Result<RealCase> {
 
 fn demo_case(case: &'static str, repeats: usize) -> Result<DemoCase> {
     let (mut request_secs, mut solve_secs, mut total_secs) = (Vec::new(), Vec::new(), Vec::new());
+    let mut synthesize_secs = Vec::new();
     let mut facts = SolveFacts::default();
     for _ in 0..repeats {
         let started = Instant::now();
@@ -193,6 +196,7 @@ fn demo_case(case: &'static str, repeats: usize) -> Result<DemoCase> {
         request_secs.push(started.elapsed().as_secs_f64());
         let (stages, f) = time_transfer(&request, None)?;
         solve_secs.push(stages.solve);
+        synthesize_secs.push(stages.synthesize);
         total_secs.push(started.elapsed().as_secs_f64());
         facts = f;
     }
@@ -200,6 +204,7 @@ fn demo_case(case: &'static str, repeats: usize) -> Result<DemoCase> {
         case,
         request_secs: median(request_secs),
         solve_secs: median(solve_secs),
+        synthesize_secs: median(synthesize_secs),
         total_secs: median(total_secs),
         facts,
     })
@@ -279,11 +284,20 @@ fn print_tables(b: &Bench) {
     }
     let cli_dog_march = b.demo.iter().find(|d| d.case == "dog-march");
     if let (Some(u), Some(d)) = (&b.ui, cli_dog_march) {
+        let ratio = u.app_solver_secs / d.solve_secs.max(1e-9);
         println!(
-            "  dog-march solve in the app: {:.3} s (median of 5, streaming) against {:.3} s from the command line: {:.2}× (goal ≤ 1.2×)",
-            u.app_solve_secs,
+            "  dog-march solver in the app: {:.3} s (median of 5, streaming) against {:.3} s from the command line: {:.2}× (goal ≤ 1.2×: {})",
+            u.app_solver_secs,
             d.solve_secs,
-            u.app_solve_secs / d.solve_secs.max(1e-9)
+            ratio,
+            if ratio <= 1.2 { "met" } else { "not met" }
+        );
+        let cli_clip = d.solve_secs + d.synthesize_secs;
+        println!(
+            "  dog-march to the final clip in the app: {:.3} s (solver, preview thread's end, synthesis, reports) against {:.3} s (solve + synthesis) from the command line: {:.2}×",
+            u.app_final_clip_secs,
+            cli_clip,
+            u.app_final_clip_secs / cli_clip.max(1e-9)
         );
     }
     match (&b.human_to_dog, &b.skipped) {
@@ -399,8 +413,11 @@ pub struct UiFrames {
     pub solving_median_ms: f64,
     pub solving_max_ms: f64,
     /// The app's dog-march solve (worker thread, iterates streaming, the UI running):
-    /// median over the solves, seconds.
-    pub app_solve_secs: f64,
+    /// median over the solves of the solver's own time (`SolveOutcome::solver_secs`,
+    /// the span `solve_secs` covers on the command line), seconds.
+    pub app_solver_secs: f64,
+    /// The same solves' time to the final clip (`SolveOutcome::final_clip_secs`).
+    pub app_final_clip_secs: f64,
 }
 
 fn ui_frames() -> Result<UiFrames> {
@@ -420,7 +437,7 @@ fn ui_frames() -> Result<UiFrames> {
     let mut time = 0.0;
     let mut after_solve = 0;
     let mut solves = 1;
-    let mut app_solves: Vec<f64> = Vec::new();
+    let mut app_solves: Vec<(f64, f64)> = Vec::new();
     let started = Instant::now();
     // The first frames (fonts, layout caches) and the load are not what we measure.
     let mut warm = 0;
@@ -440,10 +457,14 @@ fn ui_frames() -> Result<UiFrames> {
         };
         let _ = ctx.run_ui(input, |ui| app.frame_ui(ui));
         time += frame.as_secs_f64();
-        let last_solve = app.state().solve().last_solve().map(|r| r.solve_secs);
-        if let (Some(solve_secs), false) = (last_solve, app.is_busy()) {
+        let last_solve = app
+            .state()
+            .solve()
+            .last_solve()
+            .map(|r| (r.solver_secs, r.final_clip_secs));
+        if let (Some(secs), false) = (last_solve, app.is_busy()) {
             if app_solves.len() < solves {
-                app_solves.push(solve_secs);
+                app_solves.push(secs);
             }
             if solves < 5 {
                 solves += 1;
@@ -472,6 +493,7 @@ fn ui_frames() -> Result<UiFrames> {
         max_ms: max * 1e3,
         solving_median_ms: s_median * 1e3,
         solving_max_ms: s_max * 1e3,
-        app_solve_secs: self::median(app_solves),
+        app_solver_secs: self::median(app_solves.iter().map(|s| s.0).collect()),
+        app_final_clip_secs: self::median(app_solves.iter().map(|s| s.1).collect()),
     })
 }

@@ -47,7 +47,12 @@ pub struct SolveOutcome {
     pub result: SolveResult,
     /// Started from the previous solution (its shape fitted the new problem).
     pub warm_started: bool,
-    pub solve_secs: f64,
+    /// The solver's own time: the span of `transfer::solve` alone, as `bench` times it
+    /// on the command line.
+    pub solver_secs: f64,
+    /// From the solve's start to the final clip: the solver, the preview thread's end,
+    /// the synthesis with planted feet and the reports.
+    pub final_clip_secs: f64,
     /// How B' steps and travels against the analogy.
     pub locomotion: motion_engine::report::LocomotionReport,
     /// Per pose constraint, the largest joint-angle error of B' at its frame (rad).
@@ -94,8 +99,10 @@ pub struct SolveWorker {
 /// objective history still gets every iterate.
 const CLIP_INTERVAL: Duration = Duration::from_millis(100);
 
-/// After each preview synthesis the preview thread rests this many times as long.
-const PREVIEW_IDLE_SHARE: u32 = 3;
+/// After each preview synthesis the preview thread rests this many times as long: at
+/// most an eighth of one core. On two cores the solver's own two threads feel every
+/// cycle taken from them (its per-frame sums are split in halves and joined).
+const PREVIEW_IDLE_SHARE: u32 = 7;
 
 /// The newest iterate waiting for the preview thread, and whether the solve is over.
 #[derive(Default)]
@@ -130,41 +137,49 @@ impl PreviewQueue {
         }
     }
 
-    /// The newest pending iterate, or `None` once the solve is over and nothing waits.
+    /// The newest pending iterate, or `None` once the solve is over (the final clip
+    /// supersedes any preview).
     fn take(&self) -> Option<Pending> {
         let mut s = self.state.lock().ok()?;
         loop {
-            if let Some(p) = s.0.take() {
-                return Some(p);
-            }
             if s.1 {
                 return None;
             }
+            if let Some(p) = s.0.take() {
+                return Some(p);
+            }
             s = self.ready.wait(s).ok()?;
         }
+    }
+
+    fn is_done(&self) -> bool {
+        self.state.lock().map_or(true, |s| s.1)
     }
 }
 
 /// Synthesises streamed iterates for the viewport on a thread of its own, so that the
 /// solver never waits for it (a synthesis with planted feet costs more than an
 /// iteration). Previews show v + F n on B''s path; the feet are planted in the final
-/// clip.
+/// clip. Nobody joins it: once the solve is over it publishes nothing more (checked
+/// under the mailbox's lock, which `close_previews` takes after ending the queue) and
+/// ends after the synthesis in hand.
 fn spawn_preview(
     prepared: Arc<Prepared>,
     queue: Arc<PreviewQueue>,
     latest: Arc<Mutex<Option<Progress>>>,
     wake: Wake,
-) -> JoinHandle<()> {
+) {
     std::thread::Builder::new()
         .name("preview".into())
         .spawn(move || {
             while let Some(p) = queue.take() {
                 let started = Instant::now();
                 let clip = Arc::new(pipeline::synthesize_with(&prepared, &p.solution, false));
-                // At most a quarter of one core: on two cores the solver's own two
-                // threads feel every cycle taken from them.
                 queue.rest(started.elapsed() * PREVIEW_IDLE_SHARE);
                 if let Ok(mut slot) = latest.lock() {
+                    if queue.is_done() {
+                        break;
+                    }
                     *slot = Some(Progress {
                         iteration: p.iteration,
                         terms: p.terms,
@@ -176,7 +191,16 @@ fn spawn_preview(
                 wake();
             }
         })
-        .expect("the OS can start a thread")
+        .expect("the OS can start a thread");
+}
+
+/// Ends the previews: none is published after this returns, and an unseen one is
+/// dropped (the final clip follows).
+fn close_previews(queue: &PreviewQueue, latest: &Mutex<Option<Progress>>) {
+    queue.post(None, true);
+    if let Ok(mut slot) = latest.lock() {
+        *slot = None;
+    }
 }
 
 impl SolveWorker {
@@ -291,9 +315,10 @@ fn run(
     let warm_started = warm.is_some();
     let started = Instant::now();
     let mut history = Vec::new();
-    let mut last_clip = None::<Instant>;
+    // The first preview after one interval too: a short solve is done before it.
+    let mut last_clip = started;
     let queue = Arc::new(PreviewQueue::default());
-    let preview = spawn_preview(
+    spawn_preview(
         prepared.clone(),
         queue.clone(),
         latest.clone(),
@@ -304,8 +329,11 @@ fn run(
         if cancel.load(Ordering::Relaxed) {
             return ControlFlow::Break(());
         }
-        if last_clip.is_none_or(|t| t.elapsed() >= CLIP_INTERVAL) {
-            last_clip = Some(Instant::now());
+        // While the previous preview is unseen (the UI is behind or hidden), none is
+        // made: a synthesis nobody sees only slows the solver.
+        let unseen = latest.try_lock().map_or(true, |l| l.is_some());
+        if last_clip.elapsed() >= CLIP_INTERVAL && !unseen {
+            last_clip = Instant::now();
             queue.post(
                 Some(Pending {
                     iteration: it.iteration,
@@ -320,12 +348,13 @@ fn run(
     };
     // As the command line does: the cold start's initial guess is computed by the
     // solve, on the DOFs it solves for.
+    let solver_started = Instant::now();
     let result = match warm {
         Some(start) => transfer::solve_from(problem, start, on_iterate),
         None => transfer::solve(problem, on_iterate),
     };
-    queue.post(None, true);
-    let _ = preview.join();
+    let solver_secs = solver_started.elapsed().as_secs_f64();
+    close_previews(&queue, latest);
     if !result.terms.total.is_finite() {
         return Err(
             "the solve diverged (the objective is not finite): lower the weights \
@@ -341,7 +370,8 @@ fn run(
         locomotion,
         pose_residuals_rad,
         warm_started,
-        solve_secs: started.elapsed().as_secs_f64(),
+        solver_secs,
+        final_clip_secs: started.elapsed().as_secs_f64(),
         result,
     };
     let _ = tx.send(SolveEvent::Finished {

@@ -232,7 +232,7 @@ impl App {
                         let text = format!(
                             "Solved in {} iterations ({:.2} s): E {:.4} -> {:.4} ({:?})",
                             s.result.iterations,
-                            s.solve_secs,
+                            s.solver_secs,
                             s.initial_objective(),
                             s.final_objective(),
                             s.stop_reason()

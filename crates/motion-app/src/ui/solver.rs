@@ -161,9 +161,10 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     }
     if let Some(r) = solve.last_solve() {
         ui.small(format!(
-            "Last solve: {} iterations in {:.2} s{}, E {:.4} -> {:.4}, {:?}",
+            "Last solve: {} iterations in {:.2} s (B' ready at {:.2} s){}, E {:.4} -> {:.4}, {:?}",
             r.result.iterations,
-            r.solve_secs,
+            r.solver_secs,
+            r.final_clip_secs,
             if r.warm_started { " (warm start)" } else { "" },
             r.initial_objective(),
             r.final_objective(),
