@@ -50,6 +50,17 @@ pub struct FrameTimes {
     pub secs: Vec<f64>,
     /// Frames drawn while the solver was streaming.
     pub while_solving: Vec<f64>,
+    /// In a window: each whole frame, the UI and its painting (eframe's `cpu_usage`:
+    /// tessellation, the viewport's render and the submission, not the vsync wait),
+    /// and those while the solver streamed.
+    pub whole_secs: Vec<f64>,
+    pub whole_while_solving: Vec<f64>,
+    /// In a window: the time from one frame's start to the next's (the window's own
+    /// pace: presentation, and the GPU's work when the GPU is the CPU, included), and
+    /// those while the solver streamed.
+    pub intervals: Vec<f64>,
+    pub intervals_while_solving: Vec<f64>,
+    last_frame_start: Option<Instant>,
 }
 
 impl FrameTimes {
@@ -70,6 +81,8 @@ pub struct App {
     ui: UiState,
     frame_times: FrameTimes,
     frame_stats: bool,
+    /// `--frame-stats` printed them (on the termination signal or at exit): once.
+    frame_stats_printed: bool,
 }
 
 impl App {
@@ -90,6 +103,7 @@ impl App {
             ui: UiState::default(),
             frame_times: FrameTimes::default(),
             frame_stats: options.frame_stats,
+            frame_stats_printed: false,
         };
         let lost = options
             .autosave
@@ -328,14 +342,25 @@ impl App {
     pub fn shutdown(&mut self) {
         self.state.solve_mut().cancel();
         self.state.project_mut().stop_autosave();
-        if self.frame_stats {
+        if self.frame_stats && !std::mem::replace(&mut self.frame_stats_printed, true) {
+            let t = &self.frame_times;
             for (label, v) in [
-                ("all frames", &self.frame_times.secs),
-                ("while solving", &self.frame_times.while_solving),
+                ("UI frame (all frames", &t.secs),
+                ("UI frame (while solving", &t.while_solving),
+                ("whole frame with painting (all frames", &t.whole_secs),
+                (
+                    "whole frame with painting (while solving",
+                    &t.whole_while_solving,
+                ),
+                ("frame interval, start to start (all frames", &t.intervals),
+                (
+                    "frame interval, start to start (while solving",
+                    &t.intervals_while_solving,
+                ),
             ] {
                 if let Some((median, p99, max)) = FrameTimes::summary(v) {
                     println!(
-                        "UI frame ({label}, {} frames): median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                        "{label}, {} frames): median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
                         v.len(),
                         median * 1e3,
                         p99 * 1e3,
@@ -348,7 +373,26 @@ impl App {
 }
 
 impl eframe::App for App {
-    fn ui(&mut self, ui: &mut eframe::egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut eframe::egui::Ui, frame: &mut eframe::Frame) {
+        // The previous frame's: counted with this frame's solving state, one frame late.
+        if self.frame_stats {
+            let solving = self.is_solving();
+            let t = &mut self.frame_times;
+            let now = Instant::now();
+            let previous = t.last_frame_start.replace(now);
+            if let Some(secs) = frame.info().cpu_usage {
+                t.whole_secs.push(f64::from(secs));
+                if solving {
+                    t.whole_while_solving.push(f64::from(secs));
+                }
+            }
+            if let Some(p) = previous {
+                t.intervals.push((now - p).as_secs_f64());
+                if solving {
+                    t.intervals_while_solving.push((now - p).as_secs_f64());
+                }
+            }
+        }
         if TERMINATE.load(std::sync::atomic::Ordering::SeqCst) {
             if !CLOSING.swap(true, std::sync::atomic::Ordering::SeqCst) {
                 eprintln!("app: closing on a termination signal");
