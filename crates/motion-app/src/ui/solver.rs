@@ -299,7 +299,9 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
             )
         } else {
             (
-                format!("⚠ {off} measure(s) off"),
+                // Not "⚠": egui's bundled fonts have no glyph for it, and a missing
+                // glyph panics (epaint's `MissingGlyphPolicy` default).
+                format!("{off} measure(s) off target"),
                 ui.visuals().warn_fg_color,
             )
         };
@@ -320,7 +322,7 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
             ui.end_row();
             for m in &q {
                 let name = if m.off {
-                    ui.colored_label(ui.visuals().warn_fg_color, format!("⚠ {}", m.name))
+                    ui.colored_label(ui.visuals().warn_fg_color, format!("{} (off)", m.name))
                 } else {
                     ui.label(m.name)
                 };
