@@ -161,9 +161,10 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     }
     if let Some(r) = solve.last_solve() {
         ui.small(format!(
-            "Last solve: {} iterations in {:.2} s{}, E {:.4} -> {:.4}, {:?}",
+            "Last solve: {} iterations in {:.2} s (B' ready at {:.2} s){}, E {:.4} -> {:.4}, {:?}",
             r.result.iterations,
-            r.solve_secs,
+            r.solver_secs,
+            r.final_clip_secs,
             if r.warm_started { " (warm start)" } else { "" },
             r.initial_objective(),
             r.final_objective(),
@@ -298,7 +299,9 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
             )
         } else {
             (
-                format!("(!) {off} measure(s) off"),
+                // Not "⚠": egui's bundled fonts have no glyph for it, and a missing
+                // glyph panics (epaint's `MissingGlyphPolicy` default).
+                format!("{off} measure(s) off target"),
                 ui.visuals().warn_fg_color,
             )
         };
@@ -319,7 +322,7 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
             ui.end_row();
             for m in &q {
                 let name = if m.off {
-                    ui.colored_label(ui.visuals().warn_fg_color, format!("(!) {}", m.name))
+                    ui.colored_label(ui.visuals().warn_fg_color, format!("{} (off)", m.name))
                 } else {
                     ui.label(m.name)
                 };
