@@ -446,21 +446,23 @@ const MAX_DAMPING: f64 = 1e16;
 
 /// The exact Newton model is tried for the next iteration once a step gained at least
 /// this share of its prediction at damping below `NEWTON_MAX_DAMPING`; the first
-/// failure falls back to Gauss–Newton. Measured (`bench --scaling`, LM iterations on the README case, the Xia
-/// CMU-style walk, Xia with 108 finger DOFs, and the README case with the reference
-/// settings; damping below 1e-2 then): a gain of 0.5 took 26, 31, 45 and 38; 0.1 took
-/// 25, 18, 38 and 36, to the same minima. Gauss–Newton gains sit at 0.2–0.3 for twenty iterations on the Xia walk:
-/// the retraction onto orthogonal F is curvature that model does not see. Keeping
-/// Newton with more damping where its Hessian is indefinite (up to 1e-2) took 17, 13,
-/// 58 and 63, and the finger rig to a minimum 0.17 % higher.
+/// failure falls back to Gauss–Newton. Measured (`bench --scaling`, LM iterations on
+/// the README case, the Xia CMU-style walk, Xia with 108 finger DOFs, and the README
+/// case with the reference settings; damping below 1e-2 then): a gain of 0.5 took 26,
+/// 31, 45 and 38; 0.1 took 25, 18, 38 and 36, to the same minima. Gauss–Newton gains
+/// sit at 0.2–0.3 for twenty iterations on the Xia walk: the retraction onto
+/// orthogonal F is curvature that model does not see. Keeping Newton with more damping
+/// where its Hessian is indefinite (up to 1e-2) took 17, 13, 58 and 63, and the finger
+/// rig to a minimum 0.17 % higher.
 const NEWTON_MIN_GAIN: f64 = 0.1;
 
-/// ... and the damping is below this. Measured (LM iterations; the README case, Xia,
-/// Xia + 108 finger DOFs, A' ×4, the reference settings | the six demo cases), with
-/// the gain ratio's fix in `predicted_decrease`: below 1e-2, 23/18/38/23/36 |
-/// 14/18/65/96/23/24; below 1, 14/18/38/29/36 | 14/18/65/85/22/24, to the same minima
-/// or lower ones (dog-sneaky 164.669878 against 164.669888). Gauss–Newton sat at
-/// damping 0.02 with gains of 0.2–0.4 for twelve iterations on the README case.
+/// The damping below which the exact Newton model may be tried. Measured (LM
+/// iterations; the README case, Xia, Xia + 108 finger DOFs, A' ×4, the reference
+/// settings | the six demo cases), with the gain ratio's fix in `predicted_decrease`:
+/// below 1e-2, 23/18/38/23/36 | 14/18/65/96/23/24; below 1, 14/18/38/29/36 |
+/// 14/18/65/85/22/24, to the same minima or lower ones (dog-sneaky 164.669878 against
+/// 164.669888). Gauss–Newton sat at damping 0.02 with gains of 0.2–0.4 for twelve
+/// iterations on the README case.
 const NEWTON_MAX_DAMPING: f64 = 1.0;
 
 /// E's decrease predicted by the quadratic model for step δ (E = Σr², g and H are
