@@ -352,6 +352,8 @@ pub struct BenchOptions {
 pub struct ScalingLimits {
     pub max_dofs: usize,
     pub max_frames: usize,
+    /// The linear algebra every case's steps use.
+    pub linear_solver: motion_engine::transfer::LinearSolver,
 }
 
 /// Runs `bench` and prints its tables (or JSON); returns the exit code.
@@ -361,12 +363,7 @@ pub fn run(options: &BenchOptions) -> Result<i32> {
         bail!("bench needs at least one repeat");
     }
     if let Some(limits) = options.scaling {
-        let table = scaling::run(
-            &evaluate::data_dir(options.data.clone())?,
-            repeats,
-            limits.max_dofs,
-            limits.max_frames,
-        )?;
+        let table = scaling::run(&evaluate::data_dir(options.data.clone())?, repeats, limits)?;
         if options.json {
             println!("{}", serde_json::to_string_pretty(&table)?);
         } else {

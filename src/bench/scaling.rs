@@ -233,9 +233,15 @@ fn exponent(points: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
-/// Runs the table: the DOF axis (DOF counts up to `max_dofs`) and the frame axis (up to
-/// `max_frames`), each case `repeats` times.
-pub fn run(dir: &Path, repeats: usize, max_dofs: usize, max_frames: usize) -> Result<Scaling> {
+/// Runs the table: the DOF axis (DOF counts up to `limits.max_dofs`) and the frame axis
+/// (up to `limits.max_frames`), each case `repeats` times with `limits.linear_solver`.
+pub fn run(dir: &Path, repeats: usize, limits: super::ScalingLimits) -> Result<Scaling> {
+    let (max_dofs, max_frames) = (limits.max_dofs, limits.max_frames);
+    let request = |source, source_new, target| {
+        let mut r = request(source, source_new, target);
+        r.settings.transfer.linear_solver = limits.linear_solver;
+        r
+    };
     let normal = evaluate::bandai(dir, "normal")?;
     let old = evaluate::bandai(dir, "old")?;
     let dog = evaluate::dog_walk(dir)?;
@@ -286,6 +292,7 @@ pub fn run(dir: &Path, repeats: usize, max_dofs: usize, max_frames: usize) -> Re
     }
     let mut paper = request(normal.clone(), old.clone(), dog.clone());
     paper.settings = PipelineSettings::reference();
+    paper.settings.transfer.linear_solver = limits.linear_solver;
     rows.push(run_case(
         "paper",
         "README case, reference settings".into(),

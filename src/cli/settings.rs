@@ -76,8 +76,11 @@ pub enum SolverArg {
     Auto,
     /// Matrix-free preconditioned conjugate gradients: memory linear in frames.
     Iterative,
-    /// Form and factor the normal matrix: exact steps, cubic in the unknowns.
+    /// Form and factor the normal matrix on the skeleton's block structure: exact steps.
     Direct,
+    /// The direct solver with a dense factor: cubic in the unknowns (as before the
+    /// block-sparse factor).
+    DirectDense,
 }
 
 impl From<SolverArg> for LinearSolver {
@@ -86,6 +89,7 @@ impl From<SolverArg> for LinearSolver {
             SolverArg::Auto => LinearSolver::Auto,
             SolverArg::Iterative => LinearSolver::Iterative,
             SolverArg::Direct => LinearSolver::Direct,
+            SolverArg::DirectDense => LinearSolver::DirectDense,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The developer tools' arguments: `evaluate` (quality on ../shared/data) and `bench`
 //! (speed). Their work lives in `crate::evaluate` and `crate::bench`.
 
-use super::settings::ModeArg;
+use super::settings::{ModeArg, SolverArg};
 use anyhow::Result;
 use clap::Args;
 use motion_engine::pipeline::PipelineSettings;
@@ -69,6 +69,9 @@ pub struct BenchArgs {
     /// With --scaling: the largest frame count (default 30000).
     #[arg(long, value_name = "N", requires = "scaling", value_parser = clap::value_parser!(u32).range(1..))]
     max_frames: Option<u32>,
+    /// With --scaling: the linear algebra of every case's steps (default auto).
+    #[arg(long, value_enum, value_name = "SOLVER", requires = "scaling")]
+    linear_solver: Option<SolverArg>,
 }
 
 /// `bench`: clap has checked the flags above.
@@ -81,6 +84,7 @@ pub fn bench(a: &BenchArgs) -> Result<i32> {
         scaling: a.scaling.then(|| crate::bench::ScalingLimits {
             max_dofs: a.max_dofs.map_or(500, whole),
             max_frames: a.max_frames.map_or(30_000, whole),
+            linear_solver: a.linear_solver.map(Into::into).unwrap_or_default(),
         }),
     })
 }

@@ -6,6 +6,7 @@ pub mod objective;
 pub mod operator;
 pub mod problem;
 pub mod solver;
+mod sparse;
 
 pub use objective::ObjectiveTerms;
 pub use problem::{

@@ -8,6 +8,7 @@
 
 use super::kinematics::FrameKinematics;
 use super::problem::{Coordinations, TransferProblem};
+use super::sparse::{BlockSymmetric, Structure};
 use glam::DVec3;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -85,26 +86,36 @@ fn frame_data(
 
 /// Frame data for all frames, computed on up to two threads.
 fn all_frames(problem: &TransferProblem, x: &Coordinations, with_jacobian: bool) -> Vec<FrameData> {
-    let k = problem.frames();
+    frames_in(problem, x, 0..problem.frames(), with_jacobian)
+}
+
+/// Frame data for the frames of `range`, computed on up to two threads.
+fn frames_in(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    range: std::ops::Range<usize>,
+    with_jacobian: bool,
+) -> Vec<FrameData> {
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .clamp(1, 2);
-    if workers == 1 || k < 64 {
+    if workers == 1 || range.len() < 64 {
         let mut fk = FrameKinematics::default();
-        return (0..k)
+        return range
             .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
             .collect();
     }
-    let mid = k / 2;
+    let mid = range.start + range.len() / 2;
     std::thread::scope(|s| {
-        let second = s.spawn(|| {
+        let end = range.end;
+        let second = s.spawn(move || {
             let mut fk = FrameKinematics::default();
-            (mid..k)
+            (mid..end)
                 .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
                 .collect::<Vec<_>>()
         });
         let mut fk = FrameKinematics::default();
-        let mut out: Vec<FrameData> = (0..mid)
+        let mut out: Vec<FrameData> = (range.start..mid)
             .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
             .collect();
         out.extend(second.join().expect("frame worker panicked"));
@@ -278,14 +289,15 @@ impl HessianPattern {
     }
 }
 
-/// Per frame of `range`: H_t into `h_out` (one compact column of `pattern` a frame),
-/// and b_t = Σ_i w_i J_iᵀ r_i followed by the stacked marker Jacobians into `lin_out`
-/// (d + `jacobian_rows` numbers a frame). Their sums over frames weighted by ñ(t)
-/// are products taken afterwards.
+/// Per frame t of `range` (`frames` holds frames `first..`): b_t = Σ_i w_i J_iᵀ r_i
+/// followed by the stacked marker Jacobians into `lin_out` (d + `jacobian_rows`
+/// numbers a frame), and, on every `stride`-th frame, H_t into `h_out` (one compact
+/// column of `pattern` a sampled frame). Their sums over frames weighted by ñ(t) are
+/// products taken afterwards.
 fn accumulate_frames(
     problem: &TransferProblem,
-    frames: &[FrameData],
-    range: std::ops::Range<usize>,
+    (frames, first): (&[FrameData], usize),
+    (range, stride): (std::ops::Range<usize>, usize),
     (mu, pattern): (&[DVec3], &HessianPattern),
     newton: bool,
     (h_out, lin_out): (&mut [f64], &mut [f64]),
@@ -294,22 +306,37 @@ fn accumulate_frames(
     let d = problem.dofs();
     let lin = d + pattern.jacobian_rows();
     let start = range.start;
+    let first_sample = start.div_ceil(stride);
     for t in range {
-        let f = &frames[t];
-        let h_t = &mut h_out[(t - start) * nnz..(t - start + 1) * nnz];
+        let f = &frames[t - first];
+        let mut h_t = (t % stride == 0).then(|| {
+            let s = t / stride - first_sample;
+            &mut h_out[s * nnz..(s + 1) * nnz]
+        });
         let (b_t, jac_t) = lin_out[(t - start) * lin..(t - start + 1) * lin].split_at_mut(d);
         for (i, m) in problem.tracked.iter().enumerate() {
             let r = f.positions[i] - mu[i] - target(problem, i, t);
             let cols = f.jacobian(i);
-            // The mean-shift term's residual enters every frame's second derivative.
-            let r_second = match m.mean_target {
-                Some(target) if newton => {
-                    r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift
+            match h_t.as_deref_mut() {
+                Some(h_t) => {
+                    // The mean-shift term's residual enters every frame's second
+                    // derivative.
+                    let r_second = match m.mean_target {
+                        Some(target) if newton => {
+                            r + (mu[i] - DVec3::from(target)) * problem.settings.w_mean_shift
+                        }
+                        _ => r,
+                    };
+                    let slots = &pattern.marker_slots[i];
+                    let rs = (r, r_second);
+                    accumulate_frame_hessian(h_t, b_t, slots, cols, rs, m.weight, newton);
                 }
-                _ => r,
-            };
-            let slots = &pattern.marker_slots[i];
-            accumulate_frame_hessian(h_t, b_t, slots, cols, (r, r_second), m.weight, newton);
+                None => {
+                    for &(da, ja, _) in cols {
+                        b_t[da] += m.weight * ja.dot(r);
+                    }
+                }
+            }
             let jac = &mut jac_t[pattern.marker_offsets[i]..pattern.marker_offsets[i + 1]];
             for (e, &(_, j, _)) in jac.chunks_exact_mut(3).zip(cols) {
                 e.copy_from_slice(&[j.x, j.y, j.z]);
@@ -360,60 +387,205 @@ pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalE
 /// The Gauss–Newton model (`newton` false) or the exact Newton model (`newton` true,
 /// H = JᵀJ + Σ r ∇²r, possibly indefinite).
 pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> NormalEquations {
+    let d = problem.dofs() * (problem.components() + 1);
+    let (terms, hessian, gradient) = assemble(problem, x, newton, |_| DMatrix::zeros(d, d));
+    NormalEquations {
+        terms,
+        hessian,
+        gradient,
+    }
+}
+
+/// Where a normal matrix is summed: `add_pair(i, j, v)` adds v to H[i, j] and H[j, i]
+/// (once when i = j).
+pub(super) trait SymmetricSink {
+    /// H[i, j] += v and H[j, i] += v, once on the diagonal.
+    fn add_pair(&mut self, i: usize, j: usize, v: f64);
+}
+
+impl SymmetricSink for DMatrix<f64> {
+    fn add_pair(&mut self, i: usize, j: usize, v: f64) {
+        self[(i, j)] += v;
+        if i != j {
+            self[(j, i)] += v;
+        }
+    }
+}
+
+impl SymmetricSink for BlockSymmetric {
+    fn add_pair(&mut self, i: usize, j: usize, v: f64) {
+        BlockSymmetric::add_pair(self, i, j, v);
+    }
+}
+
+/// The normal matrix in the storage the direct solver factors it in.
+pub(super) enum Hessian {
+    /// d(L+1) × d(L+1).
+    Dense(DMatrix<f64>),
+    /// On the skeleton's blocks (`sparse`).
+    Blocks(BlockSymmetric),
+}
+
+impl SymmetricSink for Hessian {
+    fn add_pair(&mut self, i: usize, j: usize, v: f64) {
+        match self {
+            Hessian::Dense(m) => m.add_pair(i, j, v),
+            Hessian::Blocks(m) => m.add_pair(i, j, v),
+        }
+    }
+}
+
+/// `model` with H dense, or on the skeleton's blocks when `sparse` and their factor
+/// takes under `max_flop_ratio` of the dense factor's flops.
+pub(super) fn model_in(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    newton: bool,
+    sparse: bool,
+    max_flop_ratio: f64,
+) -> (ObjectiveTerms, Hessian, DVector<f64>) {
+    let l1 = problem.components() + 1;
+    let (d, n) = (problem.dofs(), problem.dofs() * l1);
+    assemble(problem, x, newton, |pattern| {
+        let structure = sparse
+            .then(|| Structure::new(d, l1, &pattern.pairs))
+            .filter(|s| s.flop_ratio() < max_flop_ratio);
+        match structure {
+            Some(s) => Hessian::Blocks(BlockSymmetric::zeros(s)),
+            None => Hessian::Dense(DMatrix::zeros(n, n)),
+        }
+    })
+}
+
+/// Frames whose Jacobians a model holds at once: a longer clip is assembled chunk by
+/// chunk, so that memory does not grow with it (30 000 frames of the README case
+/// would hold 0.9 GB of Jacobian columns), and its H on a subsample (`assemble`).
+const CHUNK_FRAMES: usize = 1200;
+
+/// Whether the normal matrix at `x` factors on the skeleton's blocks in under
+/// `max_flop_ratio` of the dense factor's flops (the pattern is the skeleton's, the
+/// same at every x).
+pub(super) fn blocks_pay(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    max_flop_ratio: f64,
+) -> bool {
+    if problem.frames() == 0 {
+        return false;
+    }
+    let f = frame_data(problem, x, 0, true, &mut FrameKinematics::default());
+    let pattern = HessianPattern::of(problem, &f);
+    Structure::new(problem.dofs(), problem.components() + 1, &pattern.pairs).flop_ratio()
+        < max_flop_ratio
+}
+
+/// E, H (summed into the storage `storage` makes for the problem's pattern) and g.
+///
+/// E and g use every frame. H uses every frame up to `CHUNK_FRAMES`; on a longer clip
+/// it is estimated on a uniform subsample of at most `TransferSettings::hessian_frames`
+/// frames, weighted to stand for all, as the iterative solver's is.
+fn assemble<H: SymmetricSink>(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    newton: bool,
+    storage: impl FnOnce(&HessianPattern) -> H,
+) -> (ObjectiveTerms, H, DVector<f64>) {
     let l1 = problem.components() + 1;
     let k = problem.frames();
-    let frames = all_frames(problem, x, true);
-    let terms = terms_from(problem, x, &frames);
-    let mu = means(problem, &frames);
-    // Per-frame H_t (as compact columns of an nnz × K matrix), split over two threads.
-    let pattern = match frames.first() {
+    let d = problem.dofs();
+    let chunked = k > CHUNK_FRAMES;
+    // One chunk: the frames' Jacobians come with their positions. Chunks: E and the
+    // means need every frame's positions first.
+    let (terms, mu, mut whole) = if chunked {
+        let (terms, mu) = terms_and_means(problem, x);
+        (terms, mu, None)
+    } else {
+        let frames = all_frames(problem, x, true);
+        let (terms, mu) = (terms_from(problem, x, &frames), means(problem, &frames));
+        (terms, mu, Some(frames))
+    };
+    let pattern = match whole.as_ref().and_then(|f| f.first()) {
         Some(f) => HessianPattern::of(problem, f),
+        None if k > 0 => {
+            let f = frame_data(problem, x, 0, true, &mut FrameKinematics::default());
+            HessianPattern::of(problem, &f)
+        }
         None => HessianPattern::new(
             Vec::new(),
             vec![Vec::new(); problem.tracked.len()],
             vec![Vec::new(); problem.tracked.len()],
         ),
     };
+    let cap = problem.settings.hessian_frames;
+    let stride = if chunked && cap > 0 {
+        k.div_ceil(cap)
+    } else {
+        1
+    };
+    let samples = k.div_ceil(stride);
     let nnz = pattern.pairs.len();
-    let d = problem.dofs();
     let lin = d + pattern.jacobian_rows();
-    let mut h_frames = DMatrix::<f64>::zeros(nnz, k);
-    let mut lin_frames = DMatrix::<f64>::zeros(lin, k);
-    let mid = if k >= 64 { k / 2 } else { k };
-    let (h_first, h_second) = h_frames.as_mut_slice().split_at_mut(mid * nnz);
-    let (lin_first, lin_second) = lin_frames.as_mut_slice().split_at_mut(mid * lin);
-    let shared = (mu.as_slice(), &pattern);
-    std::thread::scope(|s| {
-        let later = s.spawn(|| {
-            accumulate_frames(
-                problem,
-                &frames,
-                mid..k,
-                shared,
-                newton,
-                (h_second, lin_second),
-            )
-        });
-        accumulate_frames(
-            problem,
-            &frames,
-            0..mid,
-            shared,
-            newton,
-            (h_first, lin_first),
-        );
-        later.join().expect("accumulation worker panicked");
-    });
+    let pairs = block_pairs(l1);
+    let h_scale = k as f64 / samples.max(1) as f64;
     let coeff = kronecker_coefficients(problem, l1);
-    // Σ_t ñ(t)ᵀ ⊗ [b_t; J(t)]: the columns (0, a) of the coefficients are ñ_a(t).
-    let lin_sums = &lin_frames * coeff.columns(0, l1);
+    let h_coeff = if stride == 1 {
+        coeff.clone()
+    } else {
+        DMatrix::from_fn(samples, pairs.len(), |s, c| {
+            coeff[(s * stride, c)] * h_scale
+        })
+    };
+    let mut lin_sums = DMatrix::<f64>::zeros(lin, l1);
+    let mut h_blocks = DMatrix::<f64>::zeros(nnz, pairs.len());
+    let shared = (mu.as_slice(), &pattern);
+    for c0 in (0..k).step_by(CHUNK_FRAMES) {
+        let c1 = (c0 + CHUNK_FRAMES).min(k);
+        let frames = match whole.take() {
+            Some(f) => f,
+            None => frames_in(problem, x, c0..c1, true),
+        };
+        let (s0, s1) = (c0.div_ceil(stride), c1.div_ceil(stride));
+        // Per-frame H_t (as compact columns of an nnz × samples matrix) and b_t, J_t,
+        // split over two threads.
+        let mut h_frames = DMatrix::<f64>::zeros(nnz, s1 - s0);
+        let mut lin_frames = DMatrix::<f64>::zeros(lin, c1 - c0);
+        let mid = if c1 - c0 >= 64 {
+            c0 + (c1 - c0) / 2
+        } else {
+            c1
+        };
+        let sm = mid.div_ceil(stride);
+        let (h_first, h_second) = h_frames.as_mut_slice().split_at_mut((sm - s0) * nnz);
+        let (lin_first, lin_second) = lin_frames.as_mut_slice().split_at_mut((mid - c0) * lin);
+        let chunk = (frames.as_slice(), c0);
+        std::thread::scope(|s| {
+            let later = s.spawn(|| {
+                let range = (mid..c1, stride);
+                accumulate_frames(
+                    problem,
+                    chunk,
+                    range,
+                    shared,
+                    newton,
+                    (h_second, lin_second),
+                )
+            });
+            let range = (c0..mid, stride);
+            accumulate_frames(problem, chunk, range, shared, newton, (h_first, lin_first));
+            later.join().expect("accumulation worker panicked");
+        });
+        // Σ_t ñ(t)ᵀ ⊗ [b_t; J(t)]: the columns (0, a) of the coefficients are ñ_a(t).
+        lin_sums.gemm(1.0, &lin_frames, &coeff.view((c0, 0), (c1 - c0, l1)), 1.0);
+        parallel_product_add(&mut h_blocks, &h_frames, &h_coeff.rows(s0, s1 - s0));
+    }
     let mut gradient = DVector::<f64>::zeros(d * l1);
     for a in 0..l1 {
         gradient
             .rows_mut(a * d, d)
             .copy_from(&lin_sums.view((0, a), (d, 1)));
     }
-    let mut hessian = kronecker_sum(problem, &h_frames, &coeff, &pattern, l1);
+    let mut hessian = storage(&pattern);
+    kronecker_sum(problem, &h_blocks, &pattern, l1, &mut hessian);
     mean_corrections(
         problem,
         (&lin_sums, &pattern),
@@ -422,11 +594,7 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
         &mut gradient,
     );
     add_regularizers(problem, x, &mut hessian, &mut gradient);
-    NormalEquations {
-        terms,
-        hessian,
-        gradient,
-    }
+    (terms, hessian, gradient)
 }
 
 /// The pairs (a ≤ b) of the blocks of [v, F], in the order of `kronecker_coefficients`.
@@ -450,50 +618,48 @@ fn kronecker_coefficients(problem: &TransferProblem, l1: usize) -> DMatrix<f64> 
     })
 }
 
-/// Σ_t (ñ ñᵀ) ⊗ H_t via one product of (nnz × K) by (K × blocks), upper blocks only.
+/// Σ_t (ñ ñᵀ) ⊗ H_t into `hessian`, from its blocks: column c of `blocks` is the
+/// compact Σ_t ñ_a ñ_b H_t of the c-th block pair (a, b).
 fn kronecker_sum(
     problem: &TransferProblem,
-    h_frames: &DMatrix<f64>,
-    coeff: &DMatrix<f64>,
+    blocks: &DMatrix<f64>,
     pattern: &HessianPattern,
     l1: usize,
-) -> DMatrix<f64> {
+    hessian: &mut impl SymmetricSink,
+) {
     let d = problem.dofs();
     let pairs = block_pairs(l1);
-    let blocks = parallel_product(h_frames, coeff);
-    let mut hessian = DMatrix::<f64>::zeros(d * l1, d * l1);
     for (c, &(a, b)) in pairs.iter().enumerate() {
         let col = blocks.column(c);
-        // Each block Σ_t ñ_a ñ_b H_t is symmetric, as H_t is.
+        // Each block Σ_t ñ_a ñ_b H_t is symmetric, as H_t is: entries (a·d + r, b·d + s)
+        // and (a·d + s, b·d + r), which are one pair when a = b or r = s.
         for (&v, &(r, s)) in col.iter().zip(&pattern.pairs) {
-            hessian[(a * d + r, b * d + s)] = v;
-            hessian[(a * d + s, b * d + r)] = v;
-            hessian[(b * d + s, a * d + r)] = v;
-            hessian[(b * d + r, a * d + s)] = v;
+            hessian.add_pair(a * d + r, b * d + s, v);
+            if a != b && r != s {
+                hessian.add_pair(a * d + s, b * d + r, v);
+            }
         }
     }
-    hessian
 }
 
-/// `a · b`, with the columns of b split over two threads when it pays.
-fn parallel_product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+/// out += a · b, with the columns of b split over two threads when it pays.
+fn parallel_product_add(
+    out: &mut DMatrix<f64>,
+    a: &DMatrix<f64>,
+    b: &nalgebra::DMatrixView<'_, f64>,
+) {
     let cols = b.ncols();
     if cols < 8 || std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
-        return a * b;
+        out.gemm(1.0, a, b, 1.0);
+        return;
     }
     let mid = cols / 2;
-    let (left, right) = (
-        b.columns(0, mid).into_owned(),
-        b.columns(mid, cols - mid).into_owned(),
-    );
-    let (pl, pr) = std::thread::scope(|s| {
-        let h = s.spawn(|| a * &right);
-        (a * &left, h.join().expect("product worker panicked"))
+    let (mut left, mut right) = out.columns_range_pair_mut(0..mid, mid..);
+    std::thread::scope(|s| {
+        let h = s.spawn(|| right.gemm(1.0, a, &b.columns(mid, cols - mid), 1.0));
+        left.gemm(1.0, a, &b.columns(0, mid), 1.0);
+        h.join().expect("product worker panicked");
     });
-    let mut out = DMatrix::zeros(a.nrows(), cols);
-    out.columns_mut(0, mid).copy_from(&pl);
-    out.columns_mut(mid, cols - mid).copy_from(&pr);
-    out
 }
 
 /// The centring correction −K Σ w ḡᵀḡ and the mean-shift term's w_ms K Σ w ḡᵀḡ, with
@@ -504,7 +670,7 @@ fn mean_corrections(
     problem: &TransferProblem,
     (lin_sums, pattern): (&DMatrix<f64>, &HessianPattern),
     mu: &[DVec3],
-    h: &mut DMatrix<f64>,
+    h: &mut impl SymmetricSink,
     g: &mut DVector<f64>,
 ) {
     let k = problem.frames() as f64;
@@ -532,14 +698,13 @@ fn mean_corrections(
         let weight = m.weight * k * if shifted.is_some() { w_ms - 1.0 } else { -1.0 };
         for (n, (&ga, ea)) in global.iter().zip(gbar.chunks_exact(3)).enumerate() {
             let diagonal = weight * (ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]);
-            h[(ga, ga)] += diagonal;
+            h.add_pair(ga, ga, diagonal);
             let later = global[n + 1..]
                 .iter()
                 .zip(gbar[3 * (n + 1)..].chunks_exact(3));
             for (&gb, eb) in later {
                 let v = weight * (ea[0] * eb[0] + ea[1] * eb[1] + ea[2] * eb[2]);
-                h[(ga, gb)] += v;
-                h[(gb, ga)] += v;
+                h.add_pair(ga, gb, v);
             }
         }
     }
@@ -548,20 +713,20 @@ fn mean_corrections(
 fn add_regularizers(
     problem: &TransferProblem,
     x: &Coordinations,
-    h: &mut DMatrix<f64>,
+    h: &mut impl SymmetricSink,
     g: &mut DVector<f64>,
 ) {
     let s = &problem.settings;
     let d = problem.dofs();
     let l1 = problem.components() + 1;
     for r in 0..d {
-        h[(r, r)] += s.w_mean;
+        h.add_pair(r, r, s.w_mean);
         g[r] += s.w_mean * (x.mean_pose[r] - problem.mean_pose_b[r]);
     }
     for c in 0..l1 - 1 {
         for r in 0..d {
             let i = d * (c + 1) + r;
-            h[(i, i)] += s.w_reg;
+            h.add_pair(i, i, s.w_reg);
             g[i] += s.w_reg * x.coordinations[(r, c)];
         }
     }
@@ -573,8 +738,8 @@ fn add_regularizers(
             let r = q[dof] - value;
             for (a, &na) in n.iter().enumerate() {
                 g[a * d + dof] += w * na * r;
-                for (b, &nb) in n.iter().enumerate() {
-                    h[(a * d + dof, b * d + dof)] += w * na * nb;
+                for (b, &nb) in n.iter().enumerate().skip(a) {
+                    h.add_pair(a * d + dof, b * d + dof, w * na * nb);
                 }
             }
         }

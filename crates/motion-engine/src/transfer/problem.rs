@@ -37,8 +37,10 @@ pub struct TransferSettings {
     pub linear_solver: LinearSolver,
     /// The iterative solver estimates the Hessian on a uniform subsample of the
     /// frames, weighted to stand for all: every `hessian_stride`-th frame (on clips of
-    /// 100 frames or more), and at most `hessian_frames` frames (0: no cap). E and its
-    /// gradient always use every frame, so the minimum is the same.
+    /// 100 frames or more), and at most `hessian_frames` frames (0: no cap). The direct
+    /// solver uses every frame up to 1 200 and at most `hessian_frames` beyond
+    /// (`objective::CHUNK_FRAMES`). E and its gradient always use every frame, so the
+    /// minimum is the same.
     #[serde(default = "default_hessian_frames")]
     pub hessian_frames: usize,
     #[serde(default = "default_hessian_stride")]
@@ -75,35 +77,42 @@ fn default_hessian_stride() -> usize {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LinearSolver {
-    /// Direct on small problems, iterative on large ones (`LinearSolver::choose`).
+    /// Direct where the normal matrix's blocks factor sparsely or the problem is
+    /// small, iterative otherwise (`LinearSolver::choose`).
     #[default]
     Auto,
-    /// Form the d(L+1)² normal matrix and factor it (Cholesky): exact steps, cubic in
-    /// the unknowns, memory d²K.
+    /// Form the d(L+1)² normal matrix and factor it (Cholesky): exact steps, memory
+    /// d²K. The factor works on the skeleton's block structure (`sparse`) where that
+    /// saves flops, else dense.
     Direct,
+    /// `Direct` with the dense factor always (cubic in the unknowns), as before the
+    /// block-sparse factor.
+    DirectDense,
     /// Matrix-free projected conjugate gradients preconditioned by the diagonal blocks
     /// (`operator`): memory bounded, linear in frames.
     Iterative,
 }
 
 impl LinearSolver {
-    /// Above these the direct solver's d²K memory and cubic factorisation stop paying.
+    /// `Auto` takes the direct solver with a dense factor up to this many unknowns.
     /// Measured (bench, idle machine): on the demo cases (165–456 unknowns, stiff pose
     /// constraints) the iterative solver took 2–12× longer (dog-sneaky 2.1 → 26 s: a
     /// pose constraint couples every column of F, which block-diagonal preconditioning
-    /// does not see); at 4 994 unknowns it took half the direct time, and on A' ×16 a
-    /// fifth of its time and memory.
+    /// does not see).
     pub const AUTO_UNKNOWNS: usize = 1500;
-    /// `Auto` takes the iterative solver on clips longer than this.
-    pub const AUTO_FRAMES: usize = 1200;
 
-    /// The solver a problem of this size gets.
-    pub fn choose(self, unknowns: usize, frames: usize) -> LinearSolver {
+    /// The solver a problem gets: `blocks_pay` says whether its normal matrix factors
+    /// on the skeleton's blocks in a fraction of the dense flops (`sparse`). `Auto`
+    /// takes the direct solver then, at any size and length: measured (`bench
+    /// --scaling`, idle), 3 080 unknowns in 10.8 s against 94 s iterative, A' ×16
+    /// (4 560 frames) in 7.8 s against 27.9 s. Otherwise the direct solver up to
+    /// `AUTO_UNKNOWNS` and the iterative one beyond, whose memory stays linear.
+    pub fn choose(self, unknowns: usize, blocks_pay: bool) -> LinearSolver {
         match self {
-            LinearSolver::Auto if unknowns > Self::AUTO_UNKNOWNS || frames > Self::AUTO_FRAMES => {
-                LinearSolver::Iterative
+            LinearSolver::Auto if blocks_pay || unknowns <= Self::AUTO_UNKNOWNS => {
+                LinearSolver::Direct
             }
-            LinearSolver::Auto => LinearSolver::Direct,
+            LinearSolver::Auto => LinearSolver::Iterative,
             chosen => chosen,
         }
     }

@@ -7,9 +7,11 @@
 
 use super::dense::BlockedCholesky;
 use super::held::HeldDofs;
-use super::objective::{evaluate, NormalEquations, ObjectiveTerms};
+use super::objective::{blocks_pay, model_in, Hessian, SymmetricSink};
+use super::objective::{evaluate, ObjectiveTerms};
 use super::operator::{self, OperatorModel, Preconditioner};
 use super::problem::{Coordinations, LinearSolver, TransferProblem};
+use super::sparse::SparseLdl;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::ops::ControlFlow;
@@ -233,46 +235,61 @@ fn constraint_curvature(
     out
 }
 
-/// The model of one iteration: the dense normal matrix or the operator.
+/// The model of one iteration: the normal matrix (dense or on the skeleton's blocks)
+/// or the operator.
+#[allow(clippy::large_enum_variant)] // one model an iteration; boxing would buy nothing
 enum Model {
-    Dense(NormalEquations),
+    Direct {
+        terms: ObjectiveTerms,
+        hessian: Hessian,
+        gradient: DVector<f64>,
+    },
     Operator(Box<OperatorModel>),
 }
 
 impl Model {
-    fn new(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Model {
-        let chosen = problem
-            .settings
-            .linear_solver
-            .choose(problem.unknowns(), problem.frames());
+    fn new(
+        problem: &TransferProblem,
+        x: &Coordinations,
+        newton: bool,
+        chosen: LinearSolver,
+    ) -> Model {
         match chosen {
             LinearSolver::Iterative => {
                 Model::Operator(Box::new(operator::model(problem, x, newton)))
             }
-            _ => Model::Dense(super::objective::model(problem, x, newton)),
+            chosen => {
+                let sparse = chosen == LinearSolver::Direct;
+                let (terms, hessian, gradient) =
+                    model_in(problem, x, newton, sparse, SPARSE_MAX_FLOP_RATIO);
+                Model::Direct {
+                    terms,
+                    hessian,
+                    gradient,
+                }
+            }
         }
     }
 
     fn terms(&self) -> ObjectiveTerms {
         match self {
-            Model::Dense(ne) => ne.terms,
+            Model::Direct { terms, .. } => *terms,
             Model::Operator(op) => op.terms,
         }
     }
 
     fn gradient(&self) -> &DVector<f64> {
         match self {
-            Model::Dense(ne) => &ne.gradient,
+            Model::Direct { gradient, .. } => gradient,
             Model::Operator(op) => &op.gradient,
         }
     }
 
     fn add_curvature(&mut self, entries: Vec<(usize, usize, f64)>) {
         match self {
-            Model::Dense(ne) => {
+            Model::Direct { hessian, .. } => {
                 for (i, j, mu) in entries {
-                    ne.hessian[(i, j)] += mu;
-                    ne.hessian[(j, i)] += mu;
+                    hessian.add_pair(i, j, mu);
                 }
             }
             Model::Operator(op) => op.add_curvature(entries),
@@ -288,7 +305,9 @@ impl Model {
         linear_iterations: &std::cell::Cell<usize>,
     ) -> Option<DVector<f64>> {
         match self {
-            Model::Dense(ne) => damped_step(&ne.hessian, &ne.gradient, c, lambda, x),
+            Model::Direct {
+                hessian, gradient, ..
+            } => damped_step(hessian, gradient, c, lambda, x),
             Model::Operator(op) => operator_step(op, c, lambda, x, linear_iterations),
         }
     }
@@ -296,7 +315,14 @@ impl Model {
     /// δᵀHδ.
     fn curvature_along(&self, delta: &DVector<f64>) -> f64 {
         match self {
-            Model::Dense(ne) => delta.dot(&(&ne.hessian * delta)),
+            Model::Direct {
+                hessian: Hessian::Dense(h),
+                ..
+            } => delta.dot(&(h * delta)),
+            Model::Direct {
+                hessian: Hessian::Blocks(h),
+                ..
+            } => delta.dot(&h.mul(delta)),
             Model::Operator(op) => delta.dot(&op.apply(delta)),
         }
     }
@@ -335,66 +361,183 @@ fn operator_step(
     Some(delta - pre.correction(&violation)?)
 }
 
+/// The sparse factor is taken when its multiply–adds are under this share of the
+/// dense factor's n³/3 (the dense one runs in a faster kernel per flop).
+const SPARSE_MAX_FLOP_RATIO: f64 = 0.5;
+
+/// A factor of the damped normal matrix: dense Cholesky, or LDLᵀ on the skeleton's
+/// blocks.
+enum Factor {
+    Dense(BlockedCholesky),
+    Sparse(SparseLdl),
+}
+
+impl Factor {
+    /// A⁻¹ b.
+    fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
+        match self {
+            Factor::Dense(f) => f.solve(b),
+            Factor::Sparse(f) => f.solve(b),
+        }
+    }
+
+    /// W = L⁻¹ B (rows in the factor's order), so that Bᵀ A⁻¹ B = Wᵀ D⁻¹ W.
+    fn lower_solve_columns(&self, mut b: DMatrix<f64>) -> DMatrix<f64> {
+        match self {
+            Factor::Dense(f) => {
+                f.solve_lower_columns(&mut b);
+                b
+            }
+            Factor::Sparse(f) => f.lower_solve_columns(&b),
+        }
+    }
+
+    /// D⁻¹ W (D = I for the Cholesky factor).
+    fn diagonal_solve(&self, w: DMatrix<f64>) -> DMatrix<f64> {
+        match self {
+            Factor::Dense(_) => w,
+            Factor::Sparse(f) => f.diagonal_solve(&w),
+        }
+    }
+
+    /// L⁻ᵀ u (u in the factor's order), so that A⁻¹ B v = L⁻ᵀ (D⁻¹ W v).
+    fn upper_solve(&self, mut u: DVector<f64>) -> DVector<f64> {
+        match self {
+            Factor::Dense(f) => {
+                f.tr_solve_lower(&mut u);
+                u
+            }
+            Factor::Sparse(f) => f.upper_solve(&u),
+        }
+    }
+
+    /// A's negative eigenvalues (none for a Cholesky factor).
+    fn negative_eigenvalues(&self) -> usize {
+        match self {
+            Factor::Dense(_) => 0,
+            Factor::Sparse(f) => f.negative_eigenvalues(),
+        }
+    }
+}
+
+/// S⁻¹ for the constraints' Schur complement S = C A⁻¹ Cᵀ.
+enum SchurInverse {
+    /// A positive definite: S is too.
+    Cholesky(nalgebra::linalg::Cholesky<f64, nalgebra::Dyn>),
+    /// A indefinite, with as many negative eigenvalues as S: the reduced Hessian is
+    /// positive definite.
+    Eigen(nalgebra::linalg::SymmetricEigen<f64, nalgebra::Dyn>),
+}
+
+impl SchurInverse {
+    /// S⁻¹, or `None` when S is singular or the reduced Hessian is not positive
+    /// definite (S's negative eigenvalues differ from A's `negative`).
+    fn new(mut s: DMatrix<f64>, negative: usize) -> Option<SchurInverse> {
+        let largest = (0..s.nrows())
+            .map(|i| s[(i, i)].abs())
+            .fold(0.0f64, f64::max);
+        if negative == 0 {
+            let ridge = 1e-12 * largest.max(1e-300);
+            for i in 0..s.nrows() {
+                s[(i, i)] += ridge;
+            }
+            return s.cholesky().map(SchurInverse::Cholesky);
+        }
+        let eigen = s.symmetric_eigen();
+        let size = eigen.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let tiny = eigen.eigenvalues.iter().any(|v| v.abs() <= 1e-12 * size);
+        let s_negative = eigen.eigenvalues.iter().filter(|v| **v < 0.0).count();
+        (!tiny && s_negative == negative).then_some(SchurInverse::Eigen(eigen))
+    }
+
+    fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
+        match self {
+            SchurInverse::Cholesky(ch) => ch.solve(b),
+            SchurInverse::Eigen(e) => {
+                let mut y = e.eigenvectors.transpose() * b;
+                for (v, l) in y.iter_mut().zip(e.eigenvalues.iter()) {
+                    *v /= l;
+                }
+                &e.eigenvectors * y
+            }
+        }
+    }
+}
+
 /// Solves (H + λD) δ = −g subject to C δ = 0.
 /// Then a second-order correction (as in SQP): the constraints are re-linearised at
 /// x + δ and δ is corrected by the H-weighted least change that restores them,
 /// −H⁻¹Cᵀ(CH⁻¹Cᵀ)⁻¹ c(x + δ), so the retraction that follows moves E very little.
+///
+/// The step needs the reduced Hessian (on the constraints' tangent space) positive
+/// definite. The dense factor checks it by factoring H + σCᵀC, which is positive
+/// definite when it is, and leaves the constrained step and its correction unchanged
+/// (CᵀC is constant on the constraints' affine set). With a `structure` the matrix is
+/// factored as LDLᵀ on its blocks instead (CᵀC is dense across DOFs), and the reduced
+/// Hessian is positive definite when H has as many negative eigenvalues as C H⁻¹ Cᵀ.
 fn damped_step(
-    h: &DMatrix<f64>,
+    h: &Hessian,
     g: &DVector<f64>,
     c: &DMatrix<f64>,
     lambda: f64,
     x: &Coordinations,
 ) -> Option<DVector<f64>> {
-    let p = h.nrows();
-    let max_diag = (0..p)
-        .map(|i| h[(i, i)].abs())
+    let diag = match h {
+        Hessian::Dense(h) => h.diagonal(),
+        Hessian::Blocks(h) => h.diagonal(),
+    };
+    let max_diag = diag
+        .iter()
+        .map(|v| v.abs())
         .fold(0.0f64, f64::max)
         .max(1e-12);
     // Damping floor relative to the largest curvature: directions the data barely
     // constrains (DOFs far from any tracked marker) must not take huge, highly
     // nonlinear steps (measured: 200+ iterations at 1e-6, 169 at 0.1).
     let floor = 0.1;
-    let mut a = h.clone();
-    for i in 0..p {
-        a[(i, i)] += lambda * h[(i, i)].abs().max(floor * max_diag);
+    let damping = |i: usize| lambda * diag[i].abs().max(floor * max_diag);
+    let ch = match h {
+        Hessian::Blocks(h) => {
+            let mut a = h.clone();
+            for i in 0..diag.len() {
+                a.add_pair(i, i, damping(i));
+            }
+            Factor::Sparse(SparseLdl::new(a)?)
+        }
+        Hessian::Dense(h) => {
+            let mut a = h.clone();
+            for i in 0..diag.len() {
+                a[(i, i)] += damping(i);
+            }
+            if c.nrows() > 0 {
+                // σCᵀC leaves the constrained step unchanged (Cδ = 0) but makes the
+                // matrix positive definite whenever the reduced Hessian is, so the
+                // exact (SQP) Newton step is usable where the full Hessian is
+                // indefinite.
+                add_scaled_gram(&mut a, c, 10.0 * max_diag);
+            }
+            Factor::Dense(BlockedCholesky::new(a)?)
+        }
+    };
+    if c.nrows() == 0 && ch.negative_eigenvalues() > 0 {
+        return None;
     }
-    if c.nrows() > 0 {
-        // σCᵀC leaves the constrained step unchanged (Cδ = 0) but makes the matrix
-        // positive definite whenever the reduced Hessian is, so the exact (SQP) Newton
-        // step is usable where the full Hessian is indefinite.
-        add_scaled_gram(&mut a, c, 10.0 * max_diag);
-    }
-    let ch = BlockedCholesky::new(a)?;
     let delta0 = -ch.solve(g);
     if c.nrows() == 0 {
         return Some(delta0);
     }
-    // With H = L Lᵀ and W = L⁻¹Cᵀ: S = C H⁻¹ Cᵀ = WᵀW and H⁻¹Cᵀ v = L⁻ᵀ (W v), so one
-    // triangular solve with m right-hand sides does.
-    let mut w = c.transpose();
-    ch.solve_lower_columns(&mut w);
-    let mut s = w.transpose() * &w;
-    let ridge = 1e-12
-        * (0..s.nrows())
-            .map(|i| s[(i, i)])
-            .fold(0.0f64, f64::max)
-            .max(1e-300);
-    for i in 0..s.nrows() {
-        s[(i, i)] += ridge;
-    }
-    let s_chol = s.cholesky()?;
-    let h_inv_ct = |v: DVector<f64>| -> DVector<f64> {
-        let mut u = &w * v;
-        ch.tr_solve_lower(&mut u);
-        u
-    };
-    let mu = s_chol.solve(&(c * &delta0));
+    // With H = L D Lᵀ and W = L⁻¹Cᵀ: S = C H⁻¹ Cᵀ = Wᵀ D⁻¹ W and H⁻¹Cᵀ v = L⁻ᵀ (D⁻¹ W v),
+    // so one triangular solve with m right-hand sides does.
+    let w = ch.lower_solve_columns(c.transpose());
+    let dw = ch.diagonal_solve(w.clone());
+    let s_inv = SchurInverse::new(w.transpose() * &dw, ch.negative_eigenvalues())?;
+    let h_inv_ct = |v: DVector<f64>| -> DVector<f64> { ch.upper_solve(&dw * v) };
+    let mu = s_inv.solve(&(c * &delta0));
     let delta = delta0 - h_inv_ct(mu);
     let (d, l) = x.coordinations.shape();
     let moved = Coordinations::from_vector(&(x.to_vector() + &delta), d, l);
     let violation = constraint_values(x, &moved);
-    Some(delta - h_inv_ct(s_chol.solve(&violation)))
+    Some(delta - h_inv_ct(s_inv.solve(&violation)))
 }
 
 /// a += σ CᵀC with σ = `scale` / max diag(CᵀC), from C's non-zeros (a row of the
@@ -671,6 +814,8 @@ fn solve_on(
     let settings = &problem.settings;
     let (d, l) = (problem.dofs(), problem.components());
     let mut x = orthogonalized(start, settings.orthogonal);
+    let blocks = blocks_pay(problem, &x, SPARSE_MAX_FLOP_RATIO);
+    let linear_solver = settings.linear_solver.choose(problem.unknowns(), blocks);
     let initial_terms = evaluate(problem, &x);
     let mut terms = initial_terms;
     let mut history = vec![terms.total];
@@ -680,7 +825,7 @@ fn solve_on(
     let linear_iterations = std::cell::Cell::new(0);
     let mut projected_gradient_norm;
     let stop_reason = loop {
-        let mut ne = Model::new(problem, &x, newton);
+        let mut ne = Model::new(problem, &x, newton, linear_solver);
         terms = ne.terms();
         let c = if settings.orthogonal {
             tangent_constraints(&x)
@@ -819,6 +964,43 @@ mod solve_tests {
     }
 
     #[test]
+    fn the_block_sparse_factor_takes_the_dense_factors_steps_to_the_same_minimum() {
+        use super::super::test_support::{constrained_problem, perturbed_guess};
+        let p = constrained_problem(60);
+        let x = perturbed_guess(&p);
+        for newton in [false, true] {
+            let (_, blocks, g) = model_in(&p, &x, newton, true, 1.0);
+            let (_, dense, _) = model_in(&p, &x, newton, false, 1.0);
+            let (Hessian::Blocks(b), Hessian::Dense(h)) = (&blocks, &dense) else {
+                panic!("the demo dog's pattern is sparse enough for blocks");
+            };
+            let scale = h.abs().max();
+            assert!((b.to_dense() - h).abs().max() < 1e-12 * scale);
+            if !newton {
+                let c = tangent_constraints(&x);
+                let sparse_step = damped_step(&blocks, &g, &c, 1e-3, &x).expect("definite");
+                let dense_step = damped_step(&dense, &g, &c, 1e-3, &x).expect("definite");
+                let rel = (&sparse_step - &dense_step).norm() / dense_step.norm();
+                assert!(rel < 1e-8, "steps differ by {rel}");
+            }
+        }
+        let sparse = solve(&problem(120, LinearSolver::Direct), |_| {
+            ControlFlow::Continue(())
+        });
+        let dense = solve(&problem(120, LinearSolver::DirectDense), |_| {
+            ControlFlow::Continue(())
+        });
+        assert!(sparse.converged && dense.converged);
+        let rel = (sparse.terms.total - dense.terms.total).abs() / dense.terms.total;
+        assert!(
+            rel < 1e-9,
+            "E {} vs {}",
+            sparse.terms.total,
+            dense.terms.total
+        );
+    }
+
+    #[test]
     fn holding_the_unseen_dofs_reaches_the_same_minimum() {
         let mut p = problem(120, LinearSolver::Direct);
         // Without the tracked markers of the last limbs, their DOFs are seen only by
@@ -853,19 +1035,22 @@ mod solve_tests {
     }
 
     #[test]
-    fn auto_takes_the_direct_solver_on_small_problems_only() {
+    fn auto_takes_the_direct_solver_where_its_blocks_pay_or_the_problem_is_small() {
         let auto = LinearSolver::Auto;
-        assert_eq!(auto.choose(704, 285), LinearSolver::Direct);
-        assert_eq!(auto.choose(4994, 285), LinearSolver::Iterative);
-        assert_eq!(auto.choose(704, 29_925), LinearSolver::Iterative);
+        assert_eq!(auto.choose(704, false), LinearSolver::Direct);
+        assert_eq!(auto.choose(4994, true), LinearSolver::Direct);
+        assert_eq!(auto.choose(4994, false), LinearSolver::Iterative);
         assert_eq!(
-            LinearSolver::Direct.choose(4994, 29_925),
+            LinearSolver::Direct.choose(4994, false),
             LinearSolver::Direct
         );
         assert_eq!(
-            LinearSolver::Iterative.choose(10, 10),
+            LinearSolver::Iterative.choose(10, true),
             LinearSolver::Iterative
         );
+        // The demo dog's skeleton: its blocks pay.
+        let p = demo_problem(40);
+        assert!(blocks_pay(&p, &initial_guess(&p), SPARSE_MAX_FLOP_RATIO));
     }
 
     #[test]
