@@ -292,7 +292,8 @@ impl HessianPattern {
 /// Per frame t of `range` (`frames` holds frames `first..`): b_t = Σ_i w_i J_iᵀ r_i
 /// followed by the stacked marker Jacobians into `lin_out` (d + `jacobian_rows`
 /// numbers a frame), and, on every `stride`-th frame, H_t into `h_out` (one compact
-/// column of `pattern` a sampled frame). Their sums over frames weighted by ñ(t) are
+/// column of `pattern` a sampled frame; with `newton`, followed by the second-order
+/// part in another). Their sums over frames weighted by ñ(t) are
 /// products taken afterwards.
 fn accumulate_frames(
     problem: &TransferProblem,
@@ -303,6 +304,7 @@ fn accumulate_frames(
     (h_out, lin_out): (&mut [f64], &mut [f64]),
 ) {
     let nnz = pattern.pairs.len();
+    let rows = if newton { 2 * nnz } else { nnz };
     let d = problem.dofs();
     let lin = d + pattern.jacobian_rows();
     let start = range.start;
@@ -311,7 +313,7 @@ fn accumulate_frames(
         let f = &frames[t - first];
         let mut h_t = (t % stride == 0).then(|| {
             let s = t / stride - first_sample;
-            &mut h_out[s * nnz..(s + 1) * nnz]
+            &mut h_out[s * rows..(s + 1) * rows]
         });
         let (b_t, jac_t) = lin_out[(t - start) * lin..(t - start + 1) * lin].split_at_mut(d);
         for (i, m) in problem.tracked.iter().enumerate() {
@@ -319,6 +321,8 @@ fn accumulate_frames(
             let cols = f.jacobian(i);
             match h_t.as_deref_mut() {
                 Some(h_t) => {
+                    let (gauss_newton, second) = h_t.split_at_mut(nnz);
+                    let h_t = (gauss_newton, newton.then_some(second));
                     // The mean-shift term's residual enters every frame's second
                     // derivative.
                     let r_second = match m.mean_target {
@@ -329,7 +333,7 @@ fn accumulate_frames(
                     };
                     let slots = &pattern.marker_slots[i];
                     let rs = (r, r_second);
-                    accumulate_frame_hessian(h_t, b_t, slots, cols, rs, m.weight, newton);
+                    accumulate_frame_hessian(h_t, b_t, slots, cols, rs, m.weight);
                 }
                 None => {
                     for &(da, ja, _) in cols {
@@ -345,32 +349,33 @@ fn accumulate_frames(
     }
 }
 
-/// Adds one marker's contribution to H_t and b_t: w JᵀJ, plus with `newton` the
-/// second-order term w Σ_c r_c ∇²x_c (so that the Hessian is exact; the centring
-/// correction has no second-order part because centred residuals sum to zero).
+/// Adds one marker's contribution to H_t and b_t: w JᵀJ, and with `second` the
+/// second-order term w Σ_c r_c ∇²x_c into it (so that H_t + second is exact; the
+/// centring correction has no second-order part because centred residuals sum to
+/// zero). The two are kept apart so that a Newton model that is not positive definite
+/// falls back to its Gauss–Newton part without being assembled again.
 fn accumulate_frame_hessian(
-    h_t: &mut [f64],
+    (h_t, mut second): (&mut [f64], Option<&mut [f64]>),
     b_t: &mut [f64],
     slots: &[u32],
     cols: &[Column],
     (r, r_second): (DVec3, DVec3),
     w: f64,
-    newton: bool,
 ) {
     let mut slot = slots.iter();
     for (a, &(da, ja, axis)) in cols.iter().enumerate() {
         b_t[da] += w * ja.dot(r);
-        let r_cross = axis.filter(|_| newton).map(|om| r_second.cross(om));
         let wja = w * ja;
-        match r_cross {
+        match (axis, second.as_deref_mut()) {
             // r · (ω_a × J_b) = J_b · (r × ω_a).
-            Some(rc) => {
-                let v = wja + w * rc;
+            (Some(om), Some(h2)) => {
+                let wrc = w * r_second.cross(om);
                 for (&(_, jb, _), &s) in cols[a..].iter().zip(slot.by_ref()) {
-                    h_t[s as usize] += v.dot(jb);
+                    h_t[s as usize] += wja.dot(jb);
+                    h2[s as usize] += wrc.dot(jb);
                 }
             }
-            None => {
+            _ => {
                 for (&(_, jb, _), &s) in cols[a..].iter().zip(slot.by_ref()) {
                     h_t[s as usize] += wja.dot(jb);
                 }
@@ -388,11 +393,11 @@ pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalE
 /// H = JᵀJ + Σ r ∇²r, possibly indefinite).
 pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> NormalEquations {
     let d = problem.dofs() * (problem.components() + 1);
-    let (terms, hessian, gradient) = assemble(problem, x, newton, |_| DMatrix::zeros(d, d));
+    let a = assemble(problem, x, newton, |_| DMatrix::zeros(d, d));
     NormalEquations {
-        terms,
-        hessian,
-        gradient,
+        terms: a.terms,
+        hessian: a.newton.unwrap_or(a.gauss_newton),
+        gradient: a.gradient,
     }
 }
 
@@ -401,6 +406,45 @@ pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> Norm
 pub(super) trait SymmetricSink {
     /// H[i, j] += v and H[j, i] += v, once on the diagonal.
     fn add_pair(&mut self, i: usize, j: usize, v: f64);
+
+    /// For DOFs r ≤ s and each block pair (a ≤ b) of `block_pairs`, the value v of
+    /// `values` at H[a·d + r, b·d + s] and H[a·d + s, b·d + r] (one pair when a = b
+    /// or r = s): one DOF pair's share of a Kronecker sum.
+    fn add_kronecker(
+        &mut self,
+        d: usize,
+        (r, s): (usize, usize),
+        block_pairs: &[(usize, usize)],
+        values: &[f64],
+    ) {
+        for (&(a, b), &v) in block_pairs.iter().zip(values) {
+            self.add_pair(a * d + r, b * d + s, v);
+            if a != b && r != s {
+                self.add_pair(a * d + s, b * d + r, v);
+            }
+        }
+    }
+
+    /// H += w ḡᵀḡ for one marker: ḡ is 3 × (L+1)·|dofs|, its column (a, m) (at
+    /// `3·(a·|dofs| + m)` in `gbar`) belonging to unknown a·d + dofs[m].
+    fn add_marker_gram(&mut self, d: usize, dofs: &[usize], gbar: &[f64], w: f64) {
+        let nd = dofs.len();
+        let unknown = |c: usize| (c / nd) * d + dofs[c % nd];
+        let columns = gbar.len() / 3;
+        for n in 0..columns {
+            let ea = &gbar[3 * n..3 * n + 3];
+            let ga = unknown(n);
+            self.add_pair(ga, ga, w * (ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]));
+            for m in n + 1..columns {
+                let eb = &gbar[3 * m..3 * m + 3];
+                self.add_pair(
+                    ga,
+                    unknown(m),
+                    w * (ea[0] * eb[0] + ea[1] * eb[1] + ea[2] * eb[2]),
+                );
+            }
+        }
+    }
 }
 
 impl SymmetricSink for DMatrix<f64> {
@@ -416,9 +460,51 @@ impl SymmetricSink for BlockSymmetric {
     fn add_pair(&mut self, i: usize, j: usize, v: f64) {
         BlockSymmetric::add_pair(self, i, j, v);
     }
+
+    fn add_kronecker(
+        &mut self,
+        _d: usize,
+        dofs: (usize, usize),
+        block_pairs: &[(usize, usize)],
+        values: &[f64],
+    ) {
+        // Whichever DOF the block's rows belong to, entry (a, b) and (b, a) get v.
+        let mut block = self.dof_block(dofs.0, dofs.1);
+        for (&(a, b), &v) in block_pairs.iter().zip(values) {
+            block[(a, b)] += v;
+            if a != b {
+                block[(b, a)] += v;
+            }
+        }
+    }
+
+    fn add_marker_gram(&mut self, _d: usize, dofs: &[usize], gbar: &[f64], w: f64) {
+        let nd = dofs.len();
+        let s = gbar.len() / (3 * nd.max(1));
+        // G_m: 3 × (L+1), DOF dofs[m]'s columns of ḡ.
+        let g = |m: usize| DMatrix::from_fn(3, s, |c, a| gbar[3 * (a * nd + m) + c]);
+        let grams: Vec<DMatrix<f64>> = (0..nd).map(g).collect();
+        for m in 0..nd {
+            for n in m..nd {
+                let gram = if m == n || self.rows_of(dofs[m], dofs[n]) == dofs[m] {
+                    grams[m].transpose() * &grams[n]
+                } else {
+                    grams[n].transpose() * &grams[m]
+                };
+                let mut block = self.dof_block(dofs[m], dofs[n]);
+                if m != n && dofs[m] == dofs[n] {
+                    // One DOF twice in a chain: both orders land in its diagonal block.
+                    block += (&gram + gram.transpose()) * w;
+                } else {
+                    block += gram * w;
+                }
+            }
+        }
+    }
 }
 
 /// The normal matrix in the storage the direct solver factors it in.
+#[derive(Clone)]
 pub(super) enum Hessian {
     /// d(L+1) × d(L+1).
     Dense(DMatrix<f64>),
@@ -433,6 +519,26 @@ impl SymmetricSink for Hessian {
             Hessian::Blocks(m) => m.add_pair(i, j, v),
         }
     }
+
+    fn add_kronecker(
+        &mut self,
+        d: usize,
+        dofs: (usize, usize),
+        block_pairs: &[(usize, usize)],
+        values: &[f64],
+    ) {
+        match self {
+            Hessian::Dense(m) => m.add_kronecker(d, dofs, block_pairs, values),
+            Hessian::Blocks(m) => m.add_kronecker(d, dofs, block_pairs, values),
+        }
+    }
+
+    fn add_marker_gram(&mut self, d: usize, dofs: &[usize], gbar: &[f64], w: f64) {
+        match self {
+            Hessian::Dense(m) => m.add_marker_gram(d, dofs, gbar, w),
+            Hessian::Blocks(m) => m.add_marker_gram(d, dofs, gbar, w),
+        }
+    }
 }
 
 /// `model` with H dense, or on the skeleton's blocks when `sparse` and their factor
@@ -443,7 +549,7 @@ pub(super) fn model_in(
     newton: bool,
     sparse: bool,
     max_flop_ratio: f64,
-) -> (ObjectiveTerms, Hessian, DVector<f64>) {
+) -> Assembled<Hessian> {
     let l1 = problem.components() + 1;
     let (d, n) = (problem.dofs(), problem.dofs() * l1);
     assemble(problem, x, newton, |pattern| {
@@ -484,12 +590,12 @@ pub(super) fn blocks_pay(
 /// E and g use every frame. H uses every frame up to `CHUNK_FRAMES`; on a longer clip
 /// it is estimated on a uniform subsample of at most `TransferSettings::hessian_frames`
 /// frames, weighted to stand for all, as the iterative solver's is.
-fn assemble<H: SymmetricSink>(
+fn assemble<H: SymmetricSink + Clone>(
     problem: &TransferProblem,
     x: &Coordinations,
     newton: bool,
     storage: impl FnOnce(&HessianPattern) -> H,
-) -> (ObjectiveTerms, H, DVector<f64>) {
+) -> Assembled<H> {
     let l1 = problem.components() + 1;
     let k = problem.frames();
     let d = problem.dofs();
@@ -536,7 +642,9 @@ fn assemble<H: SymmetricSink>(
         })
     };
     let mut lin_sums = DMatrix::<f64>::zeros(lin, l1);
-    let mut h_blocks = DMatrix::<f64>::zeros(nnz, pairs.len());
+    // With `newton`, rows nnz.. hold the second-order part.
+    let rows = if newton { 2 * nnz } else { nnz };
+    let mut h_blocks = DMatrix::<f64>::zeros(rows, pairs.len());
     let shared = (mu.as_slice(), &pattern);
     for c0 in (0..k).step_by(CHUNK_FRAMES) {
         let c1 = (c0 + CHUNK_FRAMES).min(k);
@@ -547,7 +655,7 @@ fn assemble<H: SymmetricSink>(
         let (s0, s1) = (c0.div_ceil(stride), c1.div_ceil(stride));
         // Per-frame H_t (as compact columns of an nnz × samples matrix) and b_t, J_t,
         // split over two threads.
-        let mut h_frames = DMatrix::<f64>::zeros(nnz, s1 - s0);
+        let mut h_frames = DMatrix::<f64>::zeros(rows, s1 - s0);
         let mut lin_frames = DMatrix::<f64>::zeros(lin, c1 - c0);
         let mid = if c1 - c0 >= 64 {
             c0 + (c1 - c0) / 2
@@ -555,7 +663,7 @@ fn assemble<H: SymmetricSink>(
             c1
         };
         let sm = mid.div_ceil(stride);
-        let (h_first, h_second) = h_frames.as_mut_slice().split_at_mut((sm - s0) * nnz);
+        let (h_first, h_second) = h_frames.as_mut_slice().split_at_mut((sm - s0) * rows);
         let (lin_first, lin_second) = lin_frames.as_mut_slice().split_at_mut((mid - c0) * lin);
         let chunk = (frames.as_slice(), c0);
         std::thread::scope(|s| {
@@ -585,7 +693,7 @@ fn assemble<H: SymmetricSink>(
             .copy_from(&lin_sums.view((0, a), (d, 1)));
     }
     let mut hessian = storage(&pattern);
-    kronecker_sum(problem, &h_blocks, &pattern, l1, &mut hessian);
+    kronecker_sum(problem, (&h_blocks, 0), &pattern, l1, &mut hessian);
     mean_corrections(
         problem,
         (&lin_sums, &pattern),
@@ -594,7 +702,26 @@ fn assemble<H: SymmetricSink>(
         &mut gradient,
     );
     add_regularizers(problem, x, &mut hessian, &mut gradient);
-    (terms, hessian, gradient)
+    let newton_hessian = newton.then(|| {
+        let mut h = hessian.clone();
+        kronecker_sum(problem, (&h_blocks, nnz), &pattern, l1, &mut h);
+        h
+    });
+    Assembled {
+        terms,
+        gauss_newton: hessian,
+        newton: newton_hessian,
+        gradient,
+    }
+}
+
+/// E, the half-gradient g and the half-Hessian of a model: its Gauss–Newton part and,
+/// for a Newton model, the exact one (the Gauss–Newton part plus Σ r ∇²r).
+pub(super) struct Assembled<H> {
+    pub terms: ObjectiveTerms,
+    pub gauss_newton: H,
+    pub newton: Option<H>,
+    pub gradient: DVector<f64>,
 }
 
 /// The pairs (a ≤ b) of the blocks of [v, F], in the order of `kronecker_coefficients`.
@@ -618,27 +745,24 @@ fn kronecker_coefficients(problem: &TransferProblem, l1: usize) -> DMatrix<f64> 
     })
 }
 
-/// Σ_t (ñ ñᵀ) ⊗ H_t into `hessian`, from its blocks: column c of `blocks` is the
-/// compact Σ_t ñ_a ñ_b H_t of the c-th block pair (a, b).
+/// Σ_t (ñ ñᵀ) ⊗ H_t into `hessian`, from its blocks: column c of `blocks`, from row
+/// `first_row` on, is the compact Σ_t ñ_a ñ_b H_t of the c-th block pair (a, b).
 fn kronecker_sum(
     problem: &TransferProblem,
-    blocks: &DMatrix<f64>,
+    (blocks, first_row): (&DMatrix<f64>, usize),
     pattern: &HessianPattern,
     l1: usize,
     hessian: &mut impl SymmetricSink,
 ) {
     let d = problem.dofs();
     let pairs = block_pairs(l1);
-    for (c, &(a, b)) in pairs.iter().enumerate() {
-        let col = blocks.column(c);
-        // Each block Σ_t ñ_a ñ_b H_t is symmetric, as H_t is: entries (a·d + r, b·d + s)
-        // and (a·d + s, b·d + r), which are one pair when a = b or r = s.
-        for (&v, &(r, s)) in col.iter().zip(&pattern.pairs) {
-            hessian.add_pair(a * d + r, b * d + s, v);
-            if a != b && r != s {
-                hessian.add_pair(a * d + s, b * d + r, v);
-            }
+    let mut values = vec![0.0; pairs.len()];
+    // Each block Σ_t ñ_a ñ_b H_t is symmetric, as H_t is.
+    for (p, &dofs) in pattern.pairs.iter().enumerate() {
+        for (c, v) in values.iter_mut().enumerate() {
+            *v = blocks[(first_row + p, c)];
         }
+        hessian.add_kronecker(d, dofs, &pairs, &values);
     }
 }
 
@@ -696,17 +820,7 @@ fn mean_corrections(
             }
         }
         let weight = m.weight * k * if shifted.is_some() { w_ms - 1.0 } else { -1.0 };
-        for (n, (&ga, ea)) in global.iter().zip(gbar.chunks_exact(3)).enumerate() {
-            let diagonal = weight * (ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]);
-            h.add_pair(ga, ga, diagonal);
-            let later = global[n + 1..]
-                .iter()
-                .zip(gbar[3 * (n + 1)..].chunks_exact(3));
-            for (&gb, eb) in later {
-                let v = weight * (ea[0] * eb[0] + ea[1] * eb[1] + ea[2] * eb[2]);
-                h.add_pair(ga, gb, v);
-            }
-        }
+        h.add_marker_gram(d, dofs, &gbar, weight);
     }
 }
 

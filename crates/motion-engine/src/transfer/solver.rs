@@ -242,6 +242,8 @@ enum Model {
     Direct {
         terms: ObjectiveTerms,
         hessian: Hessian,
+        /// A Newton model's Gauss–Newton part, for `into_gauss_newton`.
+        gauss_newton: Option<Hessian>,
         gradient: DVector<f64>,
     },
     Operator(Box<OperatorModel>),
@@ -260,14 +262,41 @@ impl Model {
             }
             chosen => {
                 let sparse = chosen == LinearSolver::Direct;
-                let (terms, hessian, gradient) =
-                    model_in(problem, x, newton, sparse, SPARSE_MAX_FLOP_RATIO);
-                Model::Direct {
-                    terms,
-                    hessian,
-                    gradient,
+                let a = model_in(problem, x, newton, sparse, SPARSE_MAX_FLOP_RATIO);
+                match a.newton {
+                    Some(hessian) => Model::Direct {
+                        terms: a.terms,
+                        hessian,
+                        gauss_newton: Some(a.gauss_newton),
+                        gradient: a.gradient,
+                    },
+                    None => Model::Direct {
+                        terms: a.terms,
+                        hessian: a.gauss_newton,
+                        gauss_newton: None,
+                        gradient: a.gradient,
+                    },
                 }
             }
+        }
+    }
+
+    /// A Newton model's Gauss–Newton model at the same point, without assembling it
+    /// again (`None` when it has to be: the operator's, or a Gauss–Newton model).
+    fn into_gauss_newton(self) -> Option<Model> {
+        match self {
+            Model::Direct {
+                terms,
+                gauss_newton: Some(hessian),
+                gradient,
+                ..
+            } => Some(Model::Direct {
+                terms,
+                hessian,
+                gauss_newton: None,
+                gradient,
+            }),
+            _ => None,
         }
     }
 
@@ -821,11 +850,16 @@ fn solve_on(
     let mut history = vec![terms.total];
     let (mut lambda, mut nu) = (1e-3, 2.0);
     let mut newton = false;
+    // A Newton model that did not give a step leaves its Gauss–Newton part here.
+    let mut fallback: Option<Model> = None;
     let mut iterations = 0;
     let linear_iterations = std::cell::Cell::new(0);
     let mut projected_gradient_norm;
     let stop_reason = loop {
-        let mut ne = Model::new(problem, &x, newton, linear_solver);
+        let mut ne = match fallback.take() {
+            Some(m) => m,
+            None => Model::new(problem, &x, newton, linear_solver),
+        };
         terms = ne.terms();
         let c = if settings.orthogonal {
             tangent_constraints(&x)
@@ -887,6 +921,7 @@ fn solve_on(
         let Some((candidate, new_terms, rho)) = accepted else {
             if newton {
                 newton = false;
+                fallback = ne.into_gauss_newton();
                 continue;
             }
             break StopReason::NoFurtherDecrease;
@@ -969,8 +1004,12 @@ mod solve_tests {
         let p = constrained_problem(60);
         let x = perturbed_guess(&p);
         for newton in [false, true] {
-            let (_, blocks, g) = model_in(&p, &x, newton, true, 1.0);
-            let (_, dense, _) = model_in(&p, &x, newton, false, 1.0);
+            let sparse = model_in(&p, &x, newton, true, 1.0);
+            let full = model_in(&p, &x, newton, false, 1.0);
+            assert_eq!(sparse.newton.is_some(), newton);
+            let g = sparse.gradient;
+            let blocks = sparse.newton.unwrap_or(sparse.gauss_newton);
+            let dense = full.newton.unwrap_or(full.gauss_newton);
             let (Hessian::Blocks(b), Hessian::Dense(h)) = (&blocks, &dense) else {
                 panic!("the demo dog's pattern is sparse enough for blocks");
             };

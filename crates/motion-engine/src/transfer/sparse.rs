@@ -169,6 +169,30 @@ impl BlockSymmetric {
         }
     }
 
+    /// The stored s × s block of DOFs r and c: entry (a, b) is A[a·d + row DOF,
+    /// b·d + column DOF], the row DOF being `rows_of(r, c)`. Both must be a pair of
+    /// the structure, or one DOF.
+    pub(super) fn dof_block(&mut self, r: usize, c: usize) -> nalgebra::DMatrixViewMut<'_, f64> {
+        let (d, s) = (self.structure.d, self.structure.s);
+        let (pr, pc) = (self.position[r], self.position[c]);
+        let (row, col) = (pr.max(pc), pr.min(pc));
+        let block = self.block_index[col * d + row];
+        assert!(
+            block != u32::MAX,
+            "DOFs {r} and {c} are not a pair of the structure"
+        );
+        self.panels[col].view_mut((block as usize * s, 0), (s, s))
+    }
+
+    /// Which of DOFs r and c the rows of their stored block belong to.
+    pub(super) fn rows_of(&self, r: usize, c: usize) -> usize {
+        if self.position[r] >= self.position[c] {
+            r
+        } else {
+            c
+        }
+    }
+
     /// diag(A), in the unknowns' order.
     pub(super) fn diagonal(&self) -> DVector<f64> {
         let (d, s) = (self.structure.d, self.structure.s);
