@@ -677,6 +677,26 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
     solve(&mut h, "Run");
     let s = h.state().state().solve().last_solve().cloned().unwrap();
     assert!(s.final_objective() < s.initial_objective(), "{s:?}");
+    // Its legs are coloured by body part although it has no example motion (the
+    // parts come from its standing pose).
+    let target_parts = h
+        .state()
+        .state()
+        .solve()
+        .eigen()
+        .map(|e| e.body_parts.target.iter().filter(|p| p.is_some()).count());
+    assert!(target_parts.unwrap_or(0) > 8, "{target_parts:?}");
+    h.state_mut().apply(Command::SetCamera(Default::default()));
+    h.state_mut().apply(Command::FrameAll);
+    h.state_mut().apply(Command::ClearStatus);
+    h.step();
+    let options = SnapshotOptions::new()
+        .threshold(2.0)
+        .max_failed_pixels(6000);
+    if let Some(r) = h.query_by_label_contains("Last solve").map(|n| n.rect()) {
+        h.mask(r);
+    }
+    h.snapshot_options("demo_spider", &options);
     // Unticking "B has an example motion" is undoable like any edit (the box is on
     // B's card, below the fold of the clips panel: scroll to it as a user would).
     h.get_by_label("B has an example motion").scroll_to_me();

@@ -38,19 +38,31 @@ pub struct BodyParts {
 
 impl BodyParts {
     pub fn new(p: &Prepared) -> BodyParts {
-        let parts = |c: &motion_engine::character::Character, markers| {
+        let parts = |c: &motion_engine::character::Character, markers: &nalgebra::DMatrix<f64>| {
             let s = BodyStructure::new(c, markers);
             joint_parts(&c.skeleton, &c.markers, &s.marker_parts)
         };
+        let target = match &p.target_analysis {
+            Some(b) => parts(&p.target, &b.markers),
+            None => standing_markers(p)
+                .map(|m| parts(&p.target, &m))
+                .unwrap_or_default(),
+        };
         BodyParts {
             source: parts(&p.source, &p.source_analysis.markers),
-            target: p
-                .target_analysis
-                .as_ref()
-                .map(|b| parts(&p.target, &b.markers))
-                .unwrap_or_default(),
+            target,
         }
     }
+}
+
+/// B's markers standing still in its clip's first pose (two frames of it, as the
+/// analysis needs): a target without example motion (the spider) still has body
+/// parts, which come from the rest pose first.
+fn standing_markers(p: &Prepared) -> Option<nalgebra::DMatrix<f64>> {
+    let mut clip = p.target_clip.clone();
+    let first = clip.poses.first()?.clone();
+    clip.poses = vec![first.clone(), first];
+    p.target.analyze(&clip).ok().map(|a| a.markers)
 }
 
 fn series(name: &str, pca: &Pca, rows: Option<&nalgebra::DMatrix<f64>>, fps: f64) -> EigenSeries {
@@ -128,4 +140,28 @@ fn joint_parts(
         }
     }
     parts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_target_without_example_motion_gets_its_parts_from_its_standing_pose() {
+        let request = motion_engine::demo::case_request("spider-walk").expect("demo case");
+        assert!(!request.target_has_example);
+        let prepared = motion_engine::pipeline::prepare(&request).expect("prepared");
+        let parts = BodyParts::new(&prepared);
+        assert_eq!(parts.target.len(), prepared.target.skeleton.len());
+        let limbs: std::collections::BTreeSet<(usize, i8)> = parts
+            .target
+            .iter()
+            .filter_map(|p| match p {
+                Some(Part::Limb { pair, side, .. }) => Some((*pair, *side)),
+                _ => None,
+            })
+            .collect();
+        // Eight legs: four mirrored pairs, both sides of each.
+        assert_eq!(limbs.len(), 8, "limbs found: {limbs:?}");
+    }
 }
