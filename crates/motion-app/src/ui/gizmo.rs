@@ -4,8 +4,11 @@
 //! around the joint on the screen, keyed as a pose constraint at the current frame
 //! (paper §2.2); the constraint panel's sliders stay for exact values.
 //!
-//! A ring is drawn about its channel's axis in the joint's current frame: exact for
-//! the joint's last channel, close for the others while the angles are moderate.
+//! A ring is drawn about the axis its channel turns the joint about at the current
+//! pose: channel k of `R = Ref · R_a0(θ0) R_a1(θ1) R_a2(θ2)` turns about
+//! `Ref · R_a0 … R_a(k−1) · e_ak` in the parent's frame (`channel_axes_world`). The
+//! body root's angles are taken relative to its heading, so its rings stay in the
+//! joint's own frame (exact for its last channel only).
 
 use crate::render::OrbitCamera;
 use crate::state::scene::{frame_at, Figure, Pick, PickKind};
@@ -115,8 +118,10 @@ pub fn gizmo(
         .position;
     let joint = shown.skeleton.joints.get(j)?;
     let axes = joint.rotation_channel_axes();
-    let world = shown.world_transforms(frame_at(shown, state.playback().time_secs()));
+    let frame = frame_at(shown, state.playback().time_secs());
+    let world = shown.world_transforms(frame);
     let rotation = world.get(j)?.rotation.as_quat();
+    let exact = channel_axes_world(&p.target, shown, &world, j, frame);
     let size = Vec2::new(rect.width(), rect.height());
     let to_screen = |q: Vec3| {
         camera
@@ -133,7 +138,11 @@ pub fn gizmo(
         .iter()
         .enumerate()
         .map(|(channel, axis)| {
-            let a = (rotation * axis.unit().as_vec3()).normalize_or(Vec3::Y);
+            let a = exact
+                .as_ref()
+                .and_then(|e| e.get(channel).copied())
+                .unwrap_or(rotation * axis.unit().as_vec3())
+                .normalize_or(Vec3::Y);
             let u = a.any_orthonormal_vector();
             let v = a.cross(u);
             let points = (0..=RING_POINTS)
@@ -193,6 +202,38 @@ pub fn constraint_at(state: &AppState, frame: usize) -> Option<usize> {
         .constraints
         .iter()
         .position(|c| c.frame == frame)
+}
+
+/// The world axis each rotation channel of joint `j` turns it about in `shown`'s
+/// pose at `frame` (`world`): `parent · Ref · R_a0 … R_a(k−1) · e_ak` for channel k,
+/// with the angles decomposed as the character's DOFs are. `None` for the body root
+/// (its DOFs are relative to the heading) or a joint the character does not know.
+fn channel_axes_world(
+    target: &motion_engine::character::Character,
+    shown: &motion_engine::clip::Clip,
+    world: &[motion_engine::skeleton::WorldTransform],
+    j: usize,
+    frame: usize,
+) -> Option<Vec<Vec3>> {
+    if j == target.body_root {
+        return None;
+    }
+    let reference = *target.reference_rotations.get(j)?;
+    let order = *target.orders.get(j)?;
+    let local = *shown.poses.get(frame)?.rotations.get(j)?;
+    let angles = order.from_quat(reference.inverse() * local);
+    let parent = shown.skeleton.joints[j]
+        .parent
+        .and_then(|p| world.get(p))
+        .map_or(glam::DQuat::IDENTITY, |w| w.rotation);
+    let frame_rotation = parent * reference;
+    Some(
+        order
+            .channel_axes(angles)
+            .iter()
+            .map(|a| (frame_rotation * *a).as_vec3())
+            .collect(),
+    )
 }
 
 /// Turns channel `channel` of `joint` in the constraint at `frame` by `degrees`.
@@ -287,5 +328,47 @@ fn key_joint(state: &AppState, frame: usize, joint: &str, out: &mut Vec<Command>
             let c = super::constraints::current_constraint(state, frame, Some(joint));
             super::constraints::add_constraint(state, out, c);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use motion_engine::character::Character;
+    use motion_engine::demo_assets;
+
+    #[test]
+    fn each_ring_is_the_axis_its_channel_turns_the_joint_about() {
+        let clip = demo_assets::dog_walk();
+        let target = Character::new(clip.skeleton.clone(), Some(&clip));
+        let frame = 17;
+        let world = clip.world_transforms(frame);
+        let mut checked = 0;
+        for (j, joint) in clip.skeleton.joints.iter().enumerate() {
+            if j == target.body_root || joint.rotation_channel_axes().len() != 3 {
+                continue;
+            }
+            let axes = channel_axes_world(&target, &clip, &world, j, frame).unwrap();
+            let (reference, order) = (target.reference_rotations[j], target.orders[j]);
+            let local = clip.poses[frame].rotations[j];
+            let angles = order.from_quat(reference.inverse() * local);
+            let parent = world[joint.parent.unwrap()].rotation;
+            for (k, axis) in axes.iter().enumerate() {
+                let eps = 1e-4;
+                let mut turned = angles;
+                turned[k] += eps;
+                let after = parent * reference * order.to_quat(turned);
+                let expected = glam::DQuat::from_axis_angle(axis.as_dvec3().normalize(), eps)
+                    * world[j].rotation;
+                let err = (after * expected.inverse()).to_axis_angle().1.abs();
+                assert!(
+                    err < 1e-8,
+                    "joint {} channel {k}: off by {err} rad",
+                    joint.name
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked > 5, "{checked} joints checked");
     }
 }
