@@ -37,8 +37,36 @@ pub(super) struct Structure {
 impl Structure {
     /// The structure of a d·s × d·s matrix whose DOF pairs `pairs` (and every DOF with
     /// itself) may be non-zero in any block pair.
+    ///
+    /// DOFs are eliminated in reverse (a skeleton numbered parents first then has no
+    /// fill). Where that fills in (a file that numbers children before parents), the
+    /// order of a maximum cardinality search is tried as well, which has no fill on any
+    /// chordal pattern, as the skeleton's is; the cheaper of the two is kept.
     pub(super) fn new(d: usize, s: usize, pairs: &[(usize, usize)]) -> Structure {
-        let order: Vec<usize> = (0..d).rev().collect();
+        let reverse = Structure::with_order(d, s, pairs, (0..d).rev().collect());
+        let distinct = {
+            let mut p: Vec<(usize, usize)> = pairs
+                .iter()
+                .filter(|(a, b)| a != b)
+                .map(|&(a, b)| (a.min(b), a.max(b)))
+                .collect();
+            p.sort_unstable();
+            p.dedup();
+            p.len()
+        };
+        if reverse.rows.iter().map(Vec::len).sum::<usize>() <= distinct {
+            return reverse;
+        }
+        let searched = Structure::with_order(d, s, pairs, cardinality_order(d, pairs));
+        if searched.flops < reverse.flops {
+            searched
+        } else {
+            reverse
+        }
+    }
+
+    /// The structure when DOF `order[j]` is eliminated j-th.
+    fn with_order(d: usize, s: usize, pairs: &[(usize, usize)], order: Vec<usize>) -> Structure {
         let mut position = vec![0; d];
         for (j, &r) in order.iter().enumerate() {
             position[r] = j;
@@ -96,6 +124,37 @@ impl Structure {
     fn fill(&self) -> usize {
         self.rows.iter().map(Vec::len).sum()
     }
+}
+
+/// An elimination order by maximum cardinality search (Tarjan and Yannakakis): DOFs
+/// are numbered from the last to be eliminated down, each time the one with the most
+/// neighbours already numbered (the lowest index on ties). On a chordal pattern the
+/// order eliminates with no fill.
+fn cardinality_order(d: usize, pairs: &[(usize, usize)]) -> Vec<usize> {
+    let mut neighbours = vec![Vec::new(); d];
+    for &(a, b) in pairs {
+        if a != b {
+            neighbours[a].push(b);
+            neighbours[b].push(a);
+        }
+    }
+    let mut weight = vec![0usize; d];
+    let mut numbered = vec![false; d];
+    let mut order = vec![0; d];
+    for slot in (0..d).rev() {
+        let v = (0..d)
+            .filter(|&v| !numbered[v])
+            .max_by(|&a, &b| weight[a].cmp(&weight[b]).then(b.cmp(&a)))
+            .unwrap_or(0);
+        numbered[v] = true;
+        order[slot] = v;
+        for &u in &neighbours[v] {
+            if !numbered[u] {
+                weight[u] += 1;
+            }
+        }
+    }
+    order
 }
 
 /// A symmetric d·s × d·s matrix stored on `Structure`'s blocks: per position j, the
@@ -558,6 +617,40 @@ mod tests {
             }
         }
         assert_eq!(added.to_dense(), dense);
+    }
+
+    #[test]
+    fn a_skeleton_numbered_children_first_still_factors_without_fill() {
+        // The chain pattern of `tree_matrix` with its DOFs renumbered backwards and
+        // shuffled: 0 → 1 → 2 and 1 → 3 become 4 → 2 → 0 and 2 → 1, DOF 3 alone.
+        let rename = [4, 2, 0, 1, 3];
+        let tree = [(0, 1), (0, 2), (1, 2), (0, 3), (1, 3)];
+        let pairs: Vec<(usize, usize)> = tree
+            .iter()
+            .map(|&(a, b)| (rename[a].min(rename[b]), rename[a].max(rename[b])))
+            .collect();
+        let structure = Structure::new(5, 2, &pairs);
+        assert_eq!(
+            structure.fill(),
+            pairs.len(),
+            "no fill: {:?}",
+            structure.rows
+        );
+        let n = 10;
+        let coupled = |a: usize, b: usize| a == b || pairs.contains(&(a.min(b), a.max(b)));
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            if i == j {
+                6.0
+            } else if coupled(i % 5, j % 5) {
+                0.5
+            } else {
+                0.0
+            }
+        });
+        let factor = SparseLdl::new(BlockSymmetric::from_dense(structure, &a)).unwrap();
+        let b = DVector::from_fn(n, |i, _| i as f64 - 4.0);
+        let expected = a.clone().cholesky().unwrap().solve(&b);
+        assert!((factor.solve(&b) - expected).norm() < 1e-12);
     }
 
     #[test]
