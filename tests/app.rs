@@ -686,6 +686,8 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
         .eigen()
         .map(|e| e.body_parts.target.iter().filter(|p| p.is_some()).count());
     assert!(target_parts.unwrap_or(0) > 8, "{target_parts:?}");
+    // At a fixed time (the solve took a varying number of frames).
+    h.state_mut().apply(Command::Seek(1.0));
     h.state_mut().apply(Command::SetCamera(Default::default()));
     h.state_mut().apply(Command::FrameAll);
     h.state_mut().apply(Command::ClearStatus);
