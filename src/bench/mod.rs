@@ -283,14 +283,21 @@ fn print_tables(b: &Bench) {
         );
     }
     let cli_dog_march = b.demo.iter().find(|d| d.case == "dog-march");
-    if let (Some(u), Some(d)) = (&b.ui, cli_dog_march) {
-        let ratio = u.app_solver_secs / d.solve_secs.max(1e-9);
+    if let Some(u) = &b.ui {
+        let ratio = u.app_solver_secs / u.cli_solver_secs.max(1e-9);
         println!(
-            "  dog-march solver in the app: {:.3} s (median of 5, streaming) against {:.3} s from the command line: {:.2}× (goal ≤ 1.2×: {})",
+            "  dog-march solver in the app: {:.3} s (median of 5, streaming) against {:.3} s from the command line (median of 5, each right after an app solve): {:.2}× (goal ≤ 1.2×: {})",
             u.app_solver_secs,
-            d.solve_secs,
+            u.cli_solver_secs,
             ratio,
             if ratio <= 1.2 { "met" } else { "not met" }
+        );
+    }
+    if let (Some(u), Some(d)) = (&b.ui, cli_dog_march) {
+        println!(
+            "  (against the demo table's command-line solve, {:.3} s, timed apart: {:.2}×)",
+            d.solve_secs,
+            u.app_solver_secs / d.solve_secs.max(1e-9)
         );
         let cli_clip = d.solve_secs + d.synthesize_secs;
         println!(
@@ -415,6 +422,9 @@ pub struct UiFrames {
     pub app_solver_secs: f64,
     /// The same solves' time to the final clip (`SolveOutcome::final_clip_secs`).
     pub app_final_clip_secs: f64,
+    /// The command line's solve of the same problem (`transfer::solve`, no UI), run
+    /// after each app solve so that both see the same load: median, seconds.
+    pub cli_solver_secs: f64,
 }
 
 fn ui_frames() -> Result<UiFrames> {
@@ -430,6 +440,10 @@ fn ui_frames() -> Result<UiFrames> {
             ..AppOptions::default()
         },
     );
+    // The command line's solve of the same problem, interleaved with the app's.
+    let cli_problem =
+        motion_engine::pipeline::prepare(&motion_engine::demo::case_request("dog-march")?)?.problem;
+    let mut cli_solves: Vec<f64> = Vec::new();
     let frame = std::time::Duration::from_secs_f64(1.0 / 60.0);
     let mut time = 0.0;
     let mut after_solve = 0;
@@ -462,6 +476,11 @@ fn ui_frames() -> Result<UiFrames> {
         if let (Some(secs), false) = (last_solve, app.is_busy()) {
             if app_solves.len() < solves {
                 app_solves.push(secs);
+                let t0 = Instant::now();
+                let _ = motion_engine::transfer::solve(&cli_problem, |_| {
+                    std::ops::ControlFlow::Continue(())
+                });
+                cli_solves.push(t0.elapsed().as_secs_f64());
             }
             if solves < 5 {
                 solves += 1;
@@ -492,5 +511,6 @@ fn ui_frames() -> Result<UiFrames> {
         solving_max_ms: s_max * 1e3,
         app_solver_secs: self::median(app_solves.iter().map(|s| s.0).collect()),
         app_final_clip_secs: self::median(app_solves.iter().map(|s| s.1).collect()),
+        cli_solver_secs: self::median(cli_solves),
     })
 }
