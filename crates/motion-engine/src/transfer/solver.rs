@@ -978,6 +978,18 @@ mod solve_tests {
         p
     }
 
+    /// Both solves converged, to E within `tolerance` of each other (relative).
+    fn assert_same_minimum(a: &SolveResult, b: &SolveResult, tolerance: f64) {
+        assert!(
+            a.converged && b.converged,
+            "{:?} / {:?}",
+            a.stop_reason,
+            b.stop_reason
+        );
+        let rel = (a.terms.total - b.terms.total).abs() / b.terms.total;
+        assert!(rel < tolerance, "E {} vs {}", a.terms.total, b.terms.total);
+    }
+
     #[test]
     fn the_iterative_and_the_direct_solve_reach_the_same_minimum() {
         let direct = solve(&problem(120, LinearSolver::Direct), |_| {
@@ -986,15 +998,8 @@ mod solve_tests {
         let iterative = solve(&problem(120, LinearSolver::Iterative), |_| {
             ControlFlow::Continue(())
         });
-        assert!(direct.converged && iterative.converged);
         assert!(iterative.linear_iterations > 0 && direct.linear_iterations == 0);
-        let rel = (direct.terms.total - iterative.terms.total).abs() / direct.terms.total;
-        assert!(
-            rel < 1e-6,
-            "E {} vs {}",
-            direct.terms.total,
-            iterative.terms.total
-        );
+        assert_same_minimum(&iterative, &direct, 1e-6);
         assert!(iterative.solution.max_abs_cos_between_columns() < 1e-6);
     }
 
@@ -1029,14 +1034,7 @@ mod solve_tests {
         let dense = solve(&problem(120, LinearSolver::DirectDense), |_| {
             ControlFlow::Continue(())
         });
-        assert!(sparse.converged && dense.converged);
-        let rel = (sparse.terms.total - dense.terms.total).abs() / dense.terms.total;
-        assert!(
-            rel < 1e-9,
-            "E {} vs {}",
-            sparse.terms.total,
-            dense.terms.total
-        );
+        assert_same_minimum(&sparse, &dense, 1e-9);
     }
 
     #[test]
@@ -1103,14 +1101,7 @@ mod solve_tests {
             seen.push(it.iteration);
             ControlFlow::Continue(())
         });
-        assert!(full.converged && staged.converged);
-        let rel = (full.terms.total - staged.terms.total).abs() / full.terms.total;
-        assert!(
-            rel < 1e-6,
-            "E {} vs {}",
-            full.terms.total,
-            staged.terms.total
-        );
+        assert_same_minimum(&staged, &full, 1e-6);
         assert_eq!(seen, (1..=staged.iterations).collect::<Vec<_>>());
         assert_eq!(staged.history.len(), staged.iterations + 1);
     }
