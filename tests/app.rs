@@ -628,10 +628,13 @@ fn a_gltf_with_several_animations_offers_a_chooser_and_draws_its_skinned_mesh() 
 /// Stop cancels a running solve within an iteration and keeps the last iterate.
 #[test]
 fn stop_cancels_a_running_solve() {
-    let mut h = demo("dog-march");
-    // The reference regulariser: a solve of many seconds.
-    h.state_mut()
-        .apply(Command::edit("w reg", |d| d.settings.transfer.w_reg = 1e-3));
+    let mut h = demo("dog-sneaky");
+    // The iterative solver on a stiff pose constraint: a solve of many seconds (the
+    // direct one converges dog-march in a fifth of a second, even with the reference
+    // regulariser, which is faster than the test can press Stop).
+    h.state_mut().apply(Command::edit("linear solver", |d| {
+        d.settings.transfer.linear_solver = motion_engine::transfer::LinearSolver::Iterative
+    }));
     step_until(&mut h, "the re-analysis", idle);
     h.get_by_label("Run").click();
     h.step();
