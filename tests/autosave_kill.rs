@@ -173,8 +173,11 @@ fn sigkill_during_a_solve_then_restart_offers_the_autosaved_session() {
             .collect(),
         root_height_h: None,
     });
-    // The reference regulariser makes the solve take seconds: time to kill it mid-way.
+    // The reference regulariser and the iterative solver make the solve take seconds
+    // (the direct one converges this in a fraction of one): time to kill it mid-way.
     session.document.settings.transfer.w_reg = 1e-3;
+    session.document.settings.transfer.linear_solver =
+        motion_engine::transfer::LinearSolver::Iterative;
     session.camera.yaw = 1.1;
     let file = dir.path().join("work.session.json");
     session.save(&file).unwrap();
