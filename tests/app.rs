@@ -70,6 +70,27 @@ fn idle(app: &App) -> bool {
     !app.is_busy()
 }
 
+/// The scene at 1 s, framed from the default camera, with no status message: the same
+/// picture however many frames the load or the solve took.
+fn frame_the_scene_at_one_second(h: &mut Harness<'static, App>) {
+    h.state_mut().apply(Command::Seek(1.0));
+    h.state_mut().apply(Command::ClearStatus);
+    h.state_mut().apply(Command::SetCamera(Default::default()));
+    h.state_mut().apply(Command::FrameAll);
+    h.step();
+}
+
+/// A snapshot with the solve's timings ("Last solve", where shown) masked.
+fn snapshot_without_timings(h: &mut Harness<'static, App>, name: &str) {
+    if let Some(r) = h.query_by_label_contains("Last solve").map(|n| n.rect()) {
+        h.mask(r);
+    }
+    let options = SnapshotOptions::new()
+        .threshold(2.0)
+        .max_failed_pixels(6000);
+    h.snapshot_options(name, &options);
+}
+
 fn drop_files(h: &mut Harness<'static, App>, at: Option<eframe::egui::Pos2>, paths: &[PathBuf]) {
     if let Some(p) = at {
         h.hover_at(p);
@@ -484,22 +505,8 @@ fn an_export_re_imports_and_a_broken_drop_keeps_the_session() {
 fn snapshots_of_the_demo_scene_and_panels() {
     let mut h = demo("dog-march");
     solve(&mut h, "Run");
-    h.state_mut().apply(Command::Seek(1.0));
-    h.state_mut().apply(Command::ClearStatus);
-    // Frame the scene as it stands at 1 s (the load took a varying number of frames).
-    h.state_mut().apply(Command::SetCamera(Default::default()));
-    h.state_mut().apply(Command::FrameAll);
-    h.step();
-    let options = SnapshotOptions::new()
-        .threshold(2.0)
-        .max_failed_pixels(6000);
+    frame_the_scene_at_one_second(&mut h);
     // The solve's timings are on the solver tab, hidden while eigenmotion is in front.
-    let mask = |h: &mut Harness<'static, App>| {
-        let r = h.query_by_label_contains("Last solve").map(|n| n.rect());
-        if let Some(r) = r {
-            h.mask(r);
-        }
-    };
     for tab in ["Correspondence", "Constraints", "Eigenmotion"] {
         h.get_by_label(tab).click();
         h.step();
@@ -512,8 +519,7 @@ fn snapshots_of_the_demo_scene_and_panels() {
             }),
             "the {tab} tab is in front"
         );
-        mask(&mut h);
-        h.snapshot_options(format!("demo_{}", tab.to_lowercase()), &options);
+        snapshot_without_timings(&mut h, &format!("demo_{}", tab.to_lowercase()));
     }
     let mut view = h.state().state().project().view().clone();
     view.show_examples = true;
@@ -521,8 +527,7 @@ fn snapshots_of_the_demo_scene_and_panels() {
     h.state_mut().apply(Command::FrameAll);
     h.step();
     h.step();
-    mask(&mut h);
-    h.snapshot_options("demo_with_examples", &options);
+    snapshot_without_timings(&mut h, "demo_with_examples");
 }
 
 fn mocap(rel: &str) -> Option<PathBuf> {
@@ -689,19 +694,8 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
         .eigen()
         .map(|e| e.body_parts.target.iter().filter(|p| p.is_some()).count());
     assert!(target_parts.unwrap_or(0) > 8, "{target_parts:?}");
-    // At a fixed time (the solve took a varying number of frames).
-    h.state_mut().apply(Command::Seek(1.0));
-    h.state_mut().apply(Command::SetCamera(Default::default()));
-    h.state_mut().apply(Command::FrameAll);
-    h.state_mut().apply(Command::ClearStatus);
-    h.step();
-    let options = SnapshotOptions::new()
-        .threshold(2.0)
-        .max_failed_pixels(6000);
-    if let Some(r) = h.query_by_label_contains("Last solve").map(|n| n.rect()) {
-        h.mask(r);
-    }
-    h.snapshot_options("demo_spider", &options);
+    frame_the_scene_at_one_second(&mut h);
+    snapshot_without_timings(&mut h, "demo_spider");
     // Unticking "B has an example motion" is undoable like any edit (the box is on
     // B's card, below the fold of the clips panel: scroll to it as a user would).
     h.get_by_label("B has an example motion").scroll_to_me();
@@ -1254,11 +1248,7 @@ fn the_split_view_shows_a_prime_and_b_prime_each_in_its_own_pane() {
     use motion_app::state::session::{PaneLayout, Session};
     let mut h = demo("dog-march");
     solve(&mut h, "Run");
-    h.state_mut().apply(Command::Seek(1.0));
-    h.state_mut().apply(Command::ClearStatus);
-    h.state_mut().apply(Command::SetCamera(Default::default()));
-    h.state_mut().apply(Command::FrameAll);
-    h.step();
+    frame_the_scene_at_one_second(&mut h);
     h.step();
     let viewport = h.state().ui_state().viewport();
     assert_eq!(viewport.panes.len(), 1, "a single view to begin with");
@@ -1351,13 +1341,7 @@ fn the_split_view_shows_a_prime_and_b_prime_each_in_its_own_pane() {
         changed as f32 > 0.05 * rect.area(),
         "the split view differs from the single view: {changed} pixels changed"
     );
-    let options = SnapshotOptions::new()
-        .threshold(2.0)
-        .max_failed_pixels(6000);
-    if let Some(r) = h.query_by_label_contains("Last solve").map(|n| n.rect()) {
-        h.mask(r);
-    }
-    h.snapshot_options("demo_split_view", &options);
+    snapshot_without_timings(&mut h, "demo_split_view");
     // The split is kept with the session.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("split.session.json");

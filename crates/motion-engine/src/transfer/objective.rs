@@ -541,25 +541,17 @@ impl SymmetricSink for Hessian {
     }
 }
 
-/// `model` with H dense, or on the skeleton's blocks when `sparse` and their factor
-/// takes under `max_flop_ratio` of the dense factor's flops.
+/// `model` with H on `structure`'s blocks (`block_structure`), or dense without one.
 pub(super) fn model_in(
     problem: &TransferProblem,
     x: &Coordinations,
     newton: bool,
-    sparse: bool,
-    max_flop_ratio: f64,
+    structure: Option<&Structure>,
 ) -> Assembled<Hessian> {
-    let l1 = problem.components() + 1;
-    let (d, n) = (problem.dofs(), problem.dofs() * l1);
-    assemble(problem, x, newton, |pattern| {
-        let structure = sparse
-            .then(|| Structure::new(d, l1, &pattern.pairs))
-            .filter(|s| s.flop_ratio() < max_flop_ratio);
-        match structure {
-            Some(s) => Hessian::Blocks(BlockSymmetric::zeros(s)),
-            None => Hessian::Dense(DMatrix::zeros(n, n)),
-        }
+    let n = problem.dofs() * (problem.components() + 1);
+    assemble(problem, x, newton, |_| match structure {
+        Some(s) => Hessian::Blocks(BlockSymmetric::zeros(s.clone())),
+        None => Hessian::Dense(DMatrix::zeros(n, n)),
     })
 }
 
@@ -568,21 +560,25 @@ pub(super) fn model_in(
 /// would hold 0.9 GB of Jacobian columns), and its H on a subsample (`assemble`).
 const CHUNK_FRAMES: usize = 1200;
 
-/// Whether the normal matrix at `x` factors on the skeleton's blocks in under
+/// The skeleton's block structure of the normal matrix, when its factor takes under
 /// `max_flop_ratio` of the dense factor's flops (the pattern is the skeleton's, the
-/// same at every x).
-pub(super) fn blocks_pay(
+/// same at every x and iteration, so a solve finds it once).
+pub(super) fn block_structure(
     problem: &TransferProblem,
     x: &Coordinations,
     max_flop_ratio: f64,
-) -> bool {
+) -> Option<Structure> {
     if problem.frames() == 0 {
-        return false;
+        return None;
     }
     let f = frame_data(problem, x, 0, true, &mut FrameKinematics::default());
     let pattern = HessianPattern::of(problem, &f);
-    Structure::new(problem.dofs(), problem.components() + 1, &pattern.pairs).flop_ratio()
-        < max_flop_ratio
+    Some(Structure::new(
+        problem.dofs(),
+        problem.components() + 1,
+        &pattern.pairs,
+    ))
+    .filter(|s| s.flop_ratio() < max_flop_ratio)
 }
 
 /// E, H (summed into the storage `storage` makes for the problem's pattern) and g.

@@ -7,11 +7,12 @@
 
 use super::dense::BlockedCholesky;
 use super::held::HeldDofs;
-use super::objective::{blocks_pay, model_in, Hessian, SymmetricSink};
+use super::objective::{block_structure, model_in, Hessian, SymmetricSink};
 use super::objective::{evaluate, ObjectiveTerms};
 use super::operator::{self, OperatorModel, Preconditioner};
 use super::problem::{Coordinations, LinearSolver, TransferProblem};
 use super::sparse::SparseLdl;
+use super::sparse::Structure;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::ops::ControlFlow;
@@ -254,15 +255,15 @@ impl Model {
         problem: &TransferProblem,
         x: &Coordinations,
         newton: bool,
-        chosen: LinearSolver,
+        (chosen, structure): (LinearSolver, Option<&Structure>),
     ) -> Model {
         match chosen {
             LinearSolver::Iterative => {
                 Model::Operator(Box::new(operator::model(problem, x, newton)))
             }
             chosen => {
-                let sparse = chosen == LinearSolver::Direct;
-                let a = model_in(problem, x, newton, sparse, SPARSE_MAX_FLOP_RATIO);
+                let blocks = structure.filter(|_| chosen == LinearSolver::Direct);
+                let a = model_in(problem, x, newton, blocks);
                 match a.newton {
                     Some(hessian) => Model::Direct {
                         terms: a.terms,
@@ -843,8 +844,10 @@ fn solve_on(
     let settings = &problem.settings;
     let (d, l) = (problem.dofs(), problem.components());
     let mut x = orthogonalized(start, settings.orthogonal);
-    let blocks = blocks_pay(problem, &x, SPARSE_MAX_FLOP_RATIO);
-    let linear_solver = settings.linear_solver.choose(problem.unknowns(), blocks);
+    let structure = block_structure(problem, &x, SPARSE_MAX_FLOP_RATIO);
+    let linear_solver = settings
+        .linear_solver
+        .choose(problem.unknowns(), structure.is_some());
     let initial_terms = evaluate(problem, &x);
     let mut terms = initial_terms;
     let mut history = vec![terms.total];
@@ -858,7 +861,7 @@ fn solve_on(
     let stop_reason = loop {
         let mut ne = match fallback.take() {
             Some(m) => m,
-            None => Model::new(problem, &x, newton, linear_solver),
+            None => Model::new(problem, &x, newton, (linear_solver, structure.as_ref())),
         };
         terms = ne.terms();
         let c = if settings.orthogonal {
@@ -1009,8 +1012,9 @@ mod solve_tests {
         let p = constrained_problem(60);
         let x = perturbed_guess(&p);
         for newton in [false, true] {
-            let sparse = model_in(&p, &x, newton, true, 1.0);
-            let full = model_in(&p, &x, newton, false, 1.0);
+            let structure = block_structure(&p, &x, 1.0);
+            let sparse = model_in(&p, &x, newton, structure.as_ref());
+            let full = model_in(&p, &x, newton, None);
             assert_eq!(sparse.newton.is_some(), newton);
             let g = sparse.gradient;
             let blocks = sparse.newton.unwrap_or(sparse.gauss_newton);
@@ -1087,7 +1091,7 @@ mod solve_tests {
         );
         // The demo dog's skeleton: its blocks pay.
         let p = demo_problem(40);
-        assert!(blocks_pay(&p, &initial_guess(&p), SPARSE_MAX_FLOP_RATIO));
+        assert!(block_structure(&p, &initial_guess(&p), SPARSE_MAX_FLOP_RATIO).is_some());
     }
 
     #[test]

@@ -203,28 +203,19 @@ impl BlockSymmetric {
     /// pair of the structure (or one DOF).
     pub(super) fn add_pair(&mut self, i: usize, j: usize, v: f64) {
         let d = self.structure.d;
-        let s = self.structure.s;
         let (ri, ai) = (i % d, i / d);
         let (rj, aj) = (j % d, j / d);
-        let (pi, pj) = (self.position[ri], self.position[rj]);
-        if pi == pj {
-            let panel = &mut self.panels[pi];
-            panel[(ai, aj)] += v;
+        let rows_i = self.rows_of(ri, rj) == ri;
+        let mut block = self.dof_block(ri, rj);
+        if ri == rj {
+            block[(ai, aj)] += v;
             if i != j {
-                panel[(aj, ai)] += v;
+                block[(aj, ai)] += v;
             }
-            return;
-        }
-        // Stored in the column of the earlier position, rows of the later one.
-        let (row, col, a_row, a_col) = if pi > pj {
-            (pi, pj, ai, aj)
+        } else if rows_i {
+            block[(ai, aj)] += v;
         } else {
-            (pj, pi, aj, ai)
-        };
-        let block = self.block_index[col * d + row];
-        debug_assert!(block != u32::MAX, "entry outside the block structure");
-        if block != u32::MAX {
-            self.panels[col][(block as usize * s + a_row, a_col)] += v;
+            block[(aj, ai)] += v;
         }
     }
 
