@@ -1890,3 +1890,44 @@ fn fbx_mutation_sweep() {
         mutate(&mut rng, &ascii, false)
     });
 }
+
+/// A skin weight outside 0 to 1, or not finite, is repaired rather than refused (the
+/// character is kept), and the reader says so: how many, the worst, what was done. Each
+/// vertex's weights then sum to 1.
+#[test]
+fn bad_skin_weights_are_repaired_and_said() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, weights) in [
+        ("above_one", "1,1.5,0.25"),
+        ("huge", "1,1e30,0.25"),
+        ("negative", "1,-2,0.25"),
+        ("nan", "1,nan,0.25"),
+        ("inf", "1,1e999,0.25"),
+    ] {
+        let path = dir.path().join(format!("{name}.fbx"));
+        std::fs::write(&path, fbx_cases::skinned_with(|v| v[2] = weights)).unwrap();
+        let imported = motion_engine::import::import_clip(&path, &ImportOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            imported
+                .notes
+                .iter()
+                .any(|n| n.contains("skin weights outside 0 to 1") && n.contains("repaired")),
+            "{name}: {:?}",
+            imported.notes
+        );
+        let mesh = imported.clip.mesh.expect("the mesh is kept");
+        for w in mesh.primitives.iter().flat_map(|p| &p.weights) {
+            let sum: f32 = w.iter().sum();
+            assert!(
+                w.iter().all(|x| x.is_finite() && *x >= 0.0) && (sum - 1.0).abs() < 1e-5,
+                "{name}: {w:?}"
+            );
+        }
+    }
+    // In range: nothing to say.
+    let path = dir.path().join("good.fbx");
+    std::fs::write(&path, fbx_cases::skinned_with(|_| {})).unwrap();
+    let imported = motion_engine::import::import_clip(&path, &ImportOptions::default()).unwrap();
+    assert!(imported.notes.is_empty(), "{:?}", imported.notes);
+}

@@ -105,7 +105,7 @@ fn clip_files(dir: &Path, out: &mut Vec<PathBuf>) {
             clip_files(&path, out);
         } else if matches!(
             path.extension().and_then(|e| e.to_str()),
-            Some("bvh" | "glb" | "gltf")
+            Some("bvh" | "glb" | "gltf" | "fbx")
         ) {
             out.push(path);
         }

@@ -15,7 +15,12 @@ fn every_bvh_in_the_data_set_loads() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "bvh") {
                 let clip = load_clip(&path, &ImportOptions::default()).unwrap();
-                assert!(clip.frame_count() > 100, "{}", path.display());
+                // Takes of a second (a single stride, as bandai1_walk_normal_002) too.
+                assert!(
+                    clip.frame_count() >= 30 && !clip.is_static(),
+                    "{}",
+                    path.display()
+                );
                 assert!(
                     [30.0, 60.0, 120.0].contains(&clip.fps),
                     "{} at {}",
@@ -26,7 +31,7 @@ fn every_bvh_in_the_data_set_loads() {
             }
         }
     }
-    assert_eq!(count, 12);
+    assert!(count >= 12, "found {count} BVH files");
 }
 
 #[test]

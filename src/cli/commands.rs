@@ -11,7 +11,9 @@ use motion_engine::constraints::PoseConstraint;
 use motion_engine::correspondence::ManualPair;
 use motion_engine::export::gltf::onto::{default_name_for, OntoOptions};
 use motion_engine::export::{self, is_gltf, OutputFormat};
-use motion_engine::import::{describe_units, load_clip, load_clip_with_animations, ImportOptions};
+use motion_engine::import::{
+    describe_units, import_clip, moving_animations, ImportOptions, Imported,
+};
 use motion_engine::locomotion::gait::Measure;
 use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
 use motion_engine::{demo, report};
@@ -94,12 +96,18 @@ struct Inspection {
     units: String,
     has_mesh: bool,
     animations: Vec<String>,
+    /// The animation read (without `--animation`, the first that moves).
+    animation: Option<String>,
+    /// Whether nothing moves in the clip read.
+    is_static: bool,
+    /// What the reader chose, repaired or left out.
+    notes: Vec<String>,
 }
 
 /// `inspect CLIP`: what the engine makes of a clip.
 pub fn inspect(a: &InspectArgs) -> Result<i32> {
     let path = &a.clip;
-    let (clip, animations) = load_clip_with_animations(
+    let imported = import_clip(
         path,
         &ImportOptions {
             animation: a.animation.clone(),
@@ -107,6 +115,13 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
             ..ImportOptions::default()
         },
     )?;
+    let animation = imported.animation_name().map(str::to_string);
+    let Imported {
+        clip,
+        animations,
+        notes,
+        ..
+    } = imported;
     let resampled = clip.resampled(pipeline::DEFAULT_FPS);
     let ch = Character::new(resampled.skeleton.clone(), Some(&resampled));
     let analysis = ch.analyze(&resampled).ok();
@@ -128,6 +143,9 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
         mean_speed_h_per_sec: analysis.as_ref().map_or(0.0, |x| x.mean_speed_h_per_sec()),
         has_mesh: clip.mesh.is_some(),
         animations,
+        animation,
+        is_static: clip.is_static(),
+        notes,
         units: describe_units(path, &clip, a.units_m),
     };
     if a.json {
@@ -150,6 +168,15 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
     if !info.animations.is_empty() {
         println!("  animations: {}", info.animations.join(", "));
     }
+    if let Some(name) = &info.animation {
+        println!("  animation read: {name}");
+    }
+    if info.is_static {
+        println!("  no motion: every joint holds one pose");
+    }
+    for note in &info.notes {
+        println!("  note: {note}");
+    }
     if info.has_mesh {
         println!("  skinned mesh: yes");
     }
@@ -162,16 +189,54 @@ struct ClipArg<'a> {
     path: &'a Path,
     animation: Option<&'a String>,
     range: Option<(f64, f64)>,
+    /// The command needs it to move (an example or new motion, not a bare skeleton).
+    must_move: bool,
 }
 
+/// A clip as loaded for a command, and the animation read (by index, `#i`, so that an
+/// export onto the file takes the same one).
+struct LoadedArg {
+    clip: Clip,
+    animation: Option<String>,
+}
+
+/// Loads a clip the command needs moving: the reader's notes (the animation chosen,
+/// what was repaired) go to stderr; a clip that holds one pose is an error naming the
+/// file's animations that move.
 fn load(c: &ClipArg<'_>, units: Option<f64>) -> Result<Clip> {
+    load_arg(c, units).map(|l| l.clip)
+}
+
+fn load_arg(c: &ClipArg<'_>, units: Option<f64>) -> Result<LoadedArg> {
     let options = ImportOptions {
         animation: c.animation.cloned(),
         metres_per_unit: units,
         range_secs: c.range,
         z_up: false,
     };
-    Ok(load_clip(c.path, &options)?)
+    let imported = import_clip(c.path, &options)?;
+    for note in &imported.notes {
+        eprintln!("note: {}: {note}", c.path.display());
+    }
+    if c.must_move && imported.clip.is_static() {
+        let moving = moving_animations(c.path, &options);
+        let which = imported
+            .animation_name()
+            .map_or_else(String::new, |n| format!(" (animation '{n}')"));
+        bail!(
+            "{}{which} does not move: every joint holds one pose; {}",
+            c.path.display(),
+            if moving.is_empty() {
+                "no animation of the file moves".to_string()
+            } else {
+                format!("animations that move: {}", moving.join(", "))
+            }
+        );
+    }
+    Ok(LoadedArg {
+        animation: imported.animation.map(|i| i.to_string()),
+        clip: imported.clip,
+    })
 }
 
 #[derive(Debug, Args)]
@@ -216,6 +281,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
             path: &a.source,
             animation: a.source_animation.as_ref(),
             range: a.source_range,
+            must_move: true,
         },
         a.units_m,
     )?;
@@ -224,6 +290,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
             path: &a.target,
             animation: a.target_animation.as_ref(),
             range: a.target_range,
+            must_move: true,
         },
         a.units_m,
     )?;
@@ -403,6 +470,7 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
         path,
         animation,
         range,
+        must_move: true,
     };
     let source = load(
         &clip(&a.source, a.source_animation.as_ref(), a.source_range),
@@ -416,18 +484,24 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
         ),
         a.units_m,
     )?;
-    let target = load(
-        &clip(target_path, a.target_animation.as_ref(), a.target_range),
+    let LoadedArg {
+        clip: target,
+        animation: target_animation,
+    } = load_arg(
+        &ClipArg {
+            must_move: has_example,
+            ..clip(target_path, a.target_animation.as_ref(), a.target_range)
+        },
         a.units_m,
     )?;
     let onto = if onto_b {
         let animation_name = match &a.animation_name {
             Some(n) => n.clone(),
-            None => default_name_for(target_path, a.target_animation.as_deref(), &source_new.name)?,
+            None => default_name_for(target_path, target_animation.as_deref(), &source_new.name)?,
         };
         Some(OntoOptions {
             original: target_path.clone(),
-            original_animation: a.target_animation.clone(),
+            original_animation: target_animation,
             animation_name,
             keep_other_animations: !a.drop_other_animations,
         })

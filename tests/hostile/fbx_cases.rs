@@ -520,7 +520,7 @@ fn ascii_skinned(vertices: &str, indexes: &str, weights: &str, transform: &str) 
 
 /// `ascii_skinned` with good values but `edit` applied to (vertices, indexes, weights,
 /// transform).
-fn skinned_with(edit: impl FnOnce(&mut [&str; 4])) -> Vec<u8> {
+pub fn skinned_with(edit: impl FnOnce(&mut [&str; 4])) -> Vec<u8> {
     let mut v = [
         "0,0,0,10,0,0,0,10,0",
         "0,1,2",
@@ -972,33 +972,33 @@ pub fn fbx_cases() -> Vec<Case> {
     cases.extend([
         Case::new("ok_fbx_ascii_skinned", "fbx", Ok, skinned_with(|_| {})),
         Case::new(
-            "fbx_ascii_skin_weight_huge",
+            "ok_fbx_ascii_skin_weight_huge_repaired",
             "fbx",
-            Err(&["skin weight 1000000000000000000000000000000", "expected 0 to 1", "Hips"]),
+            Ok,
             skinned_with(|v| v[2] = "1,1e30,0.25"),
         ),
         Case::new(
-            "fbx_ascii_skin_weight_above_one",
+            "ok_fbx_ascii_skin_weight_above_one_repaired",
             "fbx",
-            Err(&["skin weight 1.5", "expected 0 to 1"]),
+            Ok,
             skinned_with(|v| v[2] = "1,1.5,0.25"),
         ),
         Case::new(
-            "fbx_ascii_skin_weight_negative",
+            "ok_fbx_ascii_skin_weight_negative_repaired",
             "fbx",
-            Err(&["skin weight -2", "expected 0 to 1"]),
+            Ok,
             skinned_with(|v| v[2] = "1,-2,0.25"),
         ),
         Case::new(
-            "fbx_ascii_skin_weight_nan",
+            "ok_fbx_ascii_skin_weight_nan_repaired",
             "fbx",
-            Err(&["skin weight nan", "expected 0 to 1"]),
+            Ok,
             skinned_with(|v| v[2] = "1,nan,0.25"),
         ),
         Case::new(
-            "fbx_ascii_skin_weight_inf",
+            "ok_fbx_ascii_skin_weight_inf_repaired",
             "fbx",
-            Err(&["skin weight inf", "expected 0 to 1"]),
+            Ok,
             skinned_with(|v| v[2] = "1,1e999,0.25"),
         ),
         Case::new(

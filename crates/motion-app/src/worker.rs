@@ -363,6 +363,7 @@ fn run(
         );
     }
     let clip = Arc::new(pipeline::synthesize(&prepared, &result.solution));
+    pipeline::check_result(&prepared, &clip).map_err(|e| e.to_string())?;
     let gait = motion_engine::report::result_gait(&prepared, &clip);
     let locomotion = motion_engine::report::locomotion_report(&prepared, &gait, &clip);
     let pose_residuals_rad = motion_engine::report::pose_constraint_residuals(&prepared, &result);

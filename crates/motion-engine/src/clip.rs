@@ -94,6 +94,39 @@ impl Clip {
         }
     }
 
+    /// Whether nothing moves: fewer than two frames, or every joint's local transform
+    /// stays within `STILL_DEGREES` of turn and `STILL_SHARE` of the skeleton's size of
+    /// its first frame (a rest pose, a T-pose or an empty stack exported as two keys).
+    pub fn is_static(&self) -> bool {
+        /// Turns below this many degrees are taken as no motion.
+        const STILL_DEGREES: f64 = 0.05;
+        /// Moves below this share of the skeleton's extent are taken as no motion.
+        const STILL_SHARE: f64 = 1e-4;
+        let Some(first) = self.poses.first() else {
+            return true;
+        };
+        if self.poses.len() < 2 {
+            return true;
+        }
+        let world = self.skeleton.world_transforms(first);
+        let (lo, hi) = world.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), w| (lo.min(w.position), hi.max(w.position)),
+        );
+        let size = (hi - lo).max_element().max(1e-9);
+        let cos_half = (STILL_DEGREES.to_radians() / 2.0).cos();
+        self.poses.iter().skip(1).all(|p| {
+            p.translations
+                .iter()
+                .zip(&first.translations)
+                .all(|(a, b)| (*a - *b).length() <= STILL_SHARE * size)
+                && p.rotations
+                    .iter()
+                    .zip(&first.rotations)
+                    .all(|(a, b)| a.dot(*b).abs() >= cos_half)
+        })
+    }
+
     /// Frames `start..end` as a new clip.
     pub fn trimmed(&self, start: usize, end: usize) -> Clip {
         let end = end.min(self.poses.len());

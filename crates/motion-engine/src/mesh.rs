@@ -32,6 +32,30 @@ pub struct MeshPrimitive {
     pub color: [f32; 4],
 }
 
+/// Four skin weights made to sum to 1: a non-finite or negative weight is dropped, the
+/// others scaled; with none left, the first slot takes all. The flag says whether a
+/// weight was dropped or the sum was more than 1e-3 from 1 (what an importer reports).
+pub fn normalise_weights(w: [f32; 4]) -> ([f32; 4], bool) {
+    let mut dropped = false;
+    let kept = w.map(|x| {
+        if x.is_finite() && x >= 0.0 {
+            x
+        } else {
+            dropped = true;
+            0.0
+        }
+    });
+    let total: f32 = kept.iter().sum();
+    if !(total.is_finite() && total > 0.0) {
+        return ([1.0, 0.0, 0.0, 0.0], true);
+    }
+    let off = (total - 1.0).abs() > 1e-3;
+    if (total - 1.0).abs() <= 1e-7 {
+        return (kept, dropped);
+    }
+    (kept.map(|x| x / total), dropped || off)
+}
+
 impl SkinnedMesh {
     /// `world_from_joint · joint_from_bind` per skin joint slot at one pose (linear
     /// blend skinning, glTF §3.7.3.3). Slots naming a missing joint keep the bind pose.

@@ -151,6 +151,21 @@ pub enum PipelineError {
         "the source's new motion does not move (all its DOFs are constant); nothing to transfer"
     )]
     StaticSource,
+    /// A clip that must carry motion holds one pose (an empty animation stack, a rest
+    /// or T-pose).
+    #[error("{role} ('{name}') does not move: every joint holds one pose (an empty animation stack, a rest or T-pose?); choose an animation that moves")]
+    StaticClip {
+        /// Which input: "the source example (A)", "the target example (B)".
+        role: &'static str,
+        /// The clip's name (file and animation).
+        name: String,
+    },
+    /// The synthesised B' holds one pose although A' moves: nothing was transferred.
+    #[error("the result B' does not move although A' does: nothing was transferred (check the correspondence: {matched} target markers matched)")]
+    StillResult {
+        /// Target markers matched to a source marker.
+        matched: usize,
+    },
 }
 
 /// Wall time of each stage, seconds.
@@ -342,6 +357,23 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
             b: request.source_new.skeleton.len(),
         });
     }
+    let moving = [
+        ("the source example (A)", &request.source, true),
+        ("the source's new motion (A')", &request.source_new, true),
+        (
+            "the target example (B)",
+            &request.target,
+            request.target_has_example,
+        ),
+    ];
+    for (role, clip, must_move) in moving {
+        if must_move && clip.is_static() {
+            return Err(PipelineError::StaticClip {
+                role,
+                name: clip.name.clone(),
+            });
+        }
+    }
     let source_clip = request.source.resampled(s.fps);
     let source_new_clip = request.source_new.resampled(s.fps);
     let target_clip = request.target.resampled(s.fps);
@@ -517,6 +549,17 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
     }
 }
 
+/// An error when B' holds one pose though A' moves (a silent nothing must not pass
+/// for a result).
+pub fn check_result(p: &Prepared, clip: &Clip) -> Result<(), PipelineError> {
+    if clip.is_static() {
+        return Err(PipelineError::StillResult {
+            matched: p.correspondence.matches.len(),
+        });
+    }
+    Ok(())
+}
+
 /// The outcome of `run`: the prepared problem, the solve and Q_B'.
 pub struct TransferOutcome {
     /// Everything computed before the solve.
@@ -556,6 +599,7 @@ pub fn run(
     let result = crate::transfer::solve(&prepared.problem, progress);
     let clip = synthesize(&prepared, &result.solution);
     prepared.timings.solve = started.elapsed().as_secs_f64();
+    check_result(&prepared, &clip)?;
     Ok(TransferOutcome {
         prepared,
         result,

@@ -13,8 +13,15 @@ use std::sync::Arc;
 pub struct LoadedClip {
     pub clip: Arc<Clip>,
     pub source: ClipSource,
-    /// The file's animation names (glTF), for the chooser.
+    /// The file's animation names (glTF, FBX), for the chooser.
     pub animations: Vec<String>,
+    /// The index in `animations` of the one read (without a choice, the first that
+    /// moves).
+    pub animation: Option<usize>,
+    /// What the reader chose, repaired or left out, for the card.
+    pub notes: Vec<String>,
+    /// Whether the clip holds one pose (`Clip::is_static`), found once at load.
+    pub is_static: bool,
     /// Body scale in metres (for the slot card and viewport spacing).
     pub body_scale_m: f64,
     pub dofs: usize,
@@ -57,7 +64,9 @@ impl LoadedClip {
             let (mesh, bones) = motion_engine::body_mesh::body_mesh(&clip.skeleton, &shape);
             Arc::new(BodyMesh { mesh, bones })
         });
+        let is_static = clip.is_static();
         LoadedClip {
+            is_static,
             units,
             gait,
             body,
@@ -66,7 +75,16 @@ impl LoadedClip {
             clip: Arc::new(clip),
             source,
             animations,
+            animation: None,
+            notes: Vec::new(),
         }
+    }
+
+    /// The name of the animation read, if the file has several.
+    pub fn animation_name(&self) -> Option<&str> {
+        self.animation
+            .and_then(|i| self.animations.get(i))
+            .map(String::as_str)
     }
 }
 
@@ -81,11 +99,14 @@ pub fn load_file(source: &ClipSource) -> Result<LoadedClip> {
         z_up: source.z_up,
         ..ImportOptions::default()
     };
-    let (clip, animations) = import::load_clip_with_animations(path, &options)?;
-    if clip.frame_count() == 0 {
+    let imported = import::import_clip(path, &options)?;
+    if imported.clip.frame_count() == 0 {
         anyhow::bail!("{}: the clip has no frames", path.display());
     }
-    Ok(LoadedClip::new(clip, source.clone(), animations))
+    let mut loaded = LoadedClip::new(imported.clip, source.clone(), imported.animations);
+    loaded.animation = imported.animation;
+    loaded.notes = imported.notes;
+    Ok(loaded)
 }
 
 /// A demo case: its three clips and its document (pairs, constraints, settings).

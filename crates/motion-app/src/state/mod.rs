@@ -209,6 +209,7 @@ impl AppState {
             .source
             .animation
             .clone()
+            .or_else(|| b.animation_name().map(str::to_string))
             .or_else(|| b.animations.first().cloned());
         let a2 = self
             .project
@@ -223,7 +224,11 @@ impl AppState {
         Some((
             OntoOptions {
                 original: path.to_path_buf(),
-                original_animation: b.source.animation.clone(),
+                original_animation: b
+                    .source
+                    .animation
+                    .clone()
+                    .or_else(|| b.animation.map(|i| i.to_string())),
                 animation_name,
                 keep_other_animations: self.export_settings.keep_other_animations,
             },

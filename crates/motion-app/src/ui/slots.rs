@@ -2,6 +2,7 @@
 //! hover, the glTF animation chooser and the units / up-axis overrides.
 
 use super::UiState;
+use crate::state::loading::LoadedClip;
 use crate::state::session::{ClipOrigin, ClipSource, Slot};
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Color32, Ui};
@@ -133,9 +134,18 @@ fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
                     ),
                 );
             }
+            for note in &l.notes {
+                ui.small(format!("Note: {note}"));
+            }
+            if l.is_static && slot != Slot::Target {
+                ui.colored_label(
+                    ui.visuals().warn_fg_color,
+                    "This clip does not move: choose an animation that moves.",
+                );
+            }
             let file_source = matches!(l.source.origin, ClipOrigin::File { .. });
             if file_source {
-                overrides_ui(ui, slot, &l.source, &l.animations, out);
+                overrides_ui(ui, slot, &l.source, l, out);
             }
         }
     }
@@ -152,13 +162,15 @@ fn overrides_ui(
     ui: &mut Ui,
     slot: Slot,
     source: &ClipSource,
-    animations: &[String],
+    loaded: &LoadedClip,
     out: &mut Vec<Command>,
 ) {
+    let animations = &loaded.animations;
     if animations.len() > 1 {
         let current = source
             .animation
             .clone()
+            .or_else(|| loaded.animation_name().map(str::to_string))
             .unwrap_or_else(|| animations[0].clone());
         egui::ComboBox::new(("animation", slot.index()), "Animation")
             .selected_text(&current)

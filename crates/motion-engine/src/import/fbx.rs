@@ -10,7 +10,7 @@
 //! none is given) is sampled at the scene's frame rate over its time span. Skinned meshes
 //! are kept for display and export, a vertex per triangle corner.
 
-use super::{ImportError, MAX_FRAMES, MAX_JOINTS};
+use super::{ImportError, Imported, MAX_FRAMES, MAX_JOINTS};
 use crate::clip::Clip;
 use crate::math::{Axis, EulerOrder};
 use crate::mesh::{MeshPrimitive, SkinnedMesh};
@@ -40,8 +40,13 @@ pub fn load_with_animations(
     path: &Path,
     animation: Option<&str>,
 ) -> Result<(Clip, Vec<String>), ImportError> {
+    load_imported(path, animation).map(|i| (i.clip, i.animations))
+}
+
+/// Loads an .fbx file with its stacks, the one read and what was repaired.
+pub fn load_imported(path: &Path, animation: Option<&str>) -> Result<Imported, ImportError> {
     let bytes = super::read_bytes(path)?;
-    parse_with_animations(&bytes, &super::file_label(path), animation)
+    parse_imported(&bytes, &super::file_label(path), animation)
 }
 
 /// The names of an FBX file's animation stacks, in file order.
@@ -183,7 +188,19 @@ pub fn parse_with_animations(
     file: &str,
     animation: Option<&str>,
 ) -> Result<(Clip, Vec<String>), ImportError> {
+    parse_imported(bytes, file, animation).map(|i| (i.clip, i.animations))
+}
+
+/// Parses FBX bytes: the clip, the stacks, the one read and what was repaired. Without
+/// `animation`, the first stack that moves is read (an empty stack, as Blender and
+/// Mixamo often export first, is passed over with a note).
+pub fn parse_imported(
+    bytes: &[u8],
+    file: &str,
+    animation: Option<&str>,
+) -> Result<Imported, ImportError> {
     let scene = load_scene(bytes, file)?;
+    let mut notes = Vec::new();
     let names = stack_names(&scene);
     let nodes: &[ufbx::Ref<ufbx::Node>] = &scene.nodes;
     // Seeds: bones and the nodes skin clusters bind to.
@@ -262,31 +279,95 @@ pub fn parse_with_animations(
         joint_of_node[i] = Some(joints.len() - 1);
     }
     // The animation stack.
-    let stack = match animation {
-        None => scene.anim_stacks.iter().next(),
+    let stacks: Vec<&ufbx::AnimStack> = scene.anim_stacks.iter().map(|s| &**s).collect();
+    let sample = |stack: Option<&ufbx::AnimStack>| {
+        sample_stack(&scene, &order, &joints, stack, file, bytes.len())
+    };
+    let (stack, fps, poses) = match animation {
+        None if stacks.len() < 2 => {
+            let stack = stacks.first().copied();
+            let (fps, poses) = sample(stack)?;
+            (stack, fps, poses)
+        }
+        None => {
+            let candidates = stacks.iter().enumerate().map(|(i, &st)| {
+                let clip = sample(Some(st)).map(|(fps, poses)| Clip {
+                    name: String::new(),
+                    skeleton: Skeleton {
+                        joints: joints.clone(),
+                        metres_per_unit: 1.0,
+                    },
+                    fps,
+                    poses,
+                    mesh: None,
+                });
+                (i, clip)
+            });
+            let (i, clip) = super::first_moving(candidates, &names, |m| notes.push(m))?;
+            (Some(stacks[i]), clip.fps, clip.poses)
+        }
         Some(a) => {
             let found = names
                 .iter()
                 .position(|n| n == a)
                 .or_else(|| a.parse::<usize>().ok().filter(|&i| i < names.len()));
-            match found {
-                Some(i) => scene.anim_stacks.get(i),
-                None => {
-                    return Err(err(
-                        file,
-                        format!(
-                            "no animation stack '{a}'; the file has {}",
-                            if names.is_empty() {
-                                "none".to_string()
-                            } else {
-                                names.join(", ")
-                            }
-                        ),
-                    ))
-                }
-            }
+            let Some(i) = found else {
+                return Err(err(
+                    file,
+                    format!(
+                        "no animation stack '{a}'; the file has {}",
+                        if names.is_empty() {
+                            "none".to_string()
+                        } else {
+                            names.join(", ")
+                        }
+                    ),
+                ));
+            };
+            let (fps, poses) = sample(Some(stacks[i]))?;
+            (Some(stacks[i]), fps, poses)
         }
     };
+    let chosen = stack.and_then(|st| stacks.iter().position(|&x| std::ptr::eq(x, st)));
+    let mut skeleton = Skeleton {
+        joints,
+        metres_per_unit: 1.0,
+    };
+    assign_channels(&mut skeleton, &poses);
+    let mesh = read_mesh(&scene, &joint_of_node, file, &mut notes)?;
+    let stem = Path::new(file)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("clip");
+    let name = match stack {
+        Some(s) if !s.element.name.trim().is_empty() => format!("{stem}:{}", s.element.name),
+        _ => stem.to_string(),
+    };
+    Ok(Imported {
+        clip: Clip {
+            name,
+            skeleton,
+            fps,
+            poses,
+            mesh,
+        },
+        animations: names,
+        animation: chosen,
+        notes,
+    })
+}
+
+/// The poses of `stack` (the scene's rest when `None`), sampled at the scene's rate over
+/// the stack's span, and that rate.
+fn sample_stack(
+    scene: &ufbx::Scene,
+    order: &[usize],
+    joints: &[Joint],
+    stack: Option<&ufbx::AnimStack>,
+    file: &str,
+    file_bytes: usize,
+) -> Result<(f64, Vec<Pose>), ImportError> {
+    let nodes: &[ufbx::Ref<ufbx::Node>] = &scene.nodes;
     let fps = scene.settings.frames_per_second;
     let fps = if fps.is_finite() && FPS_RANGE.contains(&fps) {
         fps
@@ -311,7 +392,7 @@ pub fn parse_with_animations(
                 ));
             }
             let span = ((e - b) * fps + 1e-6).floor();
-            let limit = MAX_FRAMES.min((MAX_JOINT_FRAMES.max(bytes.len()) / joints.len()).max(1));
+            let limit = MAX_FRAMES.min((MAX_JOINT_FRAMES.max(file_bytes) / joints.len()).max(1));
             if span + 1.0 > limit as f64 {
                 return Err(err(
                     file,
@@ -335,7 +416,7 @@ pub fn parse_with_animations(
             translations: Vec::with_capacity(joints.len()),
             rotations: Vec::with_capacity(joints.len()),
         };
-        for (&i, joint) in order.iter().zip(&joints) {
+        for (&i, joint) in order.iter().zip(joints) {
             let t = nodes[i].evaluate_transform(anim, time);
             let (o, r) = (vec3(t.translation), quat(t.rotation));
             if !(o.is_finite() && r.is_finite()) || r.length() < 1e-6 {
@@ -352,30 +433,7 @@ pub fn parse_with_animations(
         }
         poses.push(pose);
     }
-    let mut skeleton = Skeleton {
-        joints,
-        metres_per_unit: 1.0,
-    };
-    assign_channels(&mut skeleton, &poses);
-    let mesh = read_mesh(&scene, &joint_of_node, file)?;
-    let stem = Path::new(file)
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("clip");
-    let name = match stack {
-        Some(s) if !s.element.name.trim().is_empty() => format!("{stem}:{}", s.element.name),
-        _ => stem.to_string(),
-    };
-    Ok((
-        Clip {
-            name,
-            skeleton,
-            fps,
-            poses,
-            mesh,
-        },
-        names,
-    ))
+    Ok((fps, poses))
 }
 
 /// Rotation channels (Z X Y, relative to the rest rotation) on every joint that turns in
@@ -407,13 +465,20 @@ fn assign_channels(skeleton: &mut Skeleton, poses: &[Pose]) {
 }
 
 /// Skin weights are fractions of a vertex's binding, 0 to 1; exporters round, so weights
-/// from -WEIGHT_SLACK to 1 + WEIGHT_SLACK pass and others are refused.
+/// from -WEIGHT_SLACK to 1 + WEIGHT_SLACK are as good as in range.
 const WEIGHT_SLACK: f64 = 1e-3;
 
-/// A skinned mesh's clusters: every weight finite and within 0 to 1, every vertex index
-/// one of the mesh's vertices, every bind matrix finite; and the mesh's positions finite.
-fn check_skin(mesh: &ufbx::Mesh, skin: &ufbx::SkinDeformer, file: &str) -> Result<(), ImportError> {
+/// A skinned mesh's clusters: every vertex index one of the mesh's vertices, every bind
+/// matrix finite, and the mesh's positions finite (an error otherwise). Weights outside
+/// 0 to 1 or not finite are mended, not refused (each vertex's weights are normalised
+/// when the mesh is read, a bad one dropped): their count and the worst is returned.
+fn check_skin(
+    mesh: &ufbx::Mesh,
+    skin: &ufbx::SkinDeformer,
+    file: &str,
+) -> Result<Option<(usize, f64)>, ImportError> {
     let mesh_name = mesh.element.name.to_string();
+    let mut mended: Option<(usize, f64)> = None;
     for cluster in skin.clusters.iter() {
         let cluster_name = cluster
             .bone_node
@@ -424,12 +489,10 @@ fn check_skin(mesh: &ufbx::Mesh, skin: &ufbx::SkinDeformer, file: &str) -> Resul
         let what = format!("mesh '{mesh_name}', skin cluster of bone '{cluster_name}'");
         for (&vertex, &weight) in cluster.vertices.iter().zip(cluster.weights.iter()) {
             if !weight.is_finite() || !(-WEIGHT_SLACK..=1.0 + WEIGHT_SLACK).contains(&weight) {
-                return Err(err(
-                    file,
-                    format!(
-                        "{what}: vertex {vertex} has the skin weight {weight} (expected 0 to 1)"
-                    ),
-                ));
+                let (count, worst) = mended.unwrap_or((0, weight));
+                let worse =
+                    !weight.is_finite() || (worst.is_finite() && weight.abs() > worst.abs());
+                mended = Some((count + 1, if worse { weight } else { worst }));
             }
             // The skin's vertices: those of the largest mesh it deforms.
             let count = skin.vertices.len().max(mesh.num_vertices);
@@ -462,7 +525,7 @@ fn check_skin(mesh: &ufbx::Mesh, skin: &ufbx::SkinDeformer, file: &str) -> Resul
             format!("mesh '{mesh_name}': vertex position {i} is not finite"),
         ));
     }
-    Ok(())
+    Ok(mended)
 }
 
 /// The skinned meshes whose clusters bind to joints, a vertex per triangle corner, in
@@ -473,6 +536,7 @@ fn read_mesh(
     scene: &ufbx::Scene,
     joint_of_node: &[Option<usize>],
     file: &str,
+    notes: &mut Vec<String>,
 ) -> Result<Option<SkinnedMesh>, ImportError> {
     let mut out = SkinnedMesh::default();
     let mut corners = 0usize;
@@ -480,7 +544,12 @@ fn read_mesh(
         let Some(skin) = mesh.skin_deformers.iter().next() else {
             continue;
         };
-        check_skin(mesh, skin, file)?;
+        if let Some((count, worst)) = check_skin(mesh, skin, file)? {
+            notes.push(format!(
+                "mesh '{}': {count} skin weights outside 0 to 1 (the worst {worst}) were repaired: each vertex's weights normalised, non-finite or negative ones dropped",
+                mesh.element.name
+            ));
+        }
         let base = out.skin_joints.len();
         let mut slot_ok = Vec::with_capacity(skin.clusters.len());
         for cluster in skin.clusters.iter() {
@@ -544,7 +613,7 @@ fn read_mesh(
                     let weights = skin.weights.get(start..end).unwrap_or(&[]);
                     for (k, w) in weights.iter().take(4).enumerate() {
                         let c = w.cluster_index as usize;
-                        if slot_ok.get(c) == Some(&true) && w.weight.is_finite() {
+                        if slot_ok.get(c) == Some(&true) && w.weight.is_finite() && w.weight > 0.0 {
                             js[k] = (base + c) as u16;
                             ws[k] = w.weight as f32;
                         }

@@ -13,7 +13,7 @@ mod container;
 mod mesh;
 mod nodes;
 
-use super::ImportError;
+use super::{ImportError, Imported};
 use crate::clip::Clip;
 use crate::math::{Axis, EulerOrder};
 use crate::skeleton::{Channel, Skeleton};
@@ -22,12 +22,20 @@ use std::path::Path;
 
 pub(crate) use mesh::smooth_normals;
 
-/// Names the file in every error.
+/// Names the file in every error, and gathers what was repaired or left out.
 pub(crate) struct Ctx<'a> {
     file: &'a str,
+    notes: std::cell::RefCell<Vec<String>>,
 }
 
-impl Ctx<'_> {
+impl<'a> Ctx<'a> {
+    pub(crate) fn new(file: &'a str) -> Ctx<'a> {
+        Ctx {
+            file,
+            notes: std::cell::RefCell::new(Vec::new()),
+        }
+    }
+
     fn err(&self, path: impl Into<String>, message: impl Into<String>) -> ImportError {
         ImportError::Gltf {
             file: self.file.to_string(),
@@ -35,11 +43,24 @@ impl Ctx<'_> {
             message: message.into(),
         }
     }
+
+    /// Says, once, what the reader repaired or left out.
+    fn note(&self, message: impl Into<String>) {
+        let message = message.into();
+        let mut notes = self.notes.borrow_mut();
+        if !notes.contains(&message) {
+            notes.push(message);
+        }
+    }
+
+    fn take_notes(&self) -> Vec<String> {
+        std::mem::take(&mut self.notes.borrow_mut())
+    }
 }
 
 /// Loads a .gltf or .glb file; external buffers are resolved beside it.
 pub fn load(path: &Path, animation: Option<&str>) -> Result<Clip, ImportError> {
-    load_with_animations(path, animation).map(|(clip, _)| clip)
+    load_imported(path, animation).map(|i| i.clip)
 }
 
 /// `load`, and the names of all the file's animations (one read of the file).
@@ -47,15 +68,28 @@ pub fn load_with_animations(
     path: &Path,
     animation: Option<&str>,
 ) -> Result<(Clip, Vec<String>), ImportError> {
+    load_imported(path, animation).map(|i| (i.clip, i.animations))
+}
+
+/// `load`, with the animations, the one chosen and what the reader repaired.
+pub fn load_imported(path: &Path, animation: Option<&str>) -> Result<Imported, ImportError> {
     let bytes = super::read_bytes(path)?;
-    let base_dir = path.parent().map(|p| {
+    parse_imported(
+        &bytes,
+        &super::file_label(path),
+        base_dir_of(path),
+        animation,
+    )
+}
+
+fn base_dir_of(path: &Path) -> Option<&Path> {
+    path.parent().map(|p| {
         if p.as_os_str().is_empty() {
             Path::new(".")
         } else {
             p
         }
-    });
-    parse_with_animations(&bytes, &super::file_label(path), base_dir, animation)
+    })
 }
 
 fn names_of(root: &json::Root) -> Vec<String> {
@@ -70,7 +104,7 @@ fn names_of(root: &json::Root) -> Vec<String> {
 pub fn animation_names(path: &Path) -> Result<Vec<String>, ImportError> {
     let bytes = super::read_bytes(path)?;
     let label = super::file_label(path);
-    let ctx = Ctx { file: &label };
+    let ctx = Ctx::new(&label);
     let parts = container::split(&bytes, &ctx)?;
     let root = parse_json(parts.json, &ctx)?;
     Ok(names_of(&root))
@@ -78,14 +112,15 @@ pub fn animation_names(path: &Path) -> Result<Vec<String>, ImportError> {
 
 /// Parses glTF or GLB bytes. `file` names the file in errors; external buffer URIs are
 /// resolved relative to `base_dir` (refused when it is `None`). `animation` picks one by
-/// name, or by index when it is a number; the first when `None`.
+/// name, or by index when it is a number; when `None`, the first that moves (see
+/// `parse_imported`).
 pub fn parse(
     bytes: &[u8],
     file: &str,
     base_dir: Option<&Path>,
     animation: Option<&str>,
 ) -> Result<Clip, ImportError> {
-    parse_with_animations(bytes, file, base_dir, animation).map(|(clip, _)| clip)
+    parse_imported(bytes, file, base_dir, animation).map(|i| i.clip)
 }
 
 /// `parse`, and the names of all the file's animations.
@@ -95,7 +130,20 @@ pub fn parse_with_animations(
     base_dir: Option<&Path>,
     animation: Option<&str>,
 ) -> Result<(Clip, Vec<String>), ImportError> {
-    let ctx = Ctx { file };
+    parse_imported(bytes, file, base_dir, animation).map(|i| (i.clip, i.animations))
+}
+
+/// `parse`, with the file's animations, the one read and what was repaired. Without
+/// `animation`, the first animation that moves is read (an empty stack, a rest or
+/// T-pose are passed over, and so is one whose data cannot be read, each said in a
+/// note); when none moves, the first.
+pub fn parse_imported(
+    bytes: &[u8],
+    file: &str,
+    base_dir: Option<&Path>,
+    animation: Option<&str>,
+) -> Result<Imported, ImportError> {
+    let ctx = Ctx::new(file);
     let parts = container::split(bytes, &ctx)?;
     let root = parse_json(parts.json, &ctx)?;
     let buffers = container::Buffers::load(&root, parts.bin, base_dir, &ctx)?;
@@ -106,33 +154,68 @@ pub fn parse_with_animations(
         bytes.len() + buffers.external_bytes(),
     );
     let parents = nodes::parents(&root, &ctx)?;
-    let anim = animation::choose(&root, animation, &ctx)?;
-    let skin = choose_skin(&root, anim);
-    let seeds = skeleton_seeds(&root, skin, anim, &ctx)?;
-    let (joints, joint_of_node) = nodes::build(&root, &parents, &seeds, &ctx)?;
+    let names = names_of(&root);
+    let (clip, anim) = match animation {
+        Some(_) => {
+            let anim = animation::choose(&root, animation, &ctx)?;
+            (read_clip(&reader, &parents, anim, file)?, anim)
+        }
+        None if root.animations.len() < 2 => {
+            let anim = (!root.animations.is_empty()).then_some(0);
+            (read_clip(&reader, &parents, anim, file)?, anim)
+        }
+        None => {
+            let candidates = (0..root.animations.len()).map(|a| {
+                let clip = read_clip(&reader, &parents, Some(a), file);
+                (a, clip)
+            });
+            let (a, clip) = super::first_moving(candidates, &names, |m| ctx.note(m))?;
+            (clip, Some(a))
+        }
+    };
+    Ok(Imported {
+        clip,
+        animations: names,
+        animation: anim,
+        notes: ctx.take_notes(),
+    })
+}
+
+/// The clip of animation `anim` (the rest pose when `None`): its skeleton, poses and
+/// the skin's mesh.
+fn read_clip(
+    reader: &accessor::Reader,
+    parents: &[Option<usize>],
+    anim: Option<usize>,
+    file: &str,
+) -> Result<Clip, ImportError> {
+    let root = reader.root;
+    let ctx = reader.ctx;
+    let skin = choose_skin(root, anim);
+    let seeds = skeleton_seeds(root, skin, anim, ctx)?;
+    let (joints, joint_of_node) = nodes::build(root, parents, &seeds, ctx)?;
     let mut skeleton = Skeleton {
         joints,
         metres_per_unit: 1.0,
     };
     let tracks = match anim {
-        Some(a) => animation::read_tracks(&reader, a, &joint_of_node)?,
+        Some(a) => animation::read_tracks(reader, a, &joint_of_node)?,
         None => Vec::new(),
     };
     assign_channels(&mut skeleton, &tracks);
     let fps = animation::detect_fps(&tracks);
-    let poses = animation::sample(&skeleton, &tracks, fps, &reader)?;
+    let poses = animation::sample(&skeleton, &tracks, fps, reader)?;
     let mesh = match skin {
-        Some(s) => mesh::read(&reader, s, &joint_of_node)?,
+        Some(s) => mesh::read(reader, s, &joint_of_node)?,
         None => None,
     };
-    let clip = Clip {
+    Ok(Clip {
         name: clip_name(file, anim.and_then(|a| root.animations[a].name.as_deref())),
         skeleton,
         fps,
         poses,
         mesh,
-    };
-    Ok((clip, names_of(&root)))
+    })
 }
 
 /// A glTF file as the exporter needs it to write a clip back onto it: its JSON as it is
@@ -159,7 +242,7 @@ pub struct Original {
 pub fn read_original(path: &Path, animation: Option<&str>) -> Result<Original, ImportError> {
     let bytes = super::read_bytes(path)?;
     let label = super::file_label(path);
-    let ctx = Ctx { file: &label };
+    let ctx = Ctx::new(&label);
     let base_dir = path.parent().map(|p| {
         if p.as_os_str().is_empty() {
             Path::new(".").to_path_buf()
@@ -176,7 +259,11 @@ pub fn read_original(path: &Path, animation: Option<&str>) -> Result<Original, I
         .map(|i| buffers.get(i).unwrap_or_default().to_vec())
         .collect();
     let parents = nodes::parents(&root, &ctx)?;
-    let anim = animation::choose(&root, animation, &ctx)?;
+    // The animation `parse` takes: without a name, the first that moves.
+    let anim = match animation {
+        Some(_) => animation::choose(&root, animation, &ctx)?,
+        None => parse_imported(&bytes, &label, base_dir.as_deref(), None)?.animation,
+    };
     let seeds = skeleton_seeds(&root, choose_skin(&root, anim), anim, &ctx)?;
     let (joints, joint_of_node) = nodes::build(&root, &parents, &seeds, &ctx)?;
     let mut joint_nodes = vec![0; joints.len()];
@@ -201,10 +288,28 @@ pub fn read_uri(uri: &str, base_dir: Option<&Path>) -> Result<Vec<u8>, String> {
     container::read_uri(uri, base_dir)
 }
 
-/// The JSON through the gltf crate's parser and validator.
+/// Extensions a file may require that the motion can do without: mesh compression (the
+/// skeleton, skin and animation are plain; the compressed primitives are left out of the
+/// display mesh) and texture formats and materials (never read).
+const EXTENSIONS_NOT_NEEDED: &[&str] = &[
+    "KHR_draco_mesh_compression",
+    "EXT_texture_webp",
+    "EXT_texture_avif",
+    "KHR_texture_basisu",
+    "KHR_texture_transform",
+];
+
+/// The JSON through the gltf crate's parser and validator. Where the crate is stricter
+/// than the glTF specification, the file is read as the specification allows, with a
+/// note: a scene without `nodes` (optional), an accessor without a `bufferView` (zeros;
+/// an error only if it is ever read), an extension in `extensionsRequired` that motion
+/// does without (`EXTENSIONS_NOT_NEEDED`, and every `KHR_materials_*`).
 fn parse_json(json_bytes: &[u8], ctx: &Ctx) -> Result<json::Root, ImportError> {
-    let root: json::Root = serde_json::from_slice(json_bytes)
-        .map_err(|e| ctx.err("/", format!("expected glTF JSON: {e}")))?;
+    let root: json::Root = match serde_json::from_slice(json_bytes) {
+        Ok(root) => root,
+        Err(first) => parse_lenient(json_bytes, ctx)
+            .ok_or_else(|| ctx.err("/", format!("expected glTF JSON: {first}")))?,
+    };
     // The gltf crate's validator indexes a primitive's POSITION accessor unchecked.
     for (m, mesh) in root.meshes.iter().enumerate() {
         for (p, prim) in mesh.primitives.iter().enumerate() {
@@ -222,13 +327,30 @@ fn parse_json(json_bytes: &[u8], ctx: &Ctx) -> Result<json::Root, ImportError> {
             }
         }
     }
+    let kept = root.clone();
     match gltf::Document::from_json(root) {
         Ok(doc) => Ok(doc.into_json()),
         Err(gltf::Error::Validation(errors)) => {
-            let Some((path, error)) = errors.first() else {
-                return Err(ctx.err("/", "the glTF JSON is invalid"));
+            let serious: Vec<_> = errors
+                .iter()
+                .filter(|(path, error)| !tolerated(&kept, &path.0, error))
+                .collect();
+            let Some((path, error)) = serious.first() else {
+                for ext in &kept.extensions_required {
+                    if !gltf::json::extensions::ENABLED_EXTENSIONS.contains(&ext.as_str()) {
+                        ctx.note(format!(
+                            "the file requires {ext}, which motion does without: {}",
+                            if ext.contains("mesh") {
+                                "the skeleton and animations are read; compressed mesh parts are not drawn"
+                            } else {
+                                "it is not read"
+                            }
+                        ));
+                    }
+                }
+                return Ok(kept);
             };
-            let more = match errors.len() {
+            let more = match serious.len() {
                 1 => String::new(),
                 n => format!(" (and {} more problems)", n - 1),
             };
@@ -236,6 +358,49 @@ fn parse_json(json_bytes: &[u8], ctx: &Ctx) -> Result<json::Root, ImportError> {
         }
         Err(e) => Err(ctx.err("/", e.to_string())),
     }
+}
+
+/// A validation error of the gltf crate that the glTF specification allows.
+fn tolerated(root: &json::Root, path: &str, error: &json::validation::Error) -> bool {
+    use json::validation::Error;
+    let index_in = |prefix: &str| -> Option<usize> {
+        path.strip_prefix(prefix)?.split(']').next()?.parse().ok()
+    };
+    match error {
+        Error::Unsupported => index_in("extensionsRequired[")
+            .and_then(|i| root.extensions_required.get(i))
+            .is_some_and(|ext| {
+                EXTENSIONS_NOT_NEEDED.contains(&ext.as_str()) || ext.starts_with("KHR_materials_")
+            }),
+        Error::Missing => path.starts_with("accessors[") && path.ends_with("].bufferView"),
+        _ => false,
+    }
+}
+
+/// The JSON with the gltf crate's stricter-than-specification fields filled in: a scene
+/// without `nodes` gets an empty list. `None` when that does not make it parse.
+fn parse_lenient(json_bytes: &[u8], ctx: &Ctx) -> Option<json::Root> {
+    let mut value: serde_json::Value = serde_json::from_slice(json_bytes).ok()?;
+    let mut patched = Vec::new();
+    if let Some(scenes) = value.get_mut("scenes").and_then(|s| s.as_array_mut()) {
+        for (i, scene) in scenes.iter_mut().enumerate() {
+            if let Some(scene) = scene.as_object_mut() {
+                if !scene.contains_key("nodes") {
+                    scene.insert("nodes".into(), serde_json::Value::Array(Vec::new()));
+                    patched.push(i.to_string());
+                }
+            }
+        }
+    }
+    if patched.is_empty() {
+        return None;
+    }
+    let root = serde_json::from_value(value).ok()?;
+    ctx.note(format!(
+        "scene {} has no nodes (the field is optional): read as empty",
+        patched.join(", ")
+    ));
+    Some(root)
 }
 
 /// `accessors[3].sparse` → `/accessors/3/sparse` (the gltf crate's paths as JSON pointers).

@@ -74,6 +74,93 @@ pub enum ImportError {
     },
 }
 
+/// A clip as read from its file, with what the reader chose and repaired.
+#[derive(Clone, Debug)]
+pub struct Imported {
+    /// The clip.
+    pub clip: Clip,
+    /// The file's animation names in file order (glTF and FBX; none for BVH).
+    pub animations: Vec<String>,
+    /// The index in `animations` of the one read (`None` for BVH, or a file without
+    /// animations).
+    pub animation: Option<usize>,
+    /// What the reader chose, repaired or left out, one sentence each, for the user.
+    pub notes: Vec<String>,
+}
+
+impl Imported {
+    /// The name of the animation read, if the file has animations.
+    pub fn animation_name(&self) -> Option<&str> {
+        self.animation
+            .and_then(|i| self.animations.get(i))
+            .map(String::as_str)
+    }
+}
+
+/// The first candidate animation whose clip moves (`Clip::is_static` false), saying
+/// in `note` which were passed over (static, or unreadable with their error). When none
+/// moves, the first that reads, with a note; when none reads, the first error.
+pub(crate) fn first_moving(
+    candidates: impl Iterator<Item = (usize, Result<Clip, ImportError>)>,
+    names: &[String],
+    mut note: impl FnMut(String),
+) -> Result<(usize, Clip), ImportError> {
+    let name = |i: usize| {
+        names
+            .get(i)
+            .map_or_else(|| format!("#{i}"), |n| format!("'{n}'"))
+    };
+    let mut still: Vec<(usize, Clip)> = Vec::new();
+    let mut broken: Vec<(usize, ImportError)> = Vec::new();
+    let passed = |still: &[(usize, Clip)], broken: &[(usize, ImportError)]| {
+        let mut parts = Vec::new();
+        if !still.is_empty() {
+            let list: Vec<String> = still.iter().map(|(i, _)| name(*i)).collect();
+            parts.push(format!("{} without motion", list.join(", ")));
+        }
+        for (i, e) in broken {
+            parts.push(format!("{} unreadable ({e})", name(*i)));
+        }
+        parts.join("; ")
+    };
+    for (i, clip) in candidates {
+        match clip {
+            Ok(c) if !c.is_static() => {
+                if !still.is_empty() || !broken.is_empty() {
+                    note(format!(
+                        "read animation {}, the first that moves: passed over {}",
+                        name(i),
+                        passed(&still, &broken)
+                    ));
+                }
+                return Ok((i, c));
+            }
+            Ok(c) => still.push((i, c)),
+            Err(e) => broken.push((i, e)),
+        }
+    }
+    if !still.is_empty() {
+        let (i, c) = still.remove(0);
+        note(format!(
+            "no animation of the file moves; read {}, which holds a still pose",
+            name(i)
+        ));
+        return Ok((i, c));
+    }
+    match broken.into_iter().next() {
+        Some((_, e)) => Err(e),
+        None => unreachable_none(),
+    }
+}
+
+/// `first_moving` is called with at least one candidate.
+fn unreachable_none() -> Result<(usize, Clip), ImportError> {
+    Err(ImportError::Range {
+        file: String::new(),
+        message: "no animation to read".into(),
+    })
+}
+
 /// What the user can override about a file.
 #[derive(Clone, Debug, Default)]
 pub struct ImportOptions {
@@ -206,6 +293,25 @@ pub fn describe_units(path: &Path, clip: &Clip, given: Option<f64>) -> String {
     }
 }
 
+/// The names of the file's animations that move (`Clip::is_static` false), with
+/// `options`' other settings; each is read in turn, so this is for error messages and
+/// listings, not for every load.
+pub fn moving_animations(path: &Path, options: &ImportOptions) -> Vec<String> {
+    let Ok(first) = import_clip(path, options) else {
+        return Vec::new();
+    };
+    (0..first.animations.len())
+        .filter(|&i| {
+            let o = ImportOptions {
+                animation: Some(i.to_string()),
+                ..options.clone()
+            };
+            import_clip(path, &o).is_ok_and(|x| !x.clip.is_static())
+        })
+        .map(|i| first.animations[i].clone())
+        .collect()
+}
+
 /// Loads a clip from a BVH, glTF (.gltf, .glb) or FBX file, chosen by extension, with
 /// the user's overrides (`ImportOptions`).
 ///
@@ -235,28 +341,46 @@ pub fn load_clip_with_animations(
     path: &Path,
     options: &ImportOptions,
 ) -> Result<(Clip, Vec<String>), ImportError> {
+    import_clip(path, options).map(|i| (i.clip, i.animations))
+}
+
+/// `load_clip`, with the file's animations, the one read (without
+/// `ImportOptions::animation`, the first that moves) and what the reader repaired or
+/// left out.
+pub fn import_clip(path: &Path, options: &ImportOptions) -> Result<Imported, ImportError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    let (mut clip, animations) = match ext.as_str() {
+    let imported = match ext.as_str() {
         "bvh" => {
             let bytes = read_bytes(path)?;
             let mut clip = bvh::parse(&bytes, &file_label(path))?;
             if let Some(guess) = units_guess(&clip) {
                 clip.skeleton.metres_per_unit = guess.metres_per_unit;
             }
-            (clip, Vec::new())
+            Imported {
+                clip,
+                animations: Vec::new(),
+                animation: None,
+                notes: Vec::new(),
+            }
         }
-        "gltf" | "glb" => gltf::load_with_animations(path, options.animation.as_deref())?,
-        "fbx" => fbx::load_with_animations(path, options.animation.as_deref())?,
+        "gltf" | "glb" => gltf::load_imported(path, options.animation.as_deref())?,
+        "fbx" => fbx::load_imported(path, options.animation.as_deref())?,
         _ => {
             return Err(ImportError::UnknownFormat {
                 file: file_label(path),
             })
         }
     };
+    let Imported {
+        mut clip,
+        animations,
+        animation,
+        notes,
+    } = imported;
     if let Some(m) = options.metres_per_unit {
         clip.skeleton.metres_per_unit = m;
     }
@@ -277,7 +401,12 @@ pub fn load_clip_with_animations(
         }
         clip = kept;
     }
-    Ok((clip, animations))
+    Ok(Imported {
+        clip,
+        animations,
+        animation,
+        notes,
+    })
 }
 
 #[cfg(test)]

@@ -125,6 +125,15 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// Whether accessor `index` exists and has data of its own (a bufferView or sparse
+    /// values); a Draco-compressed primitive's accessors have neither.
+    pub fn has_data(&self, index: usize) -> bool {
+        self.root
+            .accessors
+            .get(index)
+            .is_some_and(|a| a.buffer_view.is_some() || a.sparse.is_some())
+    }
+
     /// Reserves `bytes` of the decode budget, or fails naming `path`.
     pub fn charge(&self, path: &str, bytes: usize) -> Result<(), ImportError> {
         let left = self.budget_left.get();

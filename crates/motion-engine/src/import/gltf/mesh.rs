@@ -113,6 +113,13 @@ fn read_primitive(
     ) else {
         return Ok(None);
     };
+    if !reader.has_data(pos) {
+        // Compressed (KHR_draco_mesh_compression): its accessors hold no data of their own.
+        reader.ctx.note(format!(
+            "{path} is compressed (its POSITION accessor has no data of its own) and is not drawn"
+        ));
+        return Ok(None);
+    }
     let positions = reader.floats(pos, &[Type::Vec3], Want::FloatsOnly)?;
     let n = positions.count;
     let same_count = |d_count: usize, acc: usize| {
@@ -152,9 +159,30 @@ fn read_primitive(
             .into_iter()
             .map(|j| j.map(|v| v as u16))
             .collect(),
-        weights: arrays(&weights_d),
+        weights: normalised_weights(reader, path, &weights_d),
         color,
     }))
+}
+
+/// Each vertex's four weights summing to 1: a non-finite or negative weight is dropped,
+/// the others are scaled (exporters round: Blender 2.7x's FBX sums to 1.0108), and a
+/// vertex left with none is bound wholly to its first slot. Says how many were mended.
+fn normalised_weights(reader: &Reader, path: &str, d: &Decoded<f32>) -> Vec<[f32; 4]> {
+    let mut mended = 0usize;
+    let weights = arrays::<4, f32>(d)
+        .into_iter()
+        .map(|w| {
+            let (w, changed) = crate::mesh::normalise_weights(w);
+            mended += usize::from(changed);
+            w
+        })
+        .collect();
+    if mended > 0 {
+        reader.ctx.note(format!(
+            "{path}: the skin weights of {mended} vertices did not sum to 1 (or were not finite) and were normalised"
+        ));
+    }
+    weights
 }
 
 /// The primitive's triangle indices (all below `n`), or 0..n when it has none; a

@@ -381,7 +381,7 @@ fn truncated_or_corrupted_files_never_panic() {
     }
     // Numbers in the JSON replaced by extreme ones, inside a well-formed GLB: still an
     // error or a clip, never a panic.
-    let parts = container::split(&glb, &Ctx { file: "x" }).unwrap();
+    let parts = container::split(&glb, &Ctx::new("x")).unwrap();
     let (text, bin) = (
         std::str::from_utf8(parts.json).unwrap().trim_end(),
         parts.bin.unwrap(),
