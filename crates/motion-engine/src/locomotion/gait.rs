@@ -223,6 +223,75 @@ pub fn stride_period_frames(markers: &DMatrix<f64>, fps: f64) -> Option<f64> {
     Some(lag as f64 + shift)
 }
 
+/// The loop length in frames of a clip that tiles (a game loop: one cycle or a few that
+/// end where they start): `k − 1` when the last frame repeats the first (a duplicated
+/// end key, within half the clip's median step between frames), `k` when the last frame
+/// is one ordinary step before the first (within twice it). `None` for a clip that does
+/// not tile, or does not move.
+pub fn loop_length_frames(markers: &DMatrix<f64>) -> Option<usize> {
+    let k = markers.ncols();
+    if k < 4 {
+        return None;
+    }
+    let distance = |a: usize, b: usize| (markers.column(a) - markers.column(b)).norm();
+    let mut steps: Vec<f64> = (0..k - 1).map(|t| distance(t, t + 1)).collect();
+    let step = percentile(&mut steps, 0.5);
+    if step.is_nan() || step <= 1e-9 {
+        return None;
+    }
+    let seam = distance(k - 1, 0);
+    if seam <= 0.5 * step {
+        Some(k - 1)
+    } else if seam <= 2.0 * step {
+        Some(k)
+    } else {
+        None
+    }
+}
+
+/// The stride period (frames) of a clip that tiles with loop length `n`: the loop
+/// holds a whole number m of strides, so the period is n/m for the largest m (at most
+/// 4) whose circular autocorrelation at n/m is over 0.7, within the plausible periods.
+fn loop_period_frames(markers: &DMatrix<f64>, n: usize, fps: f64) -> Option<f64> {
+    let centred: Vec<Vec<f64>> = (0..markers.nrows())
+        .map(|r| {
+            let row: Vec<f64> = (0..n).map(|t| markers[(r, t)]).collect();
+            let mean = row.iter().sum::<f64>() / n as f64;
+            row.iter().map(|x| x - mean).collect()
+        })
+        .collect();
+    let r = |lag: usize| -> f64 {
+        centred
+            .iter()
+            .map(|x| (0..n).map(|t| x[t] * x[(t + lag) % n]).sum::<f64>())
+            .sum()
+    };
+    let r0 = r(0);
+    if r0 <= 1e-18 {
+        return None;
+    }
+    let at = |lag: f64| {
+        let (lo, a) = (lag.floor() as usize, lag.fract());
+        ((1.0 - a) * r(lo % n) + a * r((lo + 1) % n)) / r0
+    };
+    let plausible = |p: f64| (MIN_PERIOD_SECS * fps..=MAX_PERIOD_SECS * fps).contains(&p);
+    (1..=4)
+        .rev()
+        .map(|m| n as f64 / m as f64)
+        .find(|&p| plausible(p) && (p == n as f64 || at(p) > 0.7))
+}
+
+/// The stride period in frames and whether it was found by taking the clip as a loop:
+/// `stride_period_frames`, else, for a clip that tiles (`loop_length_frames`), its
+/// loop length over the number of strides it holds.
+pub fn stride_period_or_loop(markers: &DMatrix<f64>, fps: f64) -> Option<(f64, bool)> {
+    if let Some(p) = stride_period_frames(markers, fps) {
+        return Some((p, false));
+    }
+    let n = loop_length_frames(markers)?;
+    loop_period_frames(markers, n, fps).map(|p| (p, true))
+}
+
 /// One foot's measures over a clip.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FootMeasures {
@@ -241,6 +310,9 @@ pub struct FootMeasures {
 pub struct Gait {
     /// Stride period: seconds from one footfall of a foot to its next.
     pub period_secs: Measure,
+    /// The clip was taken as a loop (it ends where it starts): its period is its length
+    /// over the strides it holds.
+    pub looped: bool,
     /// Strides per second.
     pub cadence_hz: Measure,
     /// Mean speed of the root over the ground, averaged over a stride (h/s).
@@ -282,9 +354,11 @@ pub(crate) fn smoothed(v: &[[f64; 2]], half: usize) -> Vec<[f64; 2]> {
 pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> Gait {
     let fps = analysis.fps;
     let k = analysis.frames;
-    let period = stride_period_frames(&analysis.markers, fps);
+    let found = stride_period_or_loop(&analysis.markers, fps);
+    let period = found.map(|(p, _)| p);
+    let looped = found.is_some_and(|(_, l)| l);
     let period_secs = Measure::from_option(period.map(|p| p / fps), || {
-        "no stride period: the clip is not periodic or shorter than two strides".into()
+        "no stride period: the clip is not periodic, shorter than two strides, and does not tile as a loop".into()
     });
     let half = period.map_or((0.5 * fps) as usize, |p| (p / 2.0).round() as usize);
     let root_speed = smoothed(&analysis.ground_velocity, half)
@@ -359,6 +433,7 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
             period_secs.reason.clone().unwrap_or_default()
         }),
         period_secs,
+        looped,
         root_speed_h_per_sec: root_speed,
         stance_sweep_h_per_sec: sweep,
         in_place,
@@ -392,6 +467,7 @@ impl Gait {
         let none = || Measure::none(why);
         Gait {
             period_secs: none(),
+            looped: false,
             cadence_hz: none(),
             root_speed_h_per_sec: 0.0,
             stance_sweep_h_per_sec: none(),
@@ -457,6 +533,44 @@ mod tests {
         assert!((p - period).abs() < 0.15, "{p}");
         let flat = DMatrix::from_element(6, 300, 1.0);
         assert_eq!(stride_period_frames(&flat, 30.0), None);
+    }
+
+    /// A walk-like signal: rows are markers, each with its own phase (left and right
+    /// half a stride apart), over `frames` frames of a stride of `period` frames.
+    fn walk(frames: usize, period: f64) -> DMatrix<f64> {
+        DMatrix::from_fn(8, frames, |r, t| {
+            let side = if r % 2 == 0 {
+                0.0
+            } else {
+                std::f64::consts::PI
+            };
+            let phase = 2.0 * std::f64::consts::PI * t as f64 / period + side + 0.3 * r as f64;
+            phase.sin() + 0.2 * (2.0 * phase).cos()
+        })
+    }
+
+    #[test]
+    fn a_game_loop_gets_its_period_from_its_length() {
+        let fps = 24.0;
+        // One stride of 24 frames, the end key repeating the first (25 frames): too
+        // short for the autocorrelation, taken as a loop.
+        let one = walk(25, 24.0);
+        assert_eq!(stride_period_frames(&one, fps), None);
+        assert_eq!(loop_length_frames(&one), Some(24));
+        let (p, looped) = stride_period_or_loop(&one, fps).expect("a loop");
+        assert!(looped && (p - 24.0).abs() < 1e-9, "{p}");
+        // Without the repeated end key.
+        assert_eq!(loop_length_frames(&walk(24, 24.0)), Some(24));
+        // Two strides in one loop: the period is half its length.
+        let two = walk(41, 20.0);
+        let (p, _) = stride_period_or_loop(&two, fps).expect("a loop");
+        assert!((p - 20.0).abs() < 1e-9, "{p}");
+        // A take cut mid-stride does not tile.
+        assert_eq!(loop_length_frames(&walk(31, 24.0)), None);
+        assert_eq!(stride_period_or_loop(&walk(31, 24.0), fps), None);
+        // A long take keeps the autocorrelation's period, not taken as a loop.
+        let (p, looped) = stride_period_or_loop(&walk(300, 19.4), 30.0).unwrap();
+        assert!(!looped && (p - 19.4).abs() < 0.15, "{p}");
     }
 
     #[test]
