@@ -223,23 +223,39 @@ pub fn stride_period_frames(markers: &DMatrix<f64>, fps: f64) -> Option<f64> {
     Some(lag as f64 + shift)
 }
 
-/// The loop length in frames of a clip that tiles (a game loop: one cycle or a few that
-/// end where they start): `k − 1` when the last frame repeats the first (a duplicated
-/// end key, within half the clip's median step between frames), `k` when the last frame
-/// is one ordinary step before the first (within twice it). `None` for a clip that does
-/// not tile, or does not move.
+/// The loop length in frames of a game loop (one cycle or a few that end where they
+/// start): the first return to the first frame (within 2 % of the farthest the clip
+/// goes from it, once it has gone half that far), which is one cycle of a loop of
+/// several and the cycle of one followed by a hold; else the whole clip when it tiles:
+/// `k − 1` when its last frame repeats the first (a duplicated end key, within half
+/// the median step between moving frames), `k` when the last frame is one ordinary
+/// step before the first (within twice it). `None` for a clip that never comes back, or
+/// does not move.
 pub fn loop_length_frames(markers: &DMatrix<f64>) -> Option<usize> {
     let k = markers.ncols();
     if k < 4 {
         return None;
     }
     let distance = |a: usize, b: usize| (markers.column(a) - markers.column(b)).norm();
-    let mut steps: Vec<f64> = (0..k - 1).map(|t| distance(t, t + 1)).collect();
+    // The median step among the frames that move (a hold has none).
+    let mut steps: Vec<f64> = (0..k - 1)
+        .map(|t| distance(t, t + 1))
+        .filter(|&d| d > 1e-12)
+        .collect();
     let step = percentile(&mut steps, 0.5);
     if step.is_nan() || step <= 1e-9 {
         return None;
     }
-    let seam = distance(k - 1, 0);
+    // A cycle inside the clip (a loop of several cycles, or one cycle and then a hold,
+    // as the farm cow's Walk): the first return to within 2 % of the farthest the clip
+    // goes from its first frame, once it has gone half that far.
+    let from_first: Vec<f64> = (0..k).map(|t| distance(t, 0)).collect();
+    let far = from_first.iter().copied().fold(0.0, f64::max);
+    let away = from_first.iter().position(|&d| d > 0.5 * far)?;
+    if let Some(t) = (away..k - 1).find(|&t| from_first[t] <= 0.02 * far) {
+        return Some(t);
+    }
+    let seam = from_first[k - 1];
     if seam <= 0.5 * step {
         Some(k - 1)
     } else if seam <= 2.0 * step {
@@ -565,9 +581,19 @@ mod tests {
         let two = walk(41, 20.0);
         let (p, _) = stride_period_or_loop(&two, fps).expect("a loop");
         assert!((p - 20.0).abs() < 1e-9, "{p}");
-        // A take cut mid-stride does not tile.
-        assert_eq!(loop_length_frames(&walk(31, 24.0)), None);
-        assert_eq!(stride_period_or_loop(&walk(31, 24.0), fps), None);
+        // One stride and a part of the next: the first return to the first frame.
+        assert_eq!(loop_length_frames(&walk(31, 24.0)), Some(24));
+        // A stride that ends in a hold (the farm cow's Walk).
+        let mut hold = walk(60, 24.0);
+        for t in 25..60 {
+            let first = hold.column(0).into_owned();
+            hold.set_column(t, &first);
+        }
+        assert_eq!(loop_length_frames(&hold), Some(24));
+        // Motion that never comes back does not loop.
+        let drift = DMatrix::from_fn(8, 30, |r, t| (t * (r + 1)) as f64);
+        assert_eq!(loop_length_frames(&drift), None);
+        assert_eq!(stride_period_or_loop(&drift, fps), None);
         // A long take keeps the autocorrelation's period, not taken as a loop.
         let (p, looped) = stride_period_or_loop(&walk(300, 19.4), 30.0).unwrap();
         assert!(!looped && (p - 19.4).abs() < 0.15, "{p}");
