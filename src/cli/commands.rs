@@ -92,6 +92,8 @@ struct Inspection {
     body_scale: f64,
     body_scale_m: f64,
     mean_speed_h_per_sec: f64,
+    /// Its gait: stride period, speed, feet (`None` when it cannot be analysed).
+    gait: Option<motion_engine::locomotion::gait::Gait>,
     /// What the file's unit was taken to be, and why.
     units: String,
     has_mesh: bool,
@@ -141,6 +143,14 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
         body_scale,
         body_scale_m: body_scale * clip.skeleton.metres_per_unit,
         mean_speed_h_per_sec: analysis.as_ref().map_or(0.0, |x| x.mean_speed_h_per_sec()),
+        gait: analysis.as_ref().map(|x| {
+            let feet = motion_engine::locomotion::gait::find_feet(
+                &resampled.skeleton,
+                &ch.markers,
+                &x.markers,
+            );
+            motion_engine::locomotion::gait::measure(x, &ch.markers, &feet)
+        }),
         has_mesh: clip.mesh.is_some(),
         animations,
         animation,
@@ -165,6 +175,20 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
         "  body root {}, body scale h = {:.3} units ({:.3} m), speed {:.2} h/s",
         info.body_root, info.body_scale, info.body_scale_m, info.mean_speed_h_per_sec
     );
+    if let Some(g) = &info.gait {
+        let period = match g.period_secs.value {
+            Some(p) if g.looped => {
+                format!("stride {p:.2} s, taken as a loop (it ends where it starts)")
+            }
+            Some(p) => format!("stride {p:.2} s"),
+            None => g.period_secs.reason.clone().unwrap_or_default(),
+        };
+        println!(
+            "  {period}; {} feet found{}",
+            g.feet.len(),
+            if g.in_place { ", walks in place" } else { "" }
+        );
+    }
     if !info.animations.is_empty() {
         println!("  animations: {}", info.animations.join(", "));
     }

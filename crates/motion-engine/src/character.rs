@@ -155,8 +155,47 @@ fn headings(worlds: &[Vec<WorldTransform>], root: usize, fps: f64) -> Vec<f64> {
 }
 
 /// Body scale h: mean body-root height minus the ground height, the 2nd percentile of
-/// all joint heights (ALGORITHM.md §2).
+/// all joint heights (ALGORITHM.md §2). A body root that stays on the ground (an
+/// armature the legs hang from, as on a robot bug, or a snake lying flat) gives no
+/// scale that way; then h is `ground_root_scale`.
 pub fn body_scale(worlds: &[Vec<WorldTransform>], root: usize) -> (f64, f64) {
+    let (h, ground) = root_height_scale(worlds, root);
+    let fallback = ground_root_scale(worlds);
+    if h < GROUNDED_ROOT_SHARE * fallback {
+        (fallback, ground)
+    } else {
+        (h, ground)
+    }
+}
+
+/// A body root lower than this share of `ground_root_scale` is taken to stay on the
+/// ground.
+const GROUNDED_ROOT_SHARE: f64 = 0.1;
+
+/// The scale of a body whose root stays on the ground, from the extent of its joints
+/// (medians over frames): 0.55 of its height (where a standing body's root would be),
+/// or a quarter of its length over the ground when it lies flat, whichever is larger.
+fn ground_root_scale(worlds: &[Vec<WorldTransform>]) -> f64 {
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
+    let (mut tall, mut long) = (Vec::new(), Vec::new());
+    for w in worlds {
+        let (lo, hi) = w
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), t| {
+                (lo.min(t.position), hi.max(t.position))
+            });
+        if lo.is_finite() && hi.is_finite() {
+            tall.push(hi.y - lo.y);
+            long.push((hi.x - lo.x).hypot(hi.z - lo.z));
+        }
+    }
+    (0.55 * median(tall)).max(0.25 * median(long))
+}
+
+fn root_height_scale(worlds: &[Vec<WorldTransform>], root: usize) -> (f64, f64) {
     let mut heights: Vec<f64> = worlds
         .iter()
         .flat_map(|w| w.iter().map(|t| t.position.y))
@@ -258,7 +297,7 @@ impl Character {
             1.0
         };
         let markers = MarkerSet::new(&skeleton, body_root, example_scale);
-        Character {
+        let mut character = Character {
             skeleton,
             body_root,
             reference_rotations,
@@ -268,7 +307,17 @@ impl Character {
             fixed_pose,
             markers,
             example_scale,
+        };
+        if let Some(clip) = example {
+            let tips = crate::controls::tip_markers(
+                &character.skeleton,
+                character.body_root,
+                clip,
+                example_scale,
+            );
+            character.markers.markers.extend(tips);
         }
+        character
     }
 
     /// The character of an example clip, resampled to `fps`, with that clip analysed.

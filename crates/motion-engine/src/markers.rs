@@ -15,6 +15,10 @@ pub enum MarkerKind {
     Joint,
     /// At an end site (the tip of a limb, the head, a tail).
     EndSite,
+    /// The tip of a limb whose body chain stops short of what reaches the ground (a
+    /// paw on an IK control, a foot that is only skin): a point below the leaf joint
+    /// (`controls::tip_markers`).
+    Tip,
     /// Midpoint of the bone from the marker's joint to `child`.
     Midpoint {
         /// The bone's child joint.
@@ -38,7 +42,8 @@ pub struct Marker {
 /// The markers of one character, in a fixed order (the rows of its marker matrices).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MarkerSet {
-    /// The markers: joints, then end sites, then bone midpoints.
+    /// The markers: joints, then end sites, then bone midpoints, then limb tips (those
+    /// `Character::new` adds from its example).
     pub markers: Vec<Marker>,
 }
 
@@ -115,7 +120,7 @@ impl MarkerSet {
     pub fn label_joint(&self, skeleton: &Skeleton, marker: usize) -> usize {
         let m = &self.markers[marker];
         match m.kind {
-            MarkerKind::Joint => m.joint,
+            MarkerKind::Joint | MarkerKind::Tip => m.joint,
             MarkerKind::EndSite => skeleton.joints[m.joint].parent.unwrap_or(m.joint),
             MarkerKind::Midpoint { child } => child,
         }

@@ -457,7 +457,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
     let followers = target_analysis
         .as_ref()
         .map_or_else(Followers::default, |b| {
-            Followers::learn(&target, &target_clip, b.h)
+            Followers::learn(&target.skeleton, target.body_root, &target_clip, b.h)
         });
     let timings = Timings {
         pca: (pca_done - started).as_secs_f64(),

@@ -120,8 +120,9 @@ fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
                     g.period_secs
                         .value
                         .map_or("not periodic".into(), |p| format!(
-                            "{p:.2} s ({:.2} strides/s)",
-                            1.0 / p
+                            "{p:.2} s ({:.2} strides/s){}",
+                            1.0 / p,
+                            if g.looped { ", taken as a loop" } else { "" }
                         ))
                 ));
             }

@@ -651,7 +651,9 @@ fn marker_parts(character: &Character, parts: &[Option<Part>]) -> Vec<Part> {
         .markers
         .iter()
         .map(|m| match m.kind {
-            MarkerKind::Joint | MarkerKind::EndSite => parts[m.joint].unwrap_or(fallback),
+            MarkerKind::Joint | MarkerKind::EndSite | MarkerKind::Tip => {
+                parts[m.joint].unwrap_or(fallback)
+            }
             MarkerKind::Midpoint { child } => {
                 let c = parts[child].unwrap_or(fallback);
                 let p = parts[m.joint].unwrap_or(fallback);

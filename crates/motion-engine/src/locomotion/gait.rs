@@ -99,7 +99,7 @@ pub fn find_feet(skeleton: &Skeleton, markers: &MarkerSet, analysis: &DMatrix<f6
         .iter()
         .enumerate()
         .filter(|(_, m)| match m.kind {
-            MarkerKind::EndSite => true,
+            MarkerKind::EndSite | MarkerKind::Tip => true,
             MarkerKind::Joint => !has_marked_child(m.joint),
             MarkerKind::Midpoint { .. } => false,
         })
@@ -142,6 +142,10 @@ fn same_foot(
         ancestors(markers.markers[a].joint),
         ancestors(markers.markers[b].joint),
     );
+    // A limb tip and its own leaf joint are one foot, however long the paw.
+    if pa[0] == pb[0] {
+        return true;
+    }
     let Some(&common) = pa.iter().find(|j| pb.contains(j)) else {
         return false;
     };
