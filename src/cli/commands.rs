@@ -660,6 +660,20 @@ fn summary(r: &report::TransferReport, outputs: &[PathBuf]) -> Vec<String> {
         if l.in_place { ", in place" } else { "" }
     ));
     lines.extend(l.notes.iter().map(|n| format!("note: {n}")));
+    for (clip, gait) in [
+        ("A", Some(&l.source)),
+        ("A'", Some(&l.source_new)),
+        ("B", l.target.as_ref()),
+    ] {
+        if let (Some(g), Some(p)) = (gait, gait.and_then(|g| g.period_secs.value)) {
+            if g.looped {
+                lines.push(format!(
+                    "note: {clip} is taken as a loop (it ends where it starts): stride {p:.2} s"
+                ));
+            }
+        }
+    }
+    lines.extend(r.quality.warnings.iter().map(|w| format!("warning: {w}")));
     lines.extend(outputs.iter().map(|o| format!("wrote {}", o.display())));
     lines
 }

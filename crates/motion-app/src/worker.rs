@@ -57,6 +57,8 @@ pub struct SolveOutcome {
     pub locomotion: motion_engine::report::LocomotionReport,
     /// Per pose constraint, the largest joint-angle error of B' at its frame (rad).
     pub pose_residuals_rad: Vec<f64>,
+    /// The report's quality section: each measure of B' against B and the analogy.
+    pub quality: motion_engine::quality::Quality,
 }
 
 impl SolveOutcome {
@@ -367,8 +369,16 @@ fn run(
     let gait = motion_engine::report::result_gait(&prepared, &clip);
     let locomotion = motion_engine::report::locomotion_report(&prepared, &gait, &clip);
     let pose_residuals_rad = motion_engine::report::pose_constraint_residuals(&prepared, &result);
+    let quality = motion_engine::report::judge_quality(
+        &prepared,
+        &clip,
+        &gait,
+        &locomotion,
+        &motion_engine::report::limit_violations(&prepared, &result),
+    );
     let outcome = SolveOutcome {
         locomotion,
+        quality,
         pose_residuals_rad,
         warm_started,
         solver_secs,

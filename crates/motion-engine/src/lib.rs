@@ -33,6 +33,7 @@ pub mod measures;
 pub mod mesh;
 pub mod pca;
 pub mod pipeline;
+pub mod quality;
 pub mod report;
 pub mod skeleton;
 pub mod transfer;

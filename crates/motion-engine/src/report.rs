@@ -117,6 +117,8 @@ pub struct TransferReport {
     /// (ALGORITHM.md has no limits; `limits`), the worst first; empty when
     /// every joint stays within or B has no example.
     pub joint_limit_violations: Vec<crate::limits::LimitViolation>,
+    /// B' judged against B and the analogy: each check and a warning for each one off.
+    pub quality: crate::quality::Quality,
     /// Frames of Q_B'.
     pub frames: usize,
     /// Frame rate of Q_B'.
@@ -228,10 +230,42 @@ fn foot_skate(p: &Prepared, g: &Gait) -> FootSkate {
     }
 }
 
+/// The joints of B' (the solve `result`) beyond B's ranges.
+pub fn limit_violations(p: &Prepared, result: &SolveResult) -> Vec<crate::limits::LimitViolation> {
+    p.limits.as_ref().map_or_else(Vec::new, |l| {
+        l.violations(&p.target, &result.solution.motion(&p.problem.eigenmotion))
+    })
+}
+
+/// The quality section for B' (`clip`, whose gait is `gait`), as the report and the
+/// app's solver panel show it.
+pub fn judge_quality(
+    p: &Prepared,
+    clip: &Clip,
+    gait: &Gait,
+    locomotion: &LocomotionReport,
+    violations: &[crate::limits::LimitViolation],
+) -> crate::quality::Quality {
+    crate::quality::judge(
+        p,
+        clip,
+        &crate::quality::Measured {
+            result: gait,
+            target: locomotion.target.as_ref(),
+            cadence: (&locomotion.cadence_ratio, &locomotion.cadence_ratio_target),
+            speed: (&locomotion.speed_ratio, &locomotion.speed_ratio_target),
+            violations,
+        },
+    )
+}
+
 /// The report of a solved transfer: `p` prepared it, `result` is the solve, `clip` is
 /// Q_B', `timings` the stages' wall times.
 pub fn build(p: &Prepared, result: &SolveResult, clip: &Clip, timings: Timings) -> TransferReport {
     let gait = result_gait(p, clip);
+    let locomotion = locomotion_report(p, &gait, clip);
+    let joint_limit_violations = limit_violations(p, result);
+    let quality = judge_quality(p, clip, &gait, &locomotion, &joint_limit_violations);
     TransferReport {
         objective: result.terms,
         initial_objective: result.initial_terms.total,
@@ -247,10 +281,9 @@ pub fn build(p: &Prepared, result: &SolveResult, clip: &Clip, timings: Timings) 
         max_abs_cos_between_columns: result.solution.max_abs_cos_between_columns(),
         pose_constraint_residuals_rad: pose_constraint_residuals(p, result),
         foot_skate_h_per_sec: foot_skate(p, &gait),
-        locomotion: locomotion_report(p, &gait, clip),
-        joint_limit_violations: p.limits.as_ref().map_or_else(Vec::new, |l| {
-            l.violations(&p.target, &result.solution.motion(&p.problem.eigenmotion))
-        }),
+        locomotion,
+        joint_limit_violations,
+        quality,
         frames: clip.frame_count(),
         fps: clip.fps,
         target_dofs: p.target.dof_count(),

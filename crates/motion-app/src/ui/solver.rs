@@ -332,6 +332,9 @@ fn quality_ui(ui: &mut Ui, s: &SolveOutcome) {
                 ui.end_row();
             }
         });
+    for warning in &s.quality.warnings {
+        ui.colored_label(ui.visuals().warn_fg_color, warning.as_str());
+    }
     for note in &s.locomotion.notes {
         ui.small(note.as_str());
     }

@@ -1,0 +1,96 @@
+//! The report's quality section on a real transfer (the README's human → dog case):
+//! every measure is judged, and a B' that is wrong in a known way (collapsed to the
+//! ground, frozen) is flagged with a warning naming what is off.
+
+mod common;
+
+use motion_analogies::evaluate;
+use motion_engine::clip::Clip;
+use motion_engine::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
+use motion_engine::quality::Quality;
+use motion_engine::report;
+use std::ops::ControlFlow;
+
+fn dog_transfer() -> Option<TransferOutcome> {
+    let dir = common::mocap_dir()?;
+    let request = TransferRequest {
+        source: evaluate::bandai(&dir, "normal").unwrap(),
+        source_new: evaluate::bandai(&dir, "old").unwrap(),
+        target: evaluate::dog_walk(&dir).unwrap(),
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings: PipelineSettings::default(),
+    };
+    Some(pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs"))
+}
+
+fn quality_of(o: &TransferOutcome, clip: &Clip) -> Quality {
+    report::build(&o.prepared, &o.result, clip, o.prepared.timings).quality
+}
+
+fn judged<'a>(q: &'a Quality, measure: &str) -> &'a motion_engine::quality::QualityCheck {
+    q.checks
+        .iter()
+        .find(|c| c.measure == measure)
+        .unwrap_or_else(|| panic!("no '{measure}' check in {:?}", q.checks))
+}
+
+#[test]
+fn every_measure_is_judged_and_a_wrong_result_is_flagged() {
+    let Some(o) = dog_transfer() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    let q = quality_of(&o, &o.clip);
+    for measure in [
+        "height", "floor", "ranges", "cadence", "speed", "skate", "turns", "frozen",
+    ] {
+        let c = judged(&q, measure);
+        assert!(
+            c.ok.is_some(),
+            "'{measure}' could not be judged on the dog: {}",
+            c.message
+        );
+    }
+    // The real result keeps its height, its cadence and its speed.
+    for measure in ["height", "cadence", "speed"] {
+        assert_eq!(
+            judged(&q, measure).ok,
+            Some(true),
+            "{:?}",
+            judged(&q, measure)
+        );
+    }
+    // Every warning is a check that is off, and every check that is off warns.
+    let off = q.checks.iter().filter(|c| c.ok == Some(false)).count();
+    assert_eq!(off, q.warnings.len());
+
+    // Collapsed: the body root sunk to a third of its height.
+    let root = o.prepared.target.body_root;
+    let mut collapsed = o.clip.clone();
+    for pose in &mut collapsed.poses {
+        pose.translations[root].y /= 3.0;
+    }
+    let q = quality_of(&o, &collapsed);
+    for measure in ["height", "floor"] {
+        let c = judged(&q, measure);
+        assert_eq!(
+            c.ok,
+            Some(false),
+            "a collapsed B' passes '{measure}': {c:?}"
+        );
+        assert!(q.warnings.contains(&c.message));
+    }
+
+    // Frozen: every joint held at its first pose while the root travels on.
+    let mut frozen = o.clip.clone();
+    let first = frozen.poses[0].rotations.clone();
+    for pose in &mut frozen.poses {
+        pose.rotations.clone_from(&first);
+    }
+    let q = quality_of(&o, &frozen);
+    let c = judged(&q, "frozen");
+    assert_eq!(c.ok, Some(false), "a frozen B' passes: {c:?}");
+    assert!(c.value.unwrap() >= 4.0, "{c:?}");
+}
