@@ -734,3 +734,28 @@ fn progress_off_a_terminal_is_plain_lines_and_json_goes_to_stdout() {
     );
     assert!(dir.path().join("b.bvh").is_file());
 }
+
+#[test]
+fn a_new_users_slips_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    // A mistyped flag gets the nearest one.
+    let mut args = transfer_args("out.glb", "report.json");
+    let out_flag = args.iter().position(|a| a == "--out").unwrap();
+    args[out_flag] = "--ouput".into();
+    let o = cli(dir.path(), &args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("did you mean '--out'"), "{stderr}");
+    // A missing input names the flag it came from.
+    let mut args = transfer_args("out.glb", "report.json");
+    let source_new = args.iter().position(|a| a == "--source-new").unwrap();
+    args[source_new + 1] = "no_such_walk.bvh".into();
+    let o = cli(dir.path(), &args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_ne!(o.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("--source-new no_such_walk.bvh: no such file"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("out.glb").exists());
+}

@@ -210,6 +210,8 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
 
 /// One clip of a command: its file, animation and time range.
 struct ClipArg<'a> {
+    /// The flag it came from (`--source`), for errors.
+    flag: &'static str,
     path: &'a Path,
     animation: Option<&'a String>,
     range: Option<(f64, f64)>,
@@ -238,7 +240,11 @@ fn load_arg(c: &ClipArg<'_>, units: Option<f64>) -> Result<LoadedArg> {
         range_secs: c.range,
         z_up: false,
     };
-    let imported = import_clip(c.path, &options)?;
+    if !c.path.exists() {
+        bail!("{} {}: no such file", c.flag, c.path.display());
+    }
+    let imported = import_clip(c.path, &options)
+        .with_context(|| format!("{} {}", c.flag, c.path.display()))?;
     for note in &imported.notes {
         eprintln!("note: {}: {note}", c.path.display());
     }
@@ -302,6 +308,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
     a.correspondence.apply(&mut settings);
     let source = load(
         &ClipArg {
+            flag: "--source",
             path: &a.source,
             animation: a.source_animation.as_ref(),
             range: a.source_range,
@@ -311,6 +318,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
     )?;
     let target = load(
         &ClipArg {
+            flag: "--target",
             path: &a.target,
             animation: a.target_animation.as_ref(),
             range: a.target_range,
@@ -490,18 +498,25 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
         println!("{}", serde_json::to_string_pretty(&settings)?);
         return Ok(0);
     }
-    let clip = |path, animation, range| ClipArg {
+    let clip = |flag, path, animation, range| ClipArg {
+        flag,
         path,
         animation,
         range,
         must_move: true,
     };
     let source = load(
-        &clip(&a.source, a.source_animation.as_ref(), a.source_range),
+        &clip(
+            "--source",
+            &a.source,
+            a.source_animation.as_ref(),
+            a.source_range,
+        ),
         a.units_m,
     )?;
     let source_new = load(
         &clip(
+            "--source-new",
             &a.source_new,
             a.source_new_animation.as_ref(),
             a.source_new_range,
@@ -514,7 +529,16 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
     } = load_arg(
         &ClipArg {
             must_move: has_example,
-            ..clip(target_path, a.target_animation.as_ref(), a.target_range)
+            ..clip(
+                if a.target.is_some() {
+                    "--target"
+                } else {
+                    "--target-skeleton"
+                },
+                target_path,
+                a.target_animation.as_ref(),
+                a.target_range,
+            )
         },
         a.units_m,
     )?;

@@ -60,6 +60,9 @@ pub fn run(raw: &[String]) -> Result<i32> {
         Ok(cli) => cli,
         Err(e) => {
             e.print()?;
+            if let Some(flag) = near_flag(&e, raw) {
+                eprintln!("\n  tip: did you mean '{flag}'?");
+            }
             return Ok(e.exit_code());
         }
     };
@@ -75,6 +78,58 @@ pub fn run(raw: &[String]) -> Result<i32> {
     }
 }
 
+/// For an unknown flag that clap found nothing like (its own suggestion takes the
+/// closest by Jaro similarity, which misses a typo such as `--ouput` for `--out`): the
+/// subcommand's long flag within two edits of it, if exactly one is nearest.
+fn near_flag(e: &clap::Error, raw: &[String]) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    use clap::CommandFactory;
+    if e.kind() != ErrorKind::UnknownArgument || e.get(ContextKind::SuggestedArg).is_some() {
+        return None;
+    }
+    let Some(ContextValue::String(bad)) = e.get(ContextKind::InvalidArg) else {
+        return None;
+    };
+    let bad = bad.split('=').next()?.strip_prefix("--")?;
+    let root = Cli::command();
+    let command = raw
+        .iter()
+        .find_map(|a| root.find_subcommand(a))
+        .unwrap_or(&root);
+    let mut best: Option<(usize, &str, bool)> = None;
+    for arg in command.get_arguments() {
+        let Some(long) = arg.get_long() else { continue };
+        let d = edit_distance(bad, long);
+        best = match best {
+            Some((bd, _, _)) if d > bd => best,
+            Some((bd, b, _)) if d == bd => Some((bd, b, true)),
+            _ => Some((d, long, false)),
+        };
+    }
+    match best {
+        Some((d, long, false)) if d <= 2 && d < bad.len() => Some(format!("--{long}")),
+        _ => None,
+    }
+}
+
+/// Levenshtein distance between `a` and `b` (characters).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let next = (row[j + 1] + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != cb));
+            diagonal = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -83,5 +138,16 @@ mod tests {
     #[test]
     fn the_command_line_is_consistent() {
         Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn a_mistyped_flag_gets_the_nearest_one() {
+        let raw: Vec<String> = ["transfer", "--ouput", "x.glb"].map(String::from).into();
+        let argv = std::iter::once("motion-analogies".to_owned()).chain(raw.iter().cloned());
+        let e = Cli::try_parse_from(argv).unwrap_err();
+        assert_eq!(near_flag(&e, &raw).as_deref(), Some("--out"));
+        assert_eq!(edit_distance("ouput", "out"), 2);
+        assert_eq!(edit_distance("", "ab"), 2);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
     }
 }
