@@ -160,8 +160,12 @@ fn an_in_place_source_gives_an_in_place_target() {
         sweep > 0.5 * target,
         "the paws sweep at {sweep:.2} h/s, the treadmill runs at {target:.2}"
     );
-    assert!(r.foot_skate_h_per_sec.mean.is_none());
-    assert!(r.foot_skate_h_per_sec.reason.is_some());
+    // ... and hold to the belt: skate is measured against it, not against the world.
+    // The goal is 0.2 h/s; planting in place reaches 0.230 (measured when this check
+    // was written), so this bound guards against it getting worse, and the report's
+    // quality section warns.
+    let skate = r.foot_skate_h_per_sec.mean.expect("skate against the treadmill");
+    assert!(skate < 0.25, "the paws stray {skate:.3} h/s from the belt");
 }
 
 #[test]
@@ -192,4 +196,74 @@ fn a_gltf_target_without_end_sites_has_its_feet_measured() {
         r.foot_skate_h_per_sec
     );
     assert!(r.foot_skate_h_per_sec.mean.is_some());
+}
+
+/// The horizontal span the body root covers over the clip (file units): how far it
+/// gets from its first frame at most.
+fn root_span(clip: &Clip, root: usize) -> f64 {
+    let first = clip.world_transforms(0)[root].position;
+    (0..clip.frame_count())
+        .map(|t| {
+            let p = clip.world_transforms(t)[root].position;
+            (p.x - first.x).hypot(p.z - first.z)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn an_in_place_game_loop_gives_an_in_place_b_prime_unless_root_motion_is_asked() {
+    use motion_engine::import::{import_clip, ImportOptions};
+    use motion_engine::locomotion::RootMotion;
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let options = ImportOptions {
+        animation: Some("Walk".into()),
+        ..ImportOptions::default()
+    };
+    let ybot = import_clip(
+        &dir.join("../rigs/humanoid/mixamo_ybot_fingers.glb"),
+        &options,
+    )
+    .expect("the Mixamo rig reads")
+    .clip;
+    for root_motion in [RootMotion::Auto, RootMotion::Travel] {
+        let settings = PipelineSettings {
+            root_motion,
+            ..PipelineSettings::default()
+        };
+        let o = transfer(&dir, "old", ybot.clone(), settings);
+        let r = report_of(&o);
+        let l = &r.locomotion;
+        let b = l.target.as_ref().expect("B's gait");
+        assert!(b.in_place, "the Mixamo walk is an in-place loop");
+        let h = o.prepared.target_scale();
+        let span = root_span(&o.clip, o.prepared.target.body_root) / h;
+        let speed = value(&l.speed_ratio, "speed ratio");
+        let target = value(&l.speed_ratio_target, "speed ratio target");
+        assert!(
+            (speed / target - 1.0).abs() < 0.1,
+            "{root_motion:?}: speed(B')/speed(B) {speed:.3}, analogy {target:.3}"
+        );
+        assert!(l.walking_speed_h_per_sec > 0.3, "{l:?}");
+        match root_motion {
+            RootMotion::Auto => {
+                assert!(l.in_place && l.root_motion == "auto");
+                assert!(span < 0.2, "an in-place B' travels {span:.2} h");
+                assert!(
+                    l.notes.iter().any(|n| n.contains("stays in place")),
+                    "{:?}",
+                    l.notes
+                );
+            }
+            _ => {
+                assert!(!l.in_place && l.root_motion == "travel");
+                let expected = l.walking_speed_h_per_sec * o.clip.duration_secs();
+                assert!(
+                    span > 0.8 * expected,
+                    "with root motion B' covers {span:.2} of {expected:.2} h"
+                );
+            }
+        }
+    }
 }

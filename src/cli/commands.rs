@@ -209,21 +209,21 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
 }
 
 /// One clip of a command: its file, animation and time range.
-struct ClipArg<'a> {
+pub(super) struct ClipArg<'a> {
     /// The flag it came from (`--source`), for errors.
-    flag: &'static str,
-    path: &'a Path,
-    animation: Option<&'a String>,
-    range: Option<(f64, f64)>,
+    pub flag: &'static str,
+    pub path: &'a Path,
+    pub animation: Option<&'a String>,
+    pub range: Option<(f64, f64)>,
     /// The command needs it to move (an example or new motion, not a bare skeleton).
-    must_move: bool,
+    pub must_move: bool,
 }
 
 /// A clip as loaded for a command, and the animation read (by index, `#i`, so that an
 /// export onto the file takes the same one).
-struct LoadedArg {
-    clip: Clip,
-    animation: Option<String>,
+pub(super) struct LoadedArg {
+    pub clip: Clip,
+    pub animation: Option<String>,
 }
 
 /// Loads a clip the command needs moving: the reader's notes (the animation chosen,
@@ -233,7 +233,7 @@ fn load(c: &ClipArg<'_>, units: Option<f64>) -> Result<Clip> {
     load_arg(c, units).map(|l| l.clip)
 }
 
-fn load_arg(c: &ClipArg<'_>, units: Option<f64>) -> Result<LoadedArg> {
+pub(super) fn load_arg(c: &ClipArg<'_>, units: Option<f64>) -> Result<LoadedArg> {
     let options = ImportOptions {
         animation: c.animation.cloned(),
         metres_per_unit: units,
@@ -364,7 +364,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
     Ok(0)
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(flag: &str, path: &Path) -> Result<T> {
+pub(super) fn read_json<T: serde::de::DeserializeOwned>(flag: &str, path: &Path) -> Result<T> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{flag} {}: cannot read the file", path.display()))?;
     serde_json::from_str(&text)
@@ -681,7 +681,14 @@ fn summary(r: &report::TransferReport, outputs: &[PathBuf]) -> Vec<String> {
         show(&l.speed_ratio_target),
         show(&l.cadence_ratio),
         show(&l.cadence_ratio_target),
-        if l.in_place { ", in place" } else { "" }
+        if l.in_place {
+            format!(
+                ", in place (a capsule moves it at {:.3} units/s)",
+                l.walking_speed_units_per_sec
+            )
+        } else {
+            String::new()
+        }
     ));
     lines.extend(l.notes.iter().map(|n| format!("note: {n}")));
     for (clip, gait) in [

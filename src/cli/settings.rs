@@ -5,7 +5,7 @@
 use clap::{Args, ValueEnum};
 use motion_engine::correspondence::CorrespondenceMode;
 use motion_engine::locomotion::retime::Retiming;
-use motion_engine::locomotion::Travel;
+use motion_engine::locomotion::{RootMotion, Travel};
 use motion_engine::pipeline::PipelineSettings;
 use motion_engine::transfer::LinearSolver;
 
@@ -149,6 +149,14 @@ pub struct TransferSettingsArgs {
     /// Hold every rotational DOF of B' within B's own range plus a margin.
     #[arg(long)]
     pub joint_limits: bool,
+    /// B''s root carries its travel (root motion), even when B's own walk is in place.
+    #[arg(long, conflicts_with = "in_place")]
+    pub root_motion: bool,
+    /// B' stays in place (its stance feet sweep at the analogy's speed, which the
+    /// report gives), even when B's own walk travels. By default B' is in place when B
+    /// (or A') is.
+    #[arg(long)]
+    pub in_place: bool,
     /// The linear algebra of a solver step.
     #[arg(long, value_enum, value_name = "SOLVER")]
     pub linear_solver: Option<SolverArg>,
@@ -186,6 +194,12 @@ impl TransferSettingsArgs {
         }
         if self.joint_limits {
             s.joint_limits = true;
+        }
+        if self.root_motion {
+            s.root_motion = RootMotion::Travel;
+        }
+        if self.in_place {
+            s.root_motion = RootMotion::InPlace;
         }
         if let Some(l) = self.linear_solver {
             s.transfer.linear_solver = l.into();

@@ -17,7 +17,7 @@ use crate::limits::JointLimits;
 use crate::locomotion::gait::FOOT_HEIGHT_H;
 use crate::locomotion::planting::{plant_feet, Path};
 use crate::locomotion::retime::Retiming;
-use crate::locomotion::{GaitInputs, LocomotionPlan, Travel};
+use crate::locomotion::{GaitInputs, LocomotionPlan, RootMotion, Travel};
 use crate::pca::Pca;
 use crate::transfer::kinematics::BodyKinematics;
 use crate::transfer::{Coordinations, TrackedMarker, TransferProblem, TransferSettings};
@@ -58,6 +58,9 @@ pub struct PipelineSettings {
     /// turn 50 → 36°. The violations are reported either way.
     #[serde(default)]
     pub joint_limits: bool,
+    /// Whether B''s root travels or stays in place (by default as B's own walk).
+    #[serde(default)]
+    pub root_motion: RootMotion,
 }
 
 impl Default for PipelineSettings {
@@ -71,6 +74,7 @@ impl Default for PipelineSettings {
             retiming: Retiming::default(),
             travel: Travel::default(),
             joint_limits: false,
+            root_motion: RootMotion::default(),
         }
     }
 }
@@ -78,7 +82,7 @@ impl Default for PipelineSettings {
 impl PipelineSettings {
     /// The paper's formulation as ALGORITHM.md fixes it: paper-mode correspondence, no
     /// mean-shift term, w_pose 100, w_reg 1e-3, frame-by-frame timing, the §6 root speed
-    /// and no foot planting.
+    /// (the root always travels) and no foot planting.
     pub fn reference() -> PipelineSettings {
         let mut s = PipelineSettings::default();
         s.correspondence.mode = crate::correspondence::CorrespondenceMode::Paper;
@@ -89,6 +93,7 @@ impl PipelineSettings {
         s.retiming = Retiming::FrameByFrame;
         s.travel = Travel::Reference;
         s.joint_limits = false;
+        s.root_motion = RootMotion::Travel;
         s
     }
 }
@@ -427,6 +432,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         },
         s.retiming,
         s.travel,
+        s.root_motion,
     );
     let source_new_analysis = locomotion.warp.analysis(&source_new_analysis);
     source_new_dof_pca.eigenmotion = locomotion.warp.content(&source_new_dof_pca.eigenmotion);

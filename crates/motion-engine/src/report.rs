@@ -53,8 +53,15 @@ pub struct LocomotionReport {
     pub notes: Vec<String>,
     /// A' frames per B' frame.
     pub time_rate: f64,
-    /// Whether B' walks in place (as A' does).
+    /// Whether B' walks in place (as A' does, as B's own walk does, or as asked).
     pub in_place: bool,
+    /// The root motion asked for (`auto`, `travel`, `in-place`).
+    pub root_motion: &'static str,
+    /// The speed B' walks at as the analogy asks (h_B/s): its root's, or in place its
+    /// stance feet's sweep, which is the speed a game engine moves its capsule at.
+    pub walking_speed_h_per_sec: f64,
+    /// `walking_speed_h_per_sec` in B's file units per second.
+    pub walking_speed_units_per_sec: f64,
     /// Gait of Q_A.
     pub source: Gait,
     /// Gait of Q_A'.
@@ -163,19 +170,13 @@ pub fn pose_constraint_residuals(p: &Prepared, result: &SolveResult) -> Vec<f64>
         .collect()
 }
 
-/// The gait of Q_B', measured as B's own (same feet, same rules). In place, the feet
-/// sweep over a treadmill by design, so their world skate is no measure of planting.
+/// The gait of Q_B', measured as B's own (same feet, same rules; in place, the
+/// stance feet's skate is measured against the treadmill's belt, as B's own is).
 pub fn result_gait(p: &Prepared, clip: &Clip) -> Gait {
-    let mut g = match p.target.analyze(clip) {
+    match p.target.analyze(clip) {
         Ok(a) => gait::measure(&a, &p.target.markers, &p.locomotion.feet),
-        Err(e) => return Gait::unmeasured(&format!("Q_B' cannot be analysed: {e}")),
-    };
-    if p.locomotion.in_place {
-        g.foot_skate_h_per_sec = Measure::none(
-            "B' walks in place, as A' does: its stance feet sweep back over a treadmill",
-        );
+        Err(e) => Gait::unmeasured(&format!("Q_B' cannot be analysed: {e}")),
     }
-    g
 }
 
 /// How B' steps and travels (the `locomotion` section of the report).
@@ -202,6 +203,9 @@ pub fn locomotion_report(p: &Prepared, result: &Gait, clip: &Clip) -> Locomotion
         notes: plan.notes.clone(),
         time_rate: plan.warp.rate,
         in_place: plan.in_place,
+        root_motion: plan.root_motion.name(),
+        walking_speed_h_per_sec: plan.walking_speed_h_per_sec(),
+        walking_speed_units_per_sec: plan.walking_speed_h_per_sec() * p.target_scale(),
         source: plan.source.clone(),
         source_new: plan.source_new.clone(),
         target: plan.target.clone(),

@@ -3,6 +3,7 @@
 use crate::state::session::PaneLayout;
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
+use motion_engine::locomotion::RootMotion;
 
 const CLIP_FILTER: &[&str] = &["bvh", "glb", "gltf", "fbx"];
 
@@ -200,6 +201,32 @@ fn export_options(ui: &mut egui::Ui, state: &AppState, out: &mut Vec<Command>) {
     });
     if s != *state.export_settings() {
         out.push(Command::SetExportSettings(s));
+    }
+    // Root motion is a setting of the transfer (the planted feet depend on it): a
+    // change here is the solver panel's, an undoable edit that re-solves.
+    let root_motion = state.project().document().settings.root_motion;
+    let mut in_place = state
+        .solve()
+        .last_solve()
+        .map_or(root_motion == RootMotion::InPlace, |r| {
+            r.locomotion.in_place
+        });
+    if ui
+        .checkbox(&mut in_place, "in place (no root motion)")
+        .on_hover_text(
+            "B' stays in place, its feet sweeping at the analogy's speed (for engines that \
+             move the capsule); off, its root carries the travel. Changing it re-solves.",
+        )
+        .changed()
+    {
+        let r = if in_place {
+            RootMotion::InPlace
+        } else {
+            RootMotion::Travel
+        };
+        out.push(Command::edit("root motion", move |d| {
+            d.settings.root_motion = r
+        }));
     }
     if let Some(names) = state.export_animation_names() {
         ui.label(format!("The file will hold: {}", names.join(", ")));

@@ -9,6 +9,7 @@ use egui_plot::{Line, Plot, PlotPoints};
 use motion_engine::correspondence::CorrespondenceMode;
 use motion_engine::locomotion::gait::Measure;
 use motion_engine::locomotion::retime::Retiming;
+use motion_engine::locomotion::RootMotion;
 
 fn weight_ui(
     ui: &mut Ui,
@@ -138,6 +139,31 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             .response
             .labelled_by(timing_label.id);
     });
+    ui.horizontal(|ui| {
+        let root_label = ui.label("Root").on_hover_text(
+            "Whether B' walks forward (root motion, for engines that move the character by \
+             its animation) or stays in place (an in-place loop, for engines that move its \
+             capsule). As B: in place when B's own walk is.",
+        );
+        let root_motion = s.root_motion;
+        egui::ComboBox::new("root_motion", "")
+            .selected_text(root_motion_label(root_motion))
+            .show_ui(ui, |ui| {
+                for r in [RootMotion::Auto, RootMotion::Travel, RootMotion::InPlace] {
+                    if ui
+                        .selectable_label(r == root_motion, root_motion_label(r))
+                        .clicked()
+                        && r != root_motion
+                    {
+                        out.push(Command::edit("root motion", move |d| {
+                            d.settings.root_motion = r
+                        }));
+                    }
+                }
+            })
+            .response
+            .labelled_by(root_label.id);
+    });
     if solve.is_stale() && !state.is_solving() {
         ui.colored_label(ui.visuals().warn_fg_color, "Edited since the last solve.");
         if ui.button("Re-solve from the last solution").clicked() {
@@ -184,6 +210,14 @@ fn retiming_label(r: Retiming) -> &'static str {
         Retiming::FrameByFrame => "A''s timing (paper)",
         Retiming::KeepDuration => "B's cadence, A''s duration",
         Retiming::KeepSteps => "B's cadence, A''s strides",
+    }
+}
+
+fn root_motion_label(r: RootMotion) -> &'static str {
+    match r {
+        RootMotion::Auto => "as B (in place if B is)",
+        RootMotion::Travel => "travels (root motion)",
+        RootMotion::InPlace => "in place",
     }
 }
 

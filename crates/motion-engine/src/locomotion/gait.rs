@@ -350,6 +350,8 @@ pub struct Gait {
     /// Each foot found, measured.
     pub feet: Vec<FootMeasures>,
     /// Mean skate over the feet that touch the ground (h/s).
+    /// (In place, against the treadmill: the stance feet's departure from their mean
+    /// stance velocity.)
     pub foot_skate_h_per_sec: Measure,
     /// Feet that touch the ground somewhere in the clip.
     pub feet_in_contact: usize,
@@ -392,7 +394,12 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
     let (mut skate_sum, mut skate_n) = (0.0, 0usize);
     let mut lowest = f64::INFINITY;
     let world = world_ground_positions(analysis);
+    // Per foot, its stance velocities in the travel frame (h/s): on a treadmill (an
+    // in-place clip) a planted foot moves at the belt's speed, and its skate is how far
+    // it strays from that.
+    let mut stance_velocities: Vec<Vec<(usize, [f64; 2])>> = Vec::with_capacity(feet.len());
     for &f in feet {
+        let mut stance_v = Vec::new();
         let y: Vec<f64> = x.row(3 * f + 1).iter().copied().collect();
         let low = y.iter().copied().fold(f64::INFINITY, f64::min);
         lowest = lowest.min(low);
@@ -408,6 +415,13 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
                 let (a, b) = (world[t - 1][f], world[t][f]);
                 distance += (b[0] - a[0]).hypot(b[1] - a[1]);
                 time += 1.0 / fps;
+                stance_v.push((
+                    t,
+                    [
+                        (x[(3 * f, t)] - x[(3 * f, t - 1)]) * fps,
+                        (x[(3 * f + 2, t)] - x[(3 * f + 2, t - 1)]) * fps,
+                    ],
+                ));
             }
             if y[t - 1] < floor + CONTACT_HEIGHT_H && y[t] < floor + CONTACT_HEIGHT_H {
                 let dx = x[(3 * f, t)] - x[(3 * f, t - 1)];
@@ -429,6 +443,7 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
             skate_h_per_sec: skate,
             lowest_height_h: low,
         });
+        stance_velocities.push(stance_v);
     }
     let sweep = mean_over_feet(sweep_sum, sweep_n, feet, "no foot is ever in contact");
     let sweep_value = sweep.value.unwrap_or(0.0);
@@ -442,6 +457,43 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
         (Some(s), Some(p)) => Measure::of(s * p),
         _ => Measure::none("needs both a speed and a stride period"),
     };
+    if in_place {
+        // In place, the floor is a treadmill: skate is the stance feet's departure from
+        // the belt's velocity, not their world speed. The belt is the stance feet's mean
+        // velocity over a stride around each frame (it may change speed and turn).
+        let mut belt_sum = vec![[0.0f64; 2]; k];
+        let mut belt_n = vec![0usize; k];
+        for &(t, v) in stance_velocities.iter().flatten() {
+            belt_sum[t][0] += v[0];
+            belt_sum[t][1] += v[1];
+            belt_n[t] += 1;
+        }
+        let window = half.max(1);
+        let belt = |t: usize| {
+            let (lo, hi) = (t.saturating_sub(window), (t + window).min(k - 1));
+            let n: usize = belt_n[lo..=hi].iter().sum();
+            let sum = belt_sum[lo..=hi]
+                .iter()
+                .fold([0.0, 0.0], |a, s| [a[0] + s[0], a[1] + s[1]]);
+            [sum[0] / n.max(1) as f64, sum[1] / n.max(1) as f64]
+        };
+        skate_sum = 0.0;
+        for (m, v) in foot_measures.iter_mut().zip(&stance_velocities) {
+            if v.is_empty() {
+                continue;
+            }
+            let s = v
+                .iter()
+                .map(|&(t, v)| {
+                    let b = belt(t);
+                    (v[0] - b[0]).hypot(v[1] - b[1])
+                })
+                .sum::<f64>()
+                / v.len() as f64;
+            m.skate_h_per_sec = Measure::of(s);
+            skate_sum += s;
+        }
+    }
     let foot_skate = mean_over_feet(
         skate_sum,
         skate_n,

@@ -46,6 +46,35 @@ impl Travel {
     }
 }
 
+/// Whether B''s root carries its travel (root motion, as a game engine that moves the
+/// character by its animation wants) or stays in place (an in-place loop, as a game
+/// engine that moves the character's capsule itself wants). In place, the planted feet
+/// sweep back at the speed the analogy asks, and the report gives that speed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RootMotion {
+    /// As B: in place when B's own walk is in place (a game loop) or when A' walks in
+    /// place, else travelling.
+    #[default]
+    Auto,
+    /// The root travels, even when B's example is in place (not when A' walks in place:
+    /// A' then has no speed to travel at).
+    Travel,
+    /// The root stays in place; the feet sweep at the analogy's speed.
+    InPlace,
+}
+
+impl RootMotion {
+    /// The option's name, as the command line and the files spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            RootMotion::Auto => "auto",
+            RootMotion::Travel => "travel",
+            RootMotion::InPlace => "in-place",
+        }
+    }
+}
+
 /// The clips the plan is made from.
 pub struct GaitInputs<'a> {
     /// Q_A analysed.
@@ -95,8 +124,11 @@ pub struct LocomotionPlan {
     pub velocity: Vec<[f64; 2]>,
     /// Per output frame, the heading change since the first frame (radians).
     pub turn: Vec<f64>,
-    /// B' walks in place (as A' does): the root stays, the feet sweep.
+    /// B' walks in place (as A' does, as B does, or as asked): the root stays, the feet
+    /// sweep.
     pub in_place: bool,
+    /// The root motion asked for.
+    pub root_motion: RootMotion,
     /// speed(A')/speed(A): what speed(B')/speed(B) should be.
     pub speed_ratio_target: Measure,
     /// cadence(A')/cadence(A): what cadence(B')/cadence(B) should be.
@@ -106,7 +138,12 @@ pub struct LocomotionPlan {
 impl LocomotionPlan {
     /// The plan for B' from the clips' gaits and the timing and travel asked for; what
     /// cannot be done as asked falls back (frame by frame, §6's travel) with a note.
-    pub fn new(inputs: &GaitInputs, retiming: Retiming, travel: Travel) -> LocomotionPlan {
+    pub fn new(
+        inputs: &GaitInputs,
+        retiming: Retiming,
+        travel: Travel,
+        root_motion: RootMotion,
+    ) -> LocomotionPlan {
         let mut notes = Vec::new();
         let source_feet = find_feet(
             inputs.source_skeleton,
@@ -185,6 +222,28 @@ impl LocomotionPlan {
                 &mut notes,
             ),
         };
+        let b_in_place = target.as_ref().is_some_and(|b| b.in_place);
+        let keep_in_place = match root_motion {
+            RootMotion::Auto => b_in_place && travel == Travel::Analogy,
+            RootMotion::Travel => false,
+            RootMotion::InPlace => true,
+        };
+        let in_place = if keep_in_place && !in_place {
+            let speed = mean_speed(&velocity);
+            notes.push(format!(
+                "B' stays in place{}: its root motion is taken out, and its stance feet sweep at \
+                 the analogy's {speed:.2} h/s ({})",
+                if root_motion == RootMotion::InPlace {
+                    " as asked"
+                } else {
+                    ", as B's own walk does"
+                },
+                "`--root-motion` travels instead"
+            ));
+            true
+        } else {
+            in_place
+        };
         LocomotionPlan {
             retiming: applied,
             travel,
@@ -199,6 +258,7 @@ impl LocomotionPlan {
             velocity,
             turn,
             in_place,
+            root_motion,
             speed_ratio_target,
             cadence_ratio_target,
         }
@@ -225,6 +285,17 @@ impl LocomotionPlan {
             heading: self.turn.iter().map(|t| travel_angle + t).collect(),
         }
     }
+
+    /// The mean ground speed B' walks at (h_B/s): its root's when it travels, its
+    /// stance feet's sweep when it stays in place.
+    pub fn walking_speed_h_per_sec(&self) -> f64 {
+        mean_speed(&self.velocity)
+    }
+}
+
+/// The mean magnitude of ground velocities.
+fn mean_speed(velocity: &[[f64; 2]]) -> f64 {
+    velocity.iter().map(|v| v[0].hypot(v[1])).sum::<f64>() / velocity.len().max(1) as f64
 }
 
 /// Where B''s root goes, and the path its planted feet hold still on.
