@@ -4,6 +4,7 @@
 //! any clip is loaded or any solve starts. Each subcommand's `run` lives beside its
 //! arguments; nothing in the engine or the app calls into this module.
 
+mod batch;
 mod commands;
 mod demo;
 mod progress;
@@ -42,6 +43,9 @@ enum Command {
     Correspond(commands::CorrespondArgs),
     /// Synthesise B' (Q_B') from A, A' and B, and write it with its report.
     Transfer(Box<commands::TransferArgs>),
+    /// Transfer many A' clips onto one or more B with one setup, into a folder with a
+    /// summary; resumable, sharded for job runners.
+    Batch(Box<batch::BatchArgs>),
     /// Run the paper's demo cases on the project's own assets into a folder.
     Demo(demo::DemoArgs),
     /// Measure the transfer's quality on the real clips in ../shared/data.
@@ -72,6 +76,7 @@ pub fn run(raw: &[String]) -> Result<i32> {
         Some(Command::Inspect(a)) => commands::inspect(&a),
         Some(Command::Correspond(a)) => commands::correspond(&a),
         Some(Command::Transfer(a)) => commands::transfer(&a),
+        Some(Command::Batch(a)) => batch::run(&a),
         Some(Command::Demo(a)) => demo::run(&a),
         Some(Command::Evaluate(a)) => tools::evaluate(&a),
         Some(Command::Bench(a)) => tools::bench(&a),
