@@ -131,6 +131,45 @@ fn solve(h: &mut Harness<'static, App>, button: &str) {
 }
 
 #[test]
+fn the_app_opened_with_three_clip_paths_shows_them_in_their_slots_and_solves() {
+    let mut h = harness(AppOptions {
+        clips: vec![
+            (Slot::Source, asset("human_walk.bvh")),
+            (Slot::SourceNew, asset("human_sneaky.bvh")),
+            (Slot::Target, asset("dog_walk.bvh")),
+        ],
+        solve_on_start: true,
+        ..AppOptions::default()
+    });
+    step_until(&mut h, "the clips to load and the solve to finish", |a| {
+        a.state().solve().last_solve().is_some() && idle(a)
+    });
+    for (slot, name) in [
+        (Slot::Source, "human_walk"),
+        (Slot::SourceNew, "human_sneaky"),
+        (Slot::Target, "dog_walk"),
+    ] {
+        let loaded = h
+            .state()
+            .state()
+            .project()
+            .slot(slot)
+            .expect("the slot is filled");
+        assert!(
+            loaded.clip.name.contains(name),
+            "{slot:?} holds {}",
+            loaded.clip.name
+        );
+        assert!(
+            h.query_all_by_label_contains(name).count() >= 1,
+            "the card names {name}"
+        );
+    }
+    let s = h.state().state().solve().last_solve().unwrap();
+    assert!(s.final_objective() < s.initial_objective());
+}
+
+#[test]
 fn dropped_clips_load_and_a_solve_streams_and_lowers_the_objective() {
     let mut h = harness(AppOptions::default());
     h.step();

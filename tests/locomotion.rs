@@ -164,7 +164,10 @@ fn an_in_place_source_gives_an_in_place_target() {
     // The goal is 0.2 h/s; planting in place reaches 0.230 (measured when this check
     // was written), so this bound guards against it getting worse, and the report's
     // quality section warns.
-    let skate = r.foot_skate_h_per_sec.mean.expect("skate against the treadmill");
+    let skate = r
+        .foot_skate_h_per_sec
+        .mean
+        .expect("skate against the treadmill");
     assert!(skate < 0.25, "the paws stray {skate:.3} h/s from the belt");
 }
 

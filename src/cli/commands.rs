@@ -39,6 +39,18 @@ pub struct AppArgs {
     /// Do not autosave the session (nor offer an autosaved one).
     #[arg(long)]
     no_autosave: bool,
+    /// A (the source's example) for its slot.
+    #[arg(long, value_name = "A", conflicts_with_all = ["demo", "session"])]
+    source: Option<PathBuf>,
+    /// A' (the source's new motion) for its slot.
+    #[arg(long, value_name = "A2", conflicts_with_all = ["demo", "session"])]
+    source_new: Option<PathBuf>,
+    /// B (the target) for its slot.
+    #[arg(long, value_name = "B", conflicts_with_all = ["demo", "session"])]
+    target: Option<PathBuf>,
+    /// A session file (.json), or up to three clips for A, A' and B in that order.
+    #[arg(value_name = "FILES", conflicts_with = "demo")]
+    files: Vec<PathBuf>,
 }
 
 /// `app`: the window, on a demo case or a session file.
@@ -53,6 +65,41 @@ pub fn app(a: AppArgs) -> Result<i32> {
     }
     options.solve_on_start = a.solve;
     options.frame_stats = a.frame_stats;
+    use motion_app::state::session::Slot;
+    let is_session = |p: &Path| {
+        p.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    };
+    match a.files.as_slice() {
+        [one] if is_session(one) => {
+            options.session = Some(one.clone());
+            options.demo = None;
+        }
+        files if files.iter().any(|f| is_session(f)) => {
+            bail!("give one session file alone, or up to three clips (A, A', B)")
+        }
+        files if files.len() > 3 => bail!(
+            "at most three clips: A, A' and B in that order ({} given)",
+            files.len()
+        ),
+        files => {
+            let given = [a.source.as_ref(), a.source_new.as_ref(), a.target.as_ref()];
+            let mut positional = files.iter();
+            for (slot, flag) in Slot::ALL.into_iter().zip(given) {
+                if let Some(path) = flag.or_else(|| positional.next()) {
+                    if !path.exists() {
+                        bail!("{} {}: no such file", slot.short(), path.display());
+                    }
+                    options.clips.push((slot, path.clone()));
+                }
+            }
+            if !options.clips.is_empty() {
+                options.demo = None;
+                // All three in: solve at once, as the demo does.
+                options.solve_on_start |= options.clips.len() == 3;
+            }
+        }
+    }
     if a.no_autosave {
         options.autosave = None;
     }

@@ -148,8 +148,15 @@ impl Capsule {
 }
 
 /// The body mesh of `skeleton` in its rest pose: one primitive per bone (`bones[k]` is
-/// the joint that bone `k` turns with), skinned to the four nearest bones.
-pub fn body_mesh(skeleton: &Skeleton, shape: &BodyShape) -> (SkinnedMesh, Vec<usize>) {
+/// the joint that bone `k` turns with), skinned to the four nearest bones. Only the
+/// body gets a body: a bone from a joint outside `body_root`'s subtree (a static
+/// container or armature joint above the hips, a control hanging off it) gets none,
+/// since its ends part as the body walks away from the container.
+pub fn body_mesh(
+    skeleton: &Skeleton,
+    shape: &BodyShape,
+    body_root: usize,
+) -> (SkinnedMesh, Vec<usize>) {
     let rest = skeleton.world_transforms(&skeleton.rest_pose());
     let height = {
         let ys = rest.iter().map(|w| w.position.y as f32);
@@ -160,6 +167,9 @@ pub fn body_mesh(skeleton: &Skeleton, shape: &BodyShape) -> (SkinnedMesh, Vec<us
     let mut owners = Vec::new();
     for (c, joint) in skeleton.joints.iter().enumerate() {
         let Some(p) = joint.parent else { continue };
+        if !skeleton.is_descendant(p, body_root) {
+            continue;
+        }
         let (a, b) = (rest[p].position.as_vec3(), rest[c].position.as_vec3());
         let len = (b - a).length();
         if len < 1e-4 * height {
@@ -327,9 +337,25 @@ mod tests {
     use crate::demo_assets;
 
     #[test]
+    fn a_joint_outside_the_body_gets_no_capsule() {
+        // As a container joint above the hips: every bone outside the body root's
+        // subtree is left without a body.
+        let skeleton = demo_assets::human();
+        let spine = skeleton
+            .joints
+            .iter()
+            .position(|j| j.name.contains("Spine"))
+            .expect("the demo human has a spine");
+        let (_, bones) = body_mesh(&skeleton, &BodyShape::BIPED, spine);
+        assert!(!bones.is_empty());
+        assert!(bones.iter().all(|&b| skeleton.is_descendant(b, spine)));
+        assert!(bones.len() < skeleton.len() - 1);
+    }
+
+    #[test]
     fn every_bone_gets_a_closed_capsule_with_outward_normals_and_unit_weights() {
         let skeleton = demo_assets::human();
-        let (mesh, bones) = body_mesh(&skeleton, &BodyShape::BIPED);
+        let (mesh, bones) = body_mesh(&skeleton, &BodyShape::BIPED, 0);
         assert_eq!(mesh.primitives.len(), bones.len());
         assert_eq!(bones.len(), skeleton.len() - 1, "one capsule per bone");
         for prim in &mesh.primitives {
@@ -357,7 +383,7 @@ mod tests {
     #[test]
     fn the_rest_pose_skins_to_the_bind_shape_and_a_turned_knee_moves_only_the_shin() {
         let skeleton = demo_assets::human();
-        let (mesh, bones) = body_mesh(&skeleton, &BodyShape::BIPED);
+        let (mesh, bones) = body_mesh(&skeleton, &BodyShape::BIPED, 0);
         let rest = skeleton.world_transforms(&skeleton.rest_pose());
         let m = mesh.joint_matrices(&rest);
         for prim in &mesh.primitives {

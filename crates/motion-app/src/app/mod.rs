@@ -29,6 +29,8 @@ pub struct AppOptions {
     pub autosave: Option<Autosave>,
     /// Print UI frame-time statistics on exit.
     pub frame_stats: bool,
+    /// Open these clips in these slots (instead of a demo case).
+    pub clips: Vec<(crate::state::session::Slot, PathBuf)>,
 }
 
 impl AppOptions {
@@ -131,6 +133,13 @@ impl App {
         }
         if let Some(path) = &options.session {
             app.apply(Command::OpenSession(path.clone()));
+        } else if !options.clips.is_empty() {
+            for (slot, path) in &options.clips {
+                app.apply(Command::LoadFiles {
+                    slot: Some(*slot),
+                    paths: vec![path.clone()],
+                });
+            }
         } else if let Some(case) = &options.demo {
             app.apply(Command::LoadDemo(case.clone()));
         }

@@ -61,7 +61,8 @@ impl LoadedClip {
         };
         let body = clip.mesh.is_none().then(|| {
             let shape = motion_engine::body_mesh::BodyShape::guess(&clip.skeleton);
-            let (mesh, bones) = motion_engine::body_mesh::body_mesh(&clip.skeleton, &shape);
+            let (mesh, bones) =
+                motion_engine::body_mesh::body_mesh(&clip.skeleton, &shape, character.body_root);
             Arc::new(BodyMesh { mesh, bones })
         });
         let is_static = clip.is_static();
