@@ -759,3 +759,60 @@ fn a_new_users_slips_are_named() {
     );
     assert!(!dir.path().join("out.glb").exists());
 }
+
+#[test]
+fn correspond_prints_the_body_part_map_and_takes_one_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = [
+        strings(&["correspond", "--source"]),
+        vec![arg(&asset("human_walk.bvh"))],
+        strings(&["--target"]),
+        vec![arg(&asset("dog_walk.bvh"))],
+    ]
+    .concat();
+    let o = cli(dir.path(), &base);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    assert!(stdout.contains("body-part map"), "{stdout}");
+    for chain in ["spine", "limb0.R", "limb0.L", "limb1.R", "limb1.L"] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(chain)),
+            "no line for {chain}:\n{stdout}"
+        );
+    }
+    std::fs::write(
+        dir.path().join("parts.json"),
+        r#"[{"target": "limb0.R", "source": "limb0.L"}]"#,
+    )
+    .unwrap();
+    let o = cli(
+        dir.path(),
+        &[base.clone(), strings(&["--part-map", "parts.json"])].concat(),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("limb0.R"))
+        .expect("limb0.R's line");
+    assert!(
+        line.contains("limb0.L") && line.contains("(by hand)"),
+        "{line}"
+    );
+    // A wrong name is one line naming the entry and the chains the rig has.
+    std::fs::write(
+        dir.path().join("bad.json"),
+        r#"[{"target": "wing0", "source": "limb0.L"}]"#,
+    )
+    .unwrap();
+    let o = cli(
+        dir.path(),
+        &[base, strings(&["--part-map", "bad.json"])].concat(),
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(
+        stderr.contains("part map entry 0") && stderr.contains("limb1.L"),
+        "{stderr}"
+    );
+}

@@ -571,7 +571,8 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
     if a.targets.is_empty() {
         bail!("batch needs at least one --target");
     }
-    let settings = a.settings.resolve();
+    let mut settings = a.settings.resolve();
+    a.settings.correspondence.read_part_map(&mut settings)?;
     std::fs::create_dir_all(&a.out_dir)
         .with_context(|| format!("--out-dir {}: cannot be created", a.out_dir.display()))?;
     let items = clip_items(a)?;

@@ -353,6 +353,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
     }
     let mut settings = PipelineSettings::default();
     a.correspondence.apply(&mut settings);
+    a.correspondence.read_part_map(&mut settings)?;
     let source = load(
         &ClipArg {
             flag: "--source",
@@ -403,6 +404,11 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
         ta.markers.len(),
         settings.correspondence.mode.name()
     );
+    if settings.correspondence.mode == motion_engine::correspondence::CorrespondenceMode::Structural
+    {
+        let map = pipeline::body_part_map(&sa, &san, &ta, Some(&tan), &c, &settings.correspondence);
+        print_part_map(&map);
+    }
     if let Some(out) = &a.out {
         export::write_atomically(out, serde_json::to_string_pretty(&pairs)?.as_bytes())
             .with_context(|| format!("writing {}", out.display()))?;
@@ -526,7 +532,8 @@ pub struct TransferArgs {
 /// `transfer`: every argument is checked, then the clips are loaded and the job runs.
 pub fn transfer(a: &TransferArgs) -> Result<i32> {
     let started = Instant::now();
-    let settings = a.settings.resolve();
+    let mut settings = a.settings.resolve();
+    a.settings.correspondence.read_part_map(&mut settings)?;
     let extensions = OutputFormat::EXTENSIONS;
     check_output("--out", &a.out, &extensions)?;
     if let Some(r) = &a.report {
@@ -646,6 +653,49 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
     Ok(if r.converged { 0 } else { 1 })
 }
 
+/// The body-part map as a table, then one line per doubtful pairing.
+fn print_part_map(map: &[motion_engine::correspondence::parts::PartPairing]) {
+    println!();
+    println!("body-part map (B chain -> A chain; override with --part-map parts.json):");
+    println!(
+        "{:<12} {:<44} {:<12} {:<44} {:>10} {:>7}",
+        "B chain", "B joints", "A chain", "A joints", "confidence", "markers"
+    );
+    for p in map {
+        println!(
+            "{:<12} {:<44} {:<12} {:<44} {:>10} {:>7}{}",
+            p.target,
+            p.target_joints,
+            p.source.as_deref().unwrap_or("(none)"),
+            p.source_joints.as_deref().unwrap_or(""),
+            format!("{:.2}", p.confidence),
+            p.markers_matched,
+            if p.manual { "  (by hand)" } else { "" }
+        );
+    }
+    for line in doubtful_parts(map) {
+        println!("{line}");
+    }
+}
+
+/// One `doubtful:` line per pairing whose confidence is low.
+fn doubtful_parts(map: &[motion_engine::correspondence::parts::PartPairing]) -> Vec<String> {
+    map.iter()
+        .filter(|p| {
+            p.confidence < motion_engine::correspondence::parts::DOUBTFUL && !p.doubts.is_empty()
+        })
+        .map(|p| {
+            format!(
+                "doubtful: {} -> {} (confidence {:.2}): {}",
+                p.target,
+                p.source.as_deref().unwrap_or("(none)"),
+                p.confidence,
+                p.doubts.join("; ")
+            )
+        })
+        .collect()
+}
+
 /// One transfer job as the command line and the demo run it.
 pub struct Job {
     /// The clips, pairs, constraints and settings.
@@ -738,6 +788,7 @@ fn summary(r: &report::TransferReport, outputs: &[PathBuf]) -> Vec<String> {
         }
     ));
     lines.extend(l.notes.iter().map(|n| format!("note: {n}")));
+    lines.extend(doubtful_parts(&r.part_map));
     for (clip, gait) in [
         ("A", Some(&l.source)),
         ("A'", Some(&l.source_new)),

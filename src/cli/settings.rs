@@ -103,9 +103,36 @@ pub struct CorrespondenceArgs {
     /// Minimum match score (default: 0.85 in paper/aligned mode, 0 in structural).
     #[arg(long, value_name = "S", value_parser = finite)]
     pub threshold: Option<f64>,
+    /// Body parts mapped by hand, a JSON list of {target, source}: B's chain (limb0.R,
+    /// spine, appendage0, or a joint on it) follows A's chain, or none (`source` null).
+    /// Each overrides the automatic map for its chain (structural mode).
+    #[arg(long, value_name = "parts.json")]
+    pub part_map: Option<std::path::PathBuf>,
 }
 
 impl CorrespondenceArgs {
+    /// Reads `--part-map` into `settings` (it needs structural mode).
+    pub fn read_part_map(&self, settings: &mut PipelineSettings) -> anyhow::Result<()> {
+        let Some(path) = &self.part_map else {
+            return Ok(());
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("--part-map {}: {e}", path.display()))?;
+        settings.correspondence.part_map = serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "--part-map {}: not a JSON list of {{\"target\": \"limb0.R\", \"source\": \"limb0.L\"}} ({e})",
+                path.display()
+            )
+        })?;
+        if settings.correspondence.mode != CorrespondenceMode::Structural {
+            anyhow::bail!(
+                "--part-map maps body parts, which only structural mode has (not {} mode)",
+                settings.correspondence.mode.name()
+            );
+        }
+        Ok(())
+    }
+
     /// Applies the flags that were given onto `settings`.
     pub fn apply(&self, settings: &mut PipelineSettings) {
         if let Some(m) = self.mode {

@@ -9,6 +9,7 @@ use crate::character::{AnalysisError, Character, ClipAnalysis};
 use crate::clip::Clip;
 use crate::constraints::{to_dof_constraints, ConstraintError, PoseConstraint};
 use crate::controls::Followers;
+use crate::correspondence::structure::BodyStructure;
 use crate::correspondence::{
     automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
     ManualPair, MotionSide,
@@ -208,6 +209,8 @@ pub struct Prepared {
     pub source_new_dof_pca: Pca,
     /// Which marker of B follows which of A, with sign and gain.
     pub correspondence: Correspondence,
+    /// The body-part map with its confidence (structural mode; empty otherwise).
+    pub part_map: Vec<crate::correspondence::parts::PartPairing>,
     /// The solver's problem: tracked markers, eigenmotion n_A'(t), weights.
     pub problem: TransferProblem,
     /// B's clip as given (skeleton, rest pose, mesh), from which Q_B' is built.
@@ -295,6 +298,19 @@ pub fn correspond(
                 markers: &b.markers,
                 fps: b.fps,
             };
+            if !settings.part_map.is_empty() {
+                // A hand-made part map that names what the characters lack is an
+                // error, never an override silently ignored.
+                let sa = BodyStructure::new(source, &source_analysis.markers);
+                let sb = BodyStructure::new(target, &b.markers);
+                crate::correspondence::parts::resolve(
+                    source,
+                    &sa,
+                    target,
+                    &sb,
+                    &settings.part_map,
+                )?;
+            }
             automatic(&a_side, &b_side, settings)
         }
         None if pairs.is_empty() => return Err(PipelineError::NoPairsWithoutExample),
@@ -308,6 +324,28 @@ pub fn correspond(
         });
     }
     Ok(c)
+}
+
+/// The body-part map of a structural correspondence `c` of `target` to `source` (their
+/// analyses' markers): every chain of B, the chain of A it follows, with confidence.
+/// Empty without B's example motion (no structure from motion to map).
+pub fn body_part_map(
+    source: &Character,
+    source_analysis: &ClipAnalysis,
+    target: &Character,
+    target_analysis: Option<&ClipAnalysis>,
+    c: &Correspondence,
+    settings: &CorrespondenceSettings,
+) -> Vec<crate::correspondence::parts::PartPairing> {
+    let Some(b) = target_analysis else {
+        return Vec::new();
+    };
+    let sa = BodyStructure::new(source, &source_analysis.markers);
+    let sb = BodyStructure::new(target, &b.markers);
+    let overrides =
+        crate::correspondence::parts::resolve(source, &sa, target, &sb, &settings.part_map)
+            .unwrap_or_default();
+    crate::correspondence::parts::part_map(source, &sa, target, &sb, c, &overrides)
 }
 
 /// Tracked markers of the transfer: B' marker i moves like s ρ (x_A',j − x̄_A',j).
@@ -412,6 +450,19 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         &request.pairs,
         &s.correspondence,
     )?;
+    let part_map = if s.correspondence.mode == crate::correspondence::CorrespondenceMode::Structural
+    {
+        body_part_map(
+            &source,
+            &source_analysis,
+            &target,
+            target_analysis.as_ref(),
+            &correspondence,
+            &s.correspondence,
+        )
+    } else {
+        Vec::new()
+    };
     let correspondence_done = Instant::now();
     let mean_pose_b = target_mean_pose(&target, target_analysis.as_ref());
     let h_b = target_analysis
@@ -477,6 +528,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         source_new_analysis,
         target_analysis,
         source_new_dof_pca,
+        part_map,
         correspondence,
         problem,
         target_clip,

@@ -126,6 +126,9 @@ pub struct TransferReport {
     pub joint_limit_violations: Vec<crate::limits::LimitViolation>,
     /// B' judged against B and the analogy: each check and a warning for each one off.
     pub quality: crate::quality::Quality,
+    /// The body-part map (structural mode): B's chains, the A chains they follow, with
+    /// confidence and doubts.
+    pub part_map: Vec<crate::correspondence::parts::PartPairing>,
     /// Frames of Q_B'.
     pub frames: usize,
     /// Frame rate of Q_B'.
@@ -288,6 +291,7 @@ pub fn build(p: &Prepared, result: &SolveResult, clip: &Clip, timings: Timings) 
         locomotion,
         joint_limit_violations,
         quality,
+        part_map: p.part_map.clone(),
         frames: clip.frame_count(),
         fps: clip.fps,
         target_dofs: p.target.dof_count(),

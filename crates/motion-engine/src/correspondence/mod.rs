@@ -8,6 +8,7 @@
 //! measurements behind the choice). Manual pairs override automatic ones.
 
 pub mod eigen;
+pub mod parts;
 pub mod structure;
 
 use crate::character::Character;
@@ -78,6 +79,10 @@ pub struct CorrespondenceSettings {
     /// the same marker still applies.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub excluded_targets: Vec<String>,
+    /// Body parts mapped by hand (`--part-map`): each overrides the structural map for
+    /// its target chain (structural mode).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub part_map: Vec<parts::PartOverride>,
 }
 
 impl Default for CorrespondenceSettings {
@@ -88,6 +93,7 @@ impl Default for CorrespondenceSettings {
             components: ComponentRule::default(),
             min_energy_fraction: 0.01,
             excluded_targets: Vec::new(),
+            part_map: Vec::new(),
         }
     }
 }
@@ -156,6 +162,14 @@ pub enum CorrespondenceError {
         index: usize,
         /// The marker name it gives.
         name: String,
+    },
+    /// A part-map entry names a part or joint the character does not have.
+    #[error("part map entry {index}: {message}")]
+    UnknownPart {
+        /// The entry's index in the map.
+        index: usize,
+        /// What it names and what the character has.
+        message: String,
     },
     /// A pair's sign or gain cannot be used.
     #[error("pair {index}: {message}")]

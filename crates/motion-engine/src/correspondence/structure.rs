@@ -108,6 +108,46 @@ pub struct BodyStructure {
     pub appendages: Vec<(usize, usize)>,
     /// Per marker, its chain and arc coordinate.
     pub marker_parts: Vec<Part>,
+    /// Per joint, its chain (`None` outside the body).
+    pub joint_parts: Vec<Option<Part>>,
+    /// What said which side of the body is left.
+    pub side_cue: SideCue,
+    /// Per limb pair, how clearly its two limbs sit left and right of the body's front:
+    /// the lateral share of the offset between them (1: straight across; near 0: one
+    /// in front of the other, so the sides are a guess).
+    pub side_margins: Vec<f64>,
+}
+
+/// What decided the body's front, and so its left and right.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SideCue {
+    /// The spine lies flat: its head end is the front (a quadruped).
+    FlatSpine,
+    /// Where the lowest pair's distal bones point, across the body (a human's feet).
+    Feet,
+    /// Neither: the direction of travel, which a backward walk would turn around.
+    Travel,
+}
+
+impl SideCue {
+    /// How far the cue is trusted, in [0, 1].
+    pub fn strength(self) -> f64 {
+        match self {
+            SideCue::FlatSpine => 1.0,
+            SideCue::Feet => 0.9,
+            SideCue::Travel => 0.4,
+        }
+    }
+
+    /// The cue in words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            SideCue::FlatSpine => "the flat spine's head end",
+            SideCue::Feet => "where the feet point",
+            SideCue::Travel => "the direction of travel (a weak cue)",
+        }
+    }
 }
 
 struct Tree {
@@ -453,7 +493,7 @@ impl BodyStructure {
             .into_iter()
             .partition(|&(_, c)| along_trunk(&t, c, head_end));
         small.extend(trunk.into_iter().map(|(idx, c)| (c, idx)));
-        orient_sides(&t, &spine, &mut pairs);
+        let (side_cue, side_margins) = orient_sides(&t, &spine, &mut pairs);
         let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
             let (fa, fb) = (
@@ -496,11 +536,24 @@ impl BodyStructure {
             }
         }
         let marker_parts = marker_parts(character, &parts);
+        // The margins follow the pairs' final order.
+        let side_margins = pairs
+            .iter()
+            .map(|(_, p)| {
+                side_margins
+                    .iter()
+                    .find(|(q, _)| q == p || [q[1], q[0]] == *p)
+                    .map_or(0.0, |m| m.1)
+            })
+            .collect();
         BodyStructure {
             spine,
             limb_pairs: pairs,
             appendages,
             marker_parts,
+            joint_parts: parts,
+            side_cue,
+            side_margins,
         }
     }
 }
@@ -528,12 +581,12 @@ pub const FRONT_CUE_SHARE: f64 = 0.5;
 /// keeps its sides: towards the spine's head end when the spine lies flat (a quadruped);
 /// else where the distal bones of the lowest limb pair point, across the body (a human's
 /// feet); the travel direction (+Z) only when neither tells (legs that end at the knee).
-fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> DVec3 {
+fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> (DVec3, SideCue) {
     let horizontal = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
     let to_head = t.position[*spine.last().unwrap()] - t.position[spine[0]];
     if horizontal(to_head).length() >= FRONT_CUE_SHARE * to_head.length() {
         if let Some(f) = horizontal(to_head).try_normalize() {
-            return f;
+            return (f, SideCue::FlatSpine);
         }
     }
     let height = |p: &[usize; 2]| t.position[t.end_joint[p[0]]].y + t.position[t.end_joint[p[1]]].y;
@@ -558,24 +611,43 @@ fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> DVe
         }
         if total > 0.0 && sum.length() >= FRONT_CUE_SHARE * total {
             if let Some(f) = sum.try_normalize() {
-                return f;
+                return (f, SideCue::Feet);
             }
         }
     }
-    DVec3::Z
+    (DVec3::Z, SideCue::Travel)
 }
 
 /// Puts each limb pair's member on the body's right (side −1) first: left is up × forward
 /// of the body's own forward (`body_forward`), so that sides do not depend on the direction
 /// of travel. With forward = +Z this is the smaller x first, as `find_pairs` orders them.
-fn orient_sides(t: &Tree, spine: &[usize], pairs: &mut [(usize, [usize; 2])]) {
-    let f = body_forward(t, spine, pairs);
+/// Per limb pair (its joints), the lateral share of the offset between its limbs.
+type SideMargins = Vec<([usize; 2], f64)>;
+
+/// Returns the cue that decided the front and, per pair, the lateral share of the offset
+/// between its limbs' centroids.
+fn orient_sides(
+    t: &Tree,
+    spine: &[usize],
+    pairs: &mut [(usize, [usize; 2])],
+) -> (SideCue, SideMargins) {
+    let (f, cue) = body_forward(t, spine, pairs);
     let left = DVec3::Y.cross(f);
+    let mut margins = Vec::with_capacity(pairs.len());
     for (_, p) in pairs.iter_mut() {
         if centroid(t, p[0]).dot(left) > centroid(t, p[1]).dot(left) {
             p.swap(0, 1);
         }
+        let offset = centroid(t, p[1]) - centroid(t, p[0]);
+        let flat = DVec3::new(offset.x, 0.0, offset.z).length();
+        let margin = if flat > 1e-12 {
+            offset.dot(left).abs() / flat
+        } else {
+            0.0
+        };
+        margins.push((*p, margin));
     }
+    (cue, margins)
 }
 
 /// The rest-pose direction from the body root to the spine's end (towards the head),
@@ -674,8 +746,13 @@ fn with_arc(p: Part, s: f64) -> Part {
     }
 }
 
-/// The A chain that B's chain corresponds to, if any.
-fn counterpart(b: Part, a_pairs: usize, b_pairs: usize, a_appendages: usize) -> Option<Part> {
+/// The A chain that B's chain corresponds to, if any (the automatic map).
+pub(super) fn counterpart(
+    b: Part,
+    a_pairs: usize,
+    b_pairs: usize,
+    a_appendages: usize,
+) -> Option<Part> {
     match b {
         Part::Spine { .. } => Some(Part::Spine { s: 0.0 }),
         Part::Limb { pair, side, .. } => {
@@ -744,15 +821,22 @@ pub fn structural(
         moving_markers(&ea, settings.min_energy_fraction),
         moving_markers(&eb, settings.min_energy_fraction),
     );
+    let overrides = super::parts::resolve(a.character, &sa, b.character, &sb, &settings.part_map)
+        .unwrap_or_default();
     let mut matches = Vec::new();
     for i in (0..eb.len()).filter(|&i| mb[i]) {
         let part_b = sb.marker_parts[i];
-        let Some(target_chain) = counterpart(
-            part_b,
-            sa.limb_pairs.len(),
-            sb.limb_pairs.len(),
-            sa.appendages.len(),
-        ) else {
+        let chain_b = super::parts::Chain::of(part_b);
+        let target_chain = match overrides.iter().find(|(t, _)| *t == chain_b) {
+            Some((_, source)) => source.map(|c| c.part()),
+            None => counterpart(
+                part_b,
+                sa.limb_pairs.len(),
+                sb.limb_pairs.len(),
+                sa.appendages.len(),
+            ),
+        };
+        let Some(target_chain) = target_chain else {
             continue;
         };
         let cov_b = covariance(&cb, i);
