@@ -238,7 +238,19 @@ pub fn automatic(
     let mut c = match settings.mode {
         CorrespondenceMode::Paper => eigen::paper(a, b, settings),
         CorrespondenceMode::Aligned => eigen::aligned(a, b, settings),
-        CorrespondenceMode::Structural => structure::structural(a, b, settings),
+        CorrespondenceMode::Structural => {
+            let overrides = if settings.part_map.is_empty() {
+                Vec::new()
+            } else {
+                let sa = structure::BodyStructure::new(a.character, a.markers);
+                let sb = structure::BodyStructure::new(b.character, b.markers);
+                // Checked before (`pipeline::correspond` refuses a map naming what
+                // the characters lack).
+                parts::resolve(a.character, &sa, b.character, &sb, &settings.part_map)
+                    .unwrap_or_default()
+            };
+            structure::structural(a, b, settings, &overrides)
+        }
     };
     let tau = settings.threshold();
     let excluded = |m: &Match| {

@@ -5,79 +5,11 @@
 //! attachment order, on the body's right), `limb1.L`, `appendage0`. An override may
 //! name a chain by id or by any joint on it.
 
-use super::structure::{counterpart, BodyStructure, Part};
+pub use super::structure::Chain;
+use super::structure::{counterpart, BodyStructure};
 use super::{Correspondence, CorrespondenceError};
 use crate::character::Character;
 use serde::{Deserialize, Serialize};
-
-/// A chain of the body, as `BodyStructure` decomposes it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Chain {
-    /// The spine with the head (and the small branches on it).
-    Spine,
-    /// One limb of limb pair `pair`; `side` −1 is the body's right.
-    Limb {
-        /// The pair, in attachment order.
-        pair: usize,
-        /// −1 right, +1 left.
-        side: i8,
-    },
-    /// A branch off the trunk that is neither limb nor spine (a tail).
-    Appendage {
-        /// The appendage's index.
-        index: usize,
-    },
-}
-
-impl Chain {
-    /// The chain a part lies on.
-    pub fn of(part: Part) -> Chain {
-        match part {
-            Part::Spine { .. } => Chain::Spine,
-            Part::Limb { pair, side, .. } => Chain::Limb { pair, side },
-            Part::Appendage { index, .. } => Chain::Appendage { index },
-        }
-    }
-
-    /// The chain as a part at its start (for matching chains in `structural`).
-    pub(super) fn part(self) -> Part {
-        match self {
-            Chain::Spine => Part::Spine { s: 0.0 },
-            Chain::Limb { pair, side } => Part::Limb { pair, side, s: 0.0 },
-            Chain::Appendage { index } => Part::Appendage { index, s: 0.0 },
-        }
-    }
-
-    /// `spine`, `limb0.R`, `limb1.L`, `appendage0`.
-    pub fn id(self) -> String {
-        match self {
-            Chain::Spine => "spine".into(),
-            Chain::Limb { pair, side } => {
-                format!("limb{pair}.{}", if side < 0 { "R" } else { "L" })
-            }
-            Chain::Appendage { index } => format!("appendage{index}"),
-        }
-    }
-
-    /// Reads an id as `id` writes it (case-insensitive).
-    pub fn parse(s: &str) -> Option<Chain> {
-        let s = s.trim().to_ascii_lowercase();
-        if s == "spine" {
-            return Some(Chain::Spine);
-        }
-        if let Some(rest) = s.strip_prefix("appendage") {
-            return rest.parse().ok().map(|index| Chain::Appendage { index });
-        }
-        let rest = s.strip_prefix("limb")?;
-        let (pair, side) = rest.split_once('.')?;
-        let side = match side {
-            "r" | "right" => -1,
-            "l" | "left" => 1,
-            _ => return None,
-        };
-        pair.parse().ok().map(|pair| Chain::Limb { pair, side })
-    }
-}
 
 /// One hand-made entry of the part map, as `parts.json` holds it: B's chain (an id or a
 /// joint on it) follows A's chain (an id or a joint on it), or nothing (`source` null

@@ -97,6 +97,75 @@ impl Part {
     }
 }
 
+/// A chain of the body, as `BodyStructure` decomposes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Chain {
+    /// The spine with the head (and the small branches on it).
+    Spine,
+    /// One limb of limb pair `pair`; `side` −1 is the body's right.
+    Limb {
+        /// The pair, in attachment order.
+        pair: usize,
+        /// −1 right, +1 left.
+        side: i8,
+    },
+    /// A branch off the trunk that is neither limb nor spine (a tail).
+    Appendage {
+        /// The appendage's index.
+        index: usize,
+    },
+}
+
+impl Chain {
+    /// The chain a part lies on.
+    pub fn of(part: Part) -> Chain {
+        match part {
+            Part::Spine { .. } => Chain::Spine,
+            Part::Limb { pair, side, .. } => Chain::Limb { pair, side },
+            Part::Appendage { index, .. } => Chain::Appendage { index },
+        }
+    }
+
+    /// The chain as a part at its start (for matching chains in `structural`).
+    pub(super) fn part(self) -> Part {
+        match self {
+            Chain::Spine => Part::Spine { s: 0.0 },
+            Chain::Limb { pair, side } => Part::Limb { pair, side, s: 0.0 },
+            Chain::Appendage { index } => Part::Appendage { index, s: 0.0 },
+        }
+    }
+
+    /// `spine`, `limb0.R`, `limb1.L`, `appendage0`.
+    pub fn id(self) -> String {
+        match self {
+            Chain::Spine => "spine".into(),
+            Chain::Limb { pair, side } => {
+                format!("limb{pair}.{}", if side < 0 { "R" } else { "L" })
+            }
+            Chain::Appendage { index } => format!("appendage{index}"),
+        }
+    }
+
+    /// Reads an id as `id` writes it (case-insensitive).
+    pub fn parse(s: &str) -> Option<Chain> {
+        let s = s.trim().to_ascii_lowercase();
+        if s == "spine" {
+            return Some(Chain::Spine);
+        }
+        if let Some(rest) = s.strip_prefix("appendage") {
+            return rest.parse().ok().map(|index| Chain::Appendage { index });
+        }
+        let rest = s.strip_prefix("limb")?;
+        let (pair, side) = rest.split_once('.')?;
+        let side = match side {
+            "r" | "right" => -1,
+            "l" | "left" => 1,
+            _ => return None,
+        };
+        pair.parse().ok().map(|pair| Chain::Limb { pair, side })
+    }
+}
+
 /// The body-part decomposition of one character.
 #[derive(Clone, Debug)]
 pub struct BodyStructure {
@@ -807,11 +876,13 @@ pub fn direction_similarity(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
     (a.component_mul(b).sum() / (na * nb)).clamp(0.0, 1.0)
 }
 
-/// Structural mode (see the module documentation).
+/// Structural mode (see the module documentation); `overrides` are the hand-made part
+/// map, resolved (`parts::resolve`): B's chain → A's chain or none.
 pub fn structural(
     a: &MotionSide,
     b: &MotionSide,
     settings: &CorrespondenceSettings,
+    overrides: &[(Chain, Option<Chain>)],
 ) -> Correspondence {
     let sa = BodyStructure::new(a.character, a.markers);
     let sb = BodyStructure::new(b.character, b.markers);
@@ -821,12 +892,10 @@ pub fn structural(
         moving_markers(&ea, settings.min_energy_fraction),
         moving_markers(&eb, settings.min_energy_fraction),
     );
-    let overrides = super::parts::resolve(a.character, &sa, b.character, &sb, &settings.part_map)
-        .unwrap_or_default();
     let mut matches = Vec::new();
     for i in (0..eb.len()).filter(|&i| mb[i]) {
         let part_b = sb.marker_parts[i];
-        let chain_b = super::parts::Chain::of(part_b);
+        let chain_b = Chain::of(part_b);
         let target_chain = match overrides.iter().find(|(t, _)| *t == chain_b) {
             Some((_, source)) => source.map(|c| c.part()),
             None => counterpart(
