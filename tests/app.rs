@@ -788,6 +788,14 @@ fn a_saved_session_opens_to_the_same_work() {
         pairs, saved.document.pairs,
         "pairs.json in the CLI's format"
     );
+    // A session file dropped on the window opens it.
+    h.state_mut()
+        .apply(Command::edit("clear", |d| d.pairs.clear()));
+    drop_files(&mut h, None, &[dir.path().join("work.session.json")]);
+    step_until(&mut h, "the dropped session's clips", |a| {
+        a.state().project().slots_full() && a.state().solve().prepared().is_some() && idle(a)
+    });
+    assert_eq!(*h.state().state().project().document(), saved.document);
 }
 
 /// The 3D viewport is the main area at 1400 × 900 (issue 12: at least 60 % of the

@@ -27,6 +27,16 @@ impl App {
     pub fn apply(&mut self, command: Command) {
         match command {
             Command::LoadFiles { slot, paths } => {
+                // A dropped session opens it (alone; with clips, the clips load).
+                if let [one] = paths.as_slice() {
+                    if one
+                        .extension()
+                        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+                    {
+                        self.apply(Command::OpenSession(one.clone()));
+                        return;
+                    }
+                }
                 let empty = Slot::ALL.map(|s| self.state.project().slot(s).is_none());
                 for (slot, path) in assign_slots(slot, empty, paths.len())
                     .into_iter()

@@ -17,6 +17,10 @@ pub fn slot_at(ui_state: &UiState, pos: egui::Pos2) -> Option<Slot> {
 pub fn slots_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &mut Vec<Command>) {
     let (hovering, pointer) =
         ui.input(|i| (!i.raw.hovered_files.is_empty(), i.pointer.latest_pos()));
+    ui.small(
+        "Your own clips: drop each file on its card (A, A', B), or File, Open; \
+         BVH, glTF/GLB or FBX. A saved session (.json) opens as it is dropped.",
+    );
     for slot in Slot::ALL {
         let rect = ui_state.slot_rects[slot.index()];
         let under = hovering && pointer.zip(rect).is_some_and(|(p, r)| r.contains(p));

@@ -14,11 +14,12 @@ use motion_engine::locomotion::RootMotion;
 fn weight_ui(
     ui: &mut Ui,
     label: &str,
+    tooltip: &str,
     value: f64,
     out: &mut Vec<Command>,
     set: fn(&mut motion_engine::pipeline::PipelineSettings, f64),
 ) {
-    let name = ui.label(label);
+    let name = ui.label(label).on_hover_text(tooltip);
     let mut v = value;
     let speed = value.abs().max(0.01) * 0.01;
     if ui
@@ -38,7 +39,11 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     egui::Grid::new("solver settings")
         .num_columns(2)
         .show(ui, |ui| {
-            let l_label = ui.label("Components L");
+            let l_label = ui.label("Components L").on_hover_text(
+                "How many movements of A' (its eigenmotions) B' is built from: more carries \
+                 more of A''s detail, fewer gives a simpler, smoother motion. Auto keeps \
+                 what explains most of A''s motion.",
+            );
             ui.horizontal(|ui| {
                 let mut auto = s.components.is_none();
                 let shown = solve.prepared().map_or(4, |p| p.problem.components());
@@ -60,7 +65,10 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
                 }
             });
             ui.end_row();
-            let mode_label = ui.label("Matching mode");
+            let mode_label = ui.label("Matching mode").on_hover_text(
+                "How B's body parts find A's: structural (by the bodies' structure, the \
+                 default), aligned or paper (by how the markers move, the paper's rule).",
+            );
             let mode = s.correspondence.mode;
             egui::ComboBox::new("mode", "")
                 .selected_text(mode.name())
@@ -80,19 +88,21 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
                 .response
                 .labelled_by(mode_label.id);
             ui.end_row();
-            weight_ui(ui, "w pose", s.transfer.w_pose, out, |s, v| {
+            weight_ui(ui, "w pose", "How hard B' holds the pose keys you set (Constraints): higher keeps them exactly, lower lets the motion flow through them.", s.transfer.w_pose, out, |s, v| {
                 s.transfer.w_pose = v
             });
-            weight_ui(ui, "w mean", s.transfer.w_mean, out, |s, v| {
+            weight_ui(ui, "w mean", "How close B's average pose stays to B's own: higher keeps B's posture (its stance, its head carriage), lower lets A''s posture come through.", s.transfer.w_mean, out, |s, v| {
                 s.transfer.w_mean = v
             });
-            weight_ui(ui, "w reg", s.transfer.w_reg, out, |s, v| {
+            weight_ui(ui, "w reg", "Smoothing of B's coordinations: higher gives a calmer, smaller motion, lower follows A' more closely, jitter included.", s.transfer.w_reg, out, |s, v| {
                 s.transfer.w_reg = v
             });
-            weight_ui(ui, "w mean shift", s.transfer.w_mean_shift, out, |s, v| {
+            weight_ui(ui, "w mean shift", "How much of A''s change of posture (an old man's stoop, a proud chest) B' takes on, scaled to B: 0 ignores it, as the paper does.", s.transfer.w_mean_shift, out, |s, v| {
                 s.transfer.w_mean_shift = v
             });
-            let it_label = ui.label("Max iterations");
+            let it_label = ui
+                .label("Max iterations")
+                .on_hover_text("The solver stops after this many steps, converged or not.");
             let mut it = s.transfer.max_iterations;
             if ui
                 .add(egui::DragValue::new(&mut it).range(1..=5000))
@@ -108,6 +118,10 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     let mut orthogonal = s.transfer.orthogonal;
     if ui
         .checkbox(&mut orthogonal, "Orthogonal coordinations")
+        .on_hover_text(
+            "Keeps B''s movements independent of each other (the paper's choice): off, they \
+             may blend, which can fit better but drifts from A''s style.",
+        )
         .changed()
     {
         out.push(Command::edit("orthogonal", move |d| {
@@ -115,13 +129,23 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
         }));
     }
     let mut planting = s.foot_planting;
-    if ui.checkbox(&mut planting, "Foot planting").changed() {
+    if ui
+        .checkbox(&mut planting, "Foot planting")
+        .on_hover_text(
+            "Pins B''s feet to the floor while they are down, so they do not slide; off, \
+             B''s legs move exactly as the solve gave.",
+        )
+        .changed()
+    {
         out.push(Command::edit("foot planting", move |d| {
             d.settings.foot_planting = planting
         }));
     }
     ui.horizontal(|ui| {
-        let timing_label = ui.label("Timing");
+        let timing_label = ui.label("Timing").on_hover_text(
+            "When B' steps: at B's own cadence changed as A''s is (its strides stay B's), \
+             or frame by frame as A' does (the paper's, which can make a dog step like a man).",
+        );
         let retiming = s.retiming;
         egui::ComboBox::new("retiming", "")
             .selected_text(retiming_label(retiming))
