@@ -296,3 +296,89 @@ fn a_manifest_names_its_outputs_and_cannot_write_outside_the_folder() {
         .collect();
     assert_eq!(leaked.len(), 2, "only the manifest and out/: {leaked:?}");
 }
+
+#[test]
+fn a_session_saved_by_the_app_is_the_setup() {
+    use motion_app::state::session::{ClipSource, Session};
+    let dir = tempfile::tempdir().unwrap();
+    let clips = dir.path().join("clips");
+    std::fs::create_dir_all(&clips).unwrap();
+    std::fs::copy(asset("human_march.bvh"), clips.join("march.bvh")).unwrap();
+    let mut session = Session::default();
+    session.slots[0] = Some(ClipSource::file(asset("human_walk.bvh")));
+    session.slots[1] = Some(ClipSource::file(asset("human_sneaky.bvh")));
+    session.slots[2] = Some(ClipSource::file(asset("dog_walk.bvh")));
+    session.document.settings.components = Some(3);
+    session
+        .document
+        .pairs
+        .push(motion_engine::correspondence::ManualPair {
+            target: "Head.end".into(),
+            source: "Head.end".into(),
+            sign: None,
+            gain: Some(0.5),
+        });
+    let path = dir.path().join("work.session.json");
+    session.save(&path).unwrap();
+    let o = batch(
+        dir.path(),
+        &[
+            "--session",
+            "work.session.json",
+            "--out-dir",
+            "out",
+            "--quiet",
+            "clips",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0));
+    let rs = records(&dir.path().join("out/summary.jsonl"));
+    assert_eq!(rs.len(), 1);
+    assert_eq!(status(&rs[0]), "ok", "{}", rs[0]);
+    assert!(rs[0]["target"].as_str().unwrap().ends_with("dog_walk.bvh"));
+    // The same setup from flags gives the same bytes.
+    std::fs::write(
+        dir.path().join("pairs.json"),
+        serde_json::to_string(&session.document.pairs).unwrap(),
+    )
+    .unwrap();
+    let (a, b) = (asset("human_walk.bvh"), asset("dog_walk.bvh"));
+    let o = batch(
+        dir.path(),
+        &[
+            "--source",
+            a.to_str().unwrap(),
+            "--target",
+            b.to_str().unwrap(),
+            "--components",
+            "3",
+            "--pairs",
+            "pairs.json",
+            "--out-dir",
+            "flags",
+            "--quiet",
+            "clips",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0));
+    let name = rs[0]["output"].as_str().unwrap();
+    assert_eq!(
+        std::fs::read(dir.path().join("out").join(name)).unwrap(),
+        std::fs::read(dir.path().join("flags").join(name)).unwrap()
+    );
+    // A setting flag beside a session would be lost: it is refused.
+    let o = batch(
+        dir.path(),
+        &[
+            "--session",
+            "work.session.json",
+            "--components",
+            "5",
+            "--out-dir",
+            "x",
+            "clips",
+        ],
+    );
+    assert_ne!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("settings come from the session"));
+}

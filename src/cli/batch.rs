@@ -34,7 +34,7 @@ use std::time::Instant;
 const CLIP_EXTENSIONS: [&str; 4] = ["bvh", "glb", "gltf", "fbx"];
 
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("work").required(true).args(["source", "merge"])))]
+#[command(group(clap::ArgGroup::new("work").required(true).args(["source", "session", "merge"])))]
 pub struct BatchArgs {
     /// Q_A: the source character's example motion, shared by every job.
     #[arg(long, value_name = "A", help_heading = "Clips", requires = "targets")]
@@ -64,6 +64,10 @@ pub struct BatchArgs {
     /// Pose constraints for every job.
     #[arg(long, value_name = "constraints.json", help_heading = "Clips")]
     constraints: Option<PathBuf>,
+    /// Take A, B, the pairs, the part map, the constraints and the settings from a
+    /// session saved by the app (File → Save session).
+    #[arg(long, value_name = "FILE", help_heading = "Clips", conflicts_with_all = ["source", "targets", "pairs", "constraints", "source_animation", "target_animation"])]
+    session: Option<PathBuf>,
     /// Take every animation of each A' file that moves (glTF/FBX), not only the first.
     #[arg(long, help_heading = "Jobs")]
     all_animations: bool,
@@ -551,7 +555,110 @@ struct Shared<'a> {
     settings: PipelineSettings,
     pairs: Vec<ManualPair>,
     constraints: Vec<PoseConstraint>,
+    target_has_example: bool,
     cancelled: &'a AtomicBool,
+}
+
+/// One clip of the setup: its file and how to read it.
+#[derive(Debug)]
+struct SetupClip {
+    /// Where it came from, for errors (`--source`, `the session's A`).
+    flag: &'static str,
+    path: PathBuf,
+    animation: Option<String>,
+    units_m: Option<f64>,
+    z_up: bool,
+}
+
+/// What every job shares: A, the B's, pairs, constraints and settings, from the flags
+/// or from a session saved by the app.
+struct Setup {
+    source: SetupClip,
+    targets: Vec<SetupClip>,
+    pairs: Vec<ManualPair>,
+    constraints: Vec<PoseConstraint>,
+    settings: PipelineSettings,
+    target_has_example: bool,
+}
+
+impl Setup {
+    fn of(a: &BatchArgs) -> Result<Setup> {
+        let Some(path) = &a.session else {
+            let source = a
+                .source
+                .clone()
+                .expect("clap requires --source or --session");
+            if a.targets.is_empty() {
+                bail!("batch needs at least one --target");
+            }
+            let mut settings = a.settings.resolve();
+            a.settings.correspondence.read_part_map(&mut settings)?;
+            let clip = |flag, path: &PathBuf, animation: &Option<String>| SetupClip {
+                flag,
+                path: path.clone(),
+                animation: animation.clone(),
+                units_m: a.units_m,
+                z_up: false,
+            };
+            return Ok(Setup {
+                source: clip("--source", &source, &a.source_animation),
+                targets: a
+                    .targets
+                    .iter()
+                    .map(|t| clip("--target", t, &a.target_animation))
+                    .collect(),
+                pairs: match &a.pairs {
+                    Some(p) => read_json("--pairs", p)?,
+                    None => Vec::new(),
+                },
+                constraints: match &a.constraints {
+                    Some(p) => read_json("--constraints", p)?,
+                    None => Vec::new(),
+                },
+                settings,
+                target_has_example: true,
+            });
+        };
+        // The session's settings are the setup: a setting flag beside it would be
+        // silently lost, so it is refused.
+        if a.settings.resolve() != PipelineSettings::default()
+            || a.settings.correspondence.part_map.is_some()
+        {
+            bail!("--session {}: the settings come from the session; leave out the setting flags (or save the session again with them)", path.display());
+        }
+        let session = motion_app::state::session::Session::load(path)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let clip = |i: usize, flag: &'static str, what: &str| -> Result<SetupClip> {
+            use motion_app::state::session::ClipOrigin;
+            let source = session.slots[i]
+                .as_ref()
+                .ok_or_else(|| anyhow::anyhow!("--session {}: it has no {what}", path.display()))?;
+            let file = match &source.origin {
+                ClipOrigin::File { path: p } if p.is_absolute() => p.clone(),
+                ClipOrigin::File { path: p } => base.join(p),
+                ClipOrigin::DemoCase { case } => bail!(
+                    "--session {}: its {what} is the demo case {case}, not a file; batch runs on files",
+                    path.display()
+                ),
+            };
+            Ok(SetupClip {
+                flag,
+                path: file,
+                animation: source.animation.clone(),
+                units_m: source.metres_per_unit.or(a.units_m),
+                z_up: source.z_up,
+            })
+        };
+        let d = &session.document;
+        Ok(Setup {
+            source: clip(0, "the session's A", "source example (A)")?,
+            targets: vec![clip(2, "the session's B", "target (B)")?],
+            pairs: d.pairs.clone(),
+            constraints: d.constraints.clone(),
+            settings: d.settings.clone(),
+            target_has_example: d.target_has_example,
+        })
+    }
 }
 
 fn range_text(r: Option<(f64, f64)>) -> Option<String> {
@@ -564,76 +671,58 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
         return merge(a);
     }
     let started = Instant::now();
-    let source_path = a
-        .source
-        .as_ref()
-        .expect("clap requires --source without --merge");
-    if a.targets.is_empty() {
-        bail!("batch needs at least one --target");
-    }
-    let mut settings = a.settings.resolve();
-    a.settings.correspondence.read_part_map(&mut settings)?;
+    let setup = Setup::of(a)?;
     std::fs::create_dir_all(&a.out_dir)
         .with_context(|| format!("--out-dir {}: cannot be created", a.out_dir.display()))?;
     let items = clip_items(a)?;
     let source = load_arg(
         &ClipArg {
-            flag: "--source",
-            path: source_path,
-            animation: a.source_animation.as_ref(),
+            flag: setup.source.flag,
+            path: &setup.source.path,
+            animation: setup.source.animation.as_ref(),
             range: a.source_range,
             must_move: true,
+            z_up: setup.source.z_up,
         },
-        a.units_m,
+        setup.source.units_m,
     )?
     .clip;
-    let pairs: Vec<ManualPair> = match &a.pairs {
-        Some(p) => read_json("--pairs", p)?,
-        None => Vec::new(),
-    };
-    let constraints: Vec<PoseConstraint> = match &a.constraints {
-        Some(p) => read_json("--constraints", p)?,
-        None => Vec::new(),
-    };
+    let (settings, pairs, constraints) = (setup.settings, setup.pairs, setup.constraints);
     // Everything every job shares goes into each job's hash.
     let common = Fnv::new()
         .bytes(env!("CARGO_PKG_VERSION").as_bytes())
-        .bytes(&file_hash(source_path).0.to_le_bytes())
-        .bytes(format!("{:?}{:?}", a.source_animation, a.source_range).as_bytes())
-        .bytes(
-            format!(
-                "{:?}{:?}{:?}{}",
-                a.target_animation, a.target_range, a.units_m, a.bvh
-            )
-            .as_bytes(),
-        )
+        .bytes(&file_hash(&setup.source.path).0.to_le_bytes())
+        .bytes(format!("{:?}{:?}", setup.source, a.source_range).as_bytes())
+        .bytes(format!("{:?}{:?}{}", a.target_range, a.units_m, a.bvh).as_bytes())
+        .bytes(format!("{}", setup.target_has_example).as_bytes())
         .bytes(serde_json::to_string(&settings)?.as_bytes())
         .bytes(serde_json::to_string(&pairs)?.as_bytes())
         .bytes(serde_json::to_string(&constraints)?.as_bytes());
-    let targets: Vec<Target> = a
+    let targets: Vec<Target> = setup
         .targets
         .iter()
-        .map(|path| {
+        .map(|t| {
             let loaded = load_arg(
                 &ClipArg {
-                    flag: "--target",
-                    path,
-                    animation: a.target_animation.as_ref(),
+                    flag: t.flag,
+                    path: &t.path,
+                    animation: t.animation.as_ref(),
                     range: a.target_range,
-                    must_move: true,
+                    must_move: setup.target_has_example,
+                    z_up: t.z_up,
                 },
-                a.units_m,
+                t.units_m,
             );
             let (clip, animation, error) = match loaded {
                 Ok(l) => (Some(Arc::new(l.clip)), l.animation, None),
                 Err(e) => (None, None, Some(format!("{e:#}"))),
             };
             Target {
-                path: path.clone(),
+                path: t.path.clone(),
                 clip,
                 animation,
                 error,
-                hash: file_hash(path),
+                hash: file_hash(&t.path).bytes(format!("{t:?}").as_bytes()),
             }
         })
         .collect();
@@ -725,6 +814,7 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
         settings,
         pairs,
         constraints,
+        target_has_example: setup.target_has_example,
         cancelled,
     };
     let workers = a
@@ -861,6 +951,7 @@ fn load_source_new(shared: &Shared, i: usize) -> Result<Arc<Clip>, String> {
             animation: item.animation.as_ref(),
             range: item.range,
             must_move: true,
+            z_up: false,
         },
         shared.args.units_m,
     )
@@ -884,7 +975,7 @@ fn run_one(shared: &Shared, job: &JobSpec, source_new: Result<Arc<Clip>, String>
         source: (*shared.source).clone(),
         source_new: (*source_new).clone(),
         target: (**b).clone(),
-        target_has_example: true,
+        target_has_example: shared.target_has_example,
         pairs: shared.pairs.clone(),
         constraints: shared.constraints.clone(),
         settings: shared.settings.clone(),

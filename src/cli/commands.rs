@@ -264,6 +264,8 @@ pub(super) struct ClipArg<'a> {
     pub range: Option<(f64, f64)>,
     /// The command needs it to move (an example or new motion, not a bare skeleton).
     pub must_move: bool,
+    /// The file is Z-up (a session's clip may say so).
+    pub z_up: bool,
 }
 
 /// A clip as loaded for a command, and the animation read (by index, `#i`, so that an
@@ -285,7 +287,7 @@ pub(super) fn load_arg(c: &ClipArg<'_>, units: Option<f64>) -> Result<LoadedArg>
         animation: c.animation.cloned(),
         metres_per_unit: units,
         range_secs: c.range,
-        z_up: false,
+        z_up: c.z_up,
     };
     if !c.path.exists() {
         bail!("{} {}: no such file", c.flag, c.path.display());
@@ -361,6 +363,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
             animation: a.source_animation.as_ref(),
             range: a.source_range,
             must_move: true,
+            z_up: false,
         },
         a.units_m,
     )?;
@@ -371,6 +374,7 @@ pub fn correspond(a: &CorrespondArgs) -> Result<i32> {
             animation: a.target_animation.as_ref(),
             range: a.target_range,
             must_move: true,
+            z_up: false,
         },
         a.units_m,
     )?;
@@ -558,6 +562,7 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
         animation,
         range,
         must_move: true,
+        z_up: false,
     };
     let source = load(
         &clip(
@@ -583,6 +588,7 @@ pub fn transfer(a: &TransferArgs) -> Result<i32> {
     } = load_arg(
         &ClipArg {
             must_move: has_example,
+            z_up: false,
             ..clip(
                 if a.target.is_some() {
                     "--target"
