@@ -19,8 +19,8 @@ use motion_engine::correspondence::ManualPair;
 use motion_engine::export::gltf::onto::{default_name_for, OntoOptions};
 use motion_engine::export::{self, is_gltf};
 use motion_engine::import::{import_clip, ImportOptions};
-use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
-use motion_engine::report;
+use motion_engine::job::Transfer;
+use motion_engine::pipeline::{PipelineSettings, TransferRequest};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
@@ -980,7 +980,11 @@ fn run_one(shared: &Shared, job: &JobSpec, source_new: Result<Arc<Clip>, String>
         constraints: shared.constraints.clone(),
         settings: shared.settings.clone(),
     };
-    let outcome = pipeline::run(&request, |_| {
+    let transfer = match Transfer::prepare(&request) {
+        Ok(t) => t,
+        Err(e) => return fail(e.to_string()),
+    };
+    let solved = transfer.solve(None, |_| {
         if shared.cancelled.load(Ordering::SeqCst) {
             ControlFlow::Break(())
         } else {
@@ -993,8 +997,8 @@ fn run_one(shared: &Shared, job: &JobSpec, source_new: Result<Arc<Clip>, String>
             ..fail("cancelled (Ctrl-C) before it finished: nothing written".into())
         };
     }
-    let outcome = match outcome {
-        Ok(o) => o,
+    let solved = match solved {
+        Ok(s) => s,
         Err(e) => return fail(e.to_string()),
     };
     let onto = if is_gltf(&target.path) && !shared.args.bvh {
@@ -1010,15 +1014,10 @@ fn run_one(shared: &Shared, job: &JobSpec, source_new: Result<Arc<Clip>, String>
     } else {
         None
     };
-    if let Err(e) = export::write_clip_onto(&job.output, &outcome.clip, onto.as_ref()) {
+    if let Err(e) = export::write_clip_onto(&job.output, &solved.clip, onto.as_ref()) {
         return fail(format!("writing {}: {e}", job.output.display()));
     }
-    let r = report::build(
-        &outcome.prepared,
-        &outcome.result,
-        &outcome.clip,
-        outcome.prepared.timings,
-    );
+    let r = transfer.report(&solved);
     let l = &r.locomotion;
     let height = r
         .quality

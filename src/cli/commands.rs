@@ -14,6 +14,7 @@ use motion_engine::export::{self, is_gltf, OutputFormat};
 use motion_engine::import::{
     describe_units, import_clip, moving_animations, ImportOptions, Imported,
 };
+use motion_engine::job::Transfer;
 use motion_engine::locomotion::gait::Measure;
 use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
 use motion_engine::{demo, report};
@@ -724,26 +725,25 @@ pub struct Job {
 pub fn run_job(job: &Job) -> Result<report::TransferReport> {
     let started = Instant::now();
     let progress = Progress::new(job.quiet);
-    let outcome = pipeline::run(&job.request, |it| {
-        progress.iteration(it.iteration, it.terms.total);
-        ControlFlow::Continue(())
+    let transfer = Transfer::prepare(&job.request);
+    let solved = transfer.as_ref().map_err(|e| e.to_string()).and_then(|t| {
+        t.solve(None, |it| {
+            progress.iteration(it.iteration, it.terms.total);
+            ControlFlow::Continue(())
+        })
+        .map_err(|e| e.to_string())
     });
     progress.finish();
-    let mut outcome = outcome?;
+    let (transfer, solved) = (transfer?, solved.map_err(anyhow::Error::msg)?);
     let export_start = Instant::now();
     for out in &job.outputs {
-        export::write_clip_onto(out, &outcome.clip, job.onto.as_ref())?;
+        export::write_clip_onto(out, &solved.clip, job.onto.as_ref())?;
     }
-    let t = &mut outcome.prepared.timings;
+    let mut r = transfer.report(&solved);
+    let t = &mut r.timings_secs;
     t.import = job.import_secs;
     t.export = export_start.elapsed().as_secs_f64();
     t.total = job.import_secs + started.elapsed().as_secs_f64();
-    let r = report::build(
-        &outcome.prepared,
-        &outcome.result,
-        &outcome.clip,
-        outcome.prepared.timings,
-    );
     if let Some(path) = &job.report {
         export::write_atomically(path, serde_json::to_string_pretty(&r)?.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;

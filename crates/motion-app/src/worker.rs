@@ -8,6 +8,7 @@
 
 use crate::analysis::EigenView;
 use motion_engine::clip::Clip;
+use motion_engine::job::Transfer;
 use motion_engine::pipeline::{self, Prepared, TransferRequest};
 use motion_engine::transfer::{self, Coordinations, ObjectiveTerms, SolveResult, StopReason};
 use std::ops::ControlFlow;
@@ -301,20 +302,14 @@ fn run(
     tx: &std::sync::mpsc::SyncSender<SolveEvent>,
     wake: &Wake,
 ) -> Result<(), String> {
-    let prepared = Arc::new(pipeline::prepare(&job.request).map_err(|e| e.to_string())?);
+    let transfer = Transfer::prepare(&job.request).map_err(|e| e.to_string())?;
+    let prepared = transfer.shared();
     let eigen = EigenView::new(&prepared, &job.request.settings.correspondence);
     let _ = tx.send(SolveEvent::Prepared(prepared.clone(), Box::new(eigen)));
     wake();
     if !job.solve || cancel.load(Ordering::Relaxed) {
         return Ok(());
     }
-    let problem = &prepared.problem;
-    let fits = |x: &Coordinations| {
-        x.mean_pose.len() == problem.dofs()
-            && x.coordinations.shape() == (problem.dofs(), problem.components())
-    };
-    let warm = job.warm_start.filter(fits);
-    let warm_started = warm.is_some();
     let started = Instant::now();
     let mut history = Vec::new();
     // The first preview after one interval too: a short solve is done before it.
@@ -348,43 +343,22 @@ fn run(
         }
         ControlFlow::Continue(())
     };
-    // As the command line does: the cold start's initial guess is computed by the
-    // solve, on the DOFs it solves for.
-    let solver_started = Instant::now();
-    let result = match warm {
-        Some(start) => transfer::solve_from(problem, start, on_iterate),
-        None => transfer::solve(problem, on_iterate),
-    };
-    let solver_secs = solver_started.elapsed().as_secs_f64();
+    // As the command line does, through the same engine sequence: the cold start's
+    // initial guess is computed by the solve, on the DOFs it solves for.
+    let solved = transfer.solve(job.warm_start, on_iterate);
     close_previews(&queue, latest);
-    if !result.terms.total.is_finite() {
-        return Err(
-            "the solve diverged (the objective is not finite): lower the weights \
-                    or reset and solve again"
-                .into(),
-        );
-    }
-    let clip = Arc::new(pipeline::synthesize(&prepared, &result.solution));
-    pipeline::check_result(&prepared, &clip).map_err(|e| e.to_string())?;
-    let gait = motion_engine::report::result_gait(&prepared, &clip);
-    let locomotion = motion_engine::report::locomotion_report(&prepared, &gait, &clip);
-    let pose_residuals_rad = motion_engine::report::pose_constraint_residuals(&prepared, &result);
-    let quality = motion_engine::report::judge_quality(
-        &prepared,
-        &clip,
-        &gait,
-        &locomotion,
-        &motion_engine::report::limit_violations(&prepared, &result),
-    );
+    let solved = solved.map_err(|e| e.to_string())?;
+    let report = transfer.report(&solved);
     let outcome = SolveOutcome {
-        locomotion,
-        quality,
-        pose_residuals_rad,
-        warm_started,
-        solver_secs,
+        locomotion: report.locomotion,
+        quality: report.quality,
+        pose_residuals_rad: report.pose_constraint_residuals_rad,
+        warm_started: solved.warm_started,
+        solver_secs: solved.solver_secs,
         final_clip_secs: started.elapsed().as_secs_f64(),
-        result,
+        result: solved.result,
     };
+    let clip = Arc::new(solved.clip);
     let _ = tx.send(SolveEvent::Finished {
         outcome: Box::new(outcome),
         clip,

@@ -9,7 +9,8 @@
 //! [`pca`] give the eigen analysis, [`correspondence`] matches B's markers to A's,
 //! [`transfer`] solves for B's coordinations and mean pose, [`locomotion`] retimes and
 //! plants the feet, [`report`] measures the result and [`export`] writes it.
-//! [`demo`] holds the built-in demo cases on the project's own assets
+//! [`job`] is the one sequence every front end runs (prepare, solve or warm start,
+//! synthesise, report). [`demo`] holds the built-in demo cases on the project's own assets
 //! ([`demo_assets`] makes those assets).
 
 #![warn(missing_docs)]
@@ -25,6 +26,7 @@ pub mod demo;
 pub mod demo_assets;
 pub mod export;
 pub mod import;
+pub mod job;
 pub mod limits;
 pub mod locomotion;
 pub mod markers;

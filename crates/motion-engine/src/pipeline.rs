@@ -166,6 +166,9 @@ pub enum PipelineError {
         /// The clip's name (file and animation).
         name: String,
     },
+    /// The solve diverged: its objective is not finite.
+    #[error("the solve diverged (the objective is not finite): lower the weights, or reset and solve again")]
+    Diverged,
     /// The synthesised B' holds one pose although A' moves: nothing was transferred.
     #[error("the result B' does not move although A' does: nothing was transferred (check the correspondence: {matched} target markers matched)")]
     StillResult {
@@ -653,14 +656,62 @@ pub fn run(
     progress: impl FnMut(&crate::transfer::Iterate) -> std::ops::ControlFlow<()>,
 ) -> Result<TransferOutcome, PipelineError> {
     let mut prepared = prepare(request)?;
-    let started = Instant::now();
-    let result = crate::transfer::solve(&prepared.problem, progress);
-    let clip = synthesize(&prepared, &result.solution);
-    prepared.timings.solve = started.elapsed().as_secs_f64();
-    check_result(&prepared, &clip)?;
+    let solved = solve_prepared(&prepared, None, progress)?;
+    prepared.timings.solve = solved.total_secs;
     Ok(TransferOutcome {
         prepared,
+        result: solved.result,
+        clip: solved.clip,
+    })
+}
+
+/// A solved transfer: the solver's result and Q_B'.
+pub struct Solved {
+    /// Coordinations F, mean pose v, objective history, stop reason.
+    pub result: crate::transfer::SolveResult,
+    /// Q_B' on B's skeleton, feet planted.
+    pub clip: Clip,
+    /// Whether the solve started from the given earlier solution (it fitted).
+    pub warm_started: bool,
+    /// The solver's own time (s).
+    pub solver_secs: f64,
+    /// From the solve's start to the checked Q_B' (s).
+    pub total_secs: f64,
+}
+
+/// Whether `x` has the shape of `p`'s problem (a warm start from an earlier solve fits).
+pub fn fits(p: &Prepared, x: &Coordinations) -> bool {
+    let problem = &p.problem;
+    x.mean_pose.len() == problem.dofs()
+        && x.coordinations.shape() == (problem.dofs(), problem.components())
+}
+
+/// The stages after `prepare`: solve (warm from `warm` when it fits), reporting each
+/// iterate to `progress` (which may stop it), synthesise Q_B' and check it. A diverged
+/// solve or a B' that holds still is an error, never a result.
+pub fn solve_prepared(
+    p: &Prepared,
+    warm: Option<Coordinations>,
+    progress: impl FnMut(&crate::transfer::Iterate) -> std::ops::ControlFlow<()>,
+) -> Result<Solved, PipelineError> {
+    let started = Instant::now();
+    let warm = warm.filter(|x| fits(p, x));
+    let warm_started = warm.is_some();
+    let result = match warm {
+        Some(start) => crate::transfer::solve_from(&p.problem, start, progress),
+        None => crate::transfer::solve(&p.problem, progress),
+    };
+    let solver_secs = started.elapsed().as_secs_f64();
+    if !result.terms.total.is_finite() {
+        return Err(PipelineError::Diverged);
+    }
+    let clip = synthesize(p, &result.solution);
+    check_result(p, &clip)?;
+    Ok(Solved {
         result,
         clip,
+        warm_started,
+        solver_secs,
+        total_secs: started.elapsed().as_secs_f64(),
     })
 }
