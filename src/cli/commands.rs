@@ -152,6 +152,8 @@ struct Inspection {
     is_static: bool,
     /// What the reader chose, repaired or left out.
     notes: Vec<String>,
+    /// Where the motion changes within the take (more than one: pick with a range).
+    segments: Vec<motion_engine::locomotion::segments::Segment>,
 }
 
 /// `inspect CLIP`: what the engine makes of a clip.
@@ -204,6 +206,10 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
         animation,
         is_static: clip.is_static(),
         notes,
+        segments: analysis
+            .as_ref()
+            .map(motion_engine::locomotion::segments::segments)
+            .unwrap_or_default(),
         units: describe_units(path, &clip, a.units_m),
     };
     if a.json {
@@ -236,6 +242,12 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
             g.feet.len(),
             if g.in_place { ", walks in place" } else { "" }
         );
+    }
+    if info.segments.len() > 1 {
+        println!("  the motion changes within the take; pick a part with --*-range S:E:");
+        for seg in &info.segments {
+            println!("    {}", seg.describe());
+        }
     }
     if !info.animations.is_empty() {
         println!("  animations: {}", info.animations.join(", "));

@@ -29,6 +29,8 @@ pub struct LoadedClip {
     pub units: String,
     /// How the clip walks (speed, stride period), for the card.
     pub gait: Option<motion_engine::locomotion::gait::Gait>,
+    /// Where the motion changes within the take (more than one: the card lists them).
+    pub segments: Vec<motion_engine::locomotion::segments::Segment>,
     /// A body made for a clip that brings no mesh (BVH, the demo characters): what
     /// the viewport draws for it; the clip itself (and so an export) is unchanged.
     pub body: Option<Arc<BodyMesh>>,
@@ -45,14 +47,19 @@ impl LoadedClip {
         let character =
             motion_engine::character::Character::new(clip.skeleton.clone(), Some(&clip));
         let fps = motion_engine::pipeline::DEFAULT_FPS;
-        let gait = character.analyze(&clip.resampled(fps)).ok().map(|a| {
+        let analysis = character.analyze(&clip.resampled(fps)).ok();
+        let gait = analysis.as_ref().map(|a| {
             let feet = motion_engine::locomotion::gait::find_feet(
                 &clip.skeleton,
                 &character.markers,
                 &a.markers,
             );
-            motion_engine::locomotion::gait::measure(&a, &character.markers, &feet)
+            motion_engine::locomotion::gait::measure(a, &character.markers, &feet)
         });
+        let segments = analysis
+            .as_ref()
+            .map(motion_engine::locomotion::segments::segments)
+            .unwrap_or_default();
         let units = match &source.origin {
             super::session::ClipOrigin::File { path } => {
                 motion_engine::import::describe_units(path, &clip, source.metres_per_unit)
@@ -70,6 +77,7 @@ impl LoadedClip {
             is_static,
             units,
             gait,
+            segments,
             body,
             body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
             dofs: character.dof_count(),

@@ -130,6 +130,14 @@ fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
                         ))
                 ));
             }
+            if l.segments.len() > 1 {
+                let parts: Vec<String> = l.segments.iter().map(|s| s.describe()).collect();
+                ui.small(format!(
+                    "The motion changes within the take: {}. The app reads the whole take; \
+                     the command line's --source-range / --target-range S:E picks one part.",
+                    parts.join("; ")
+                ));
+            }
             if !(0.05..=5.0).contains(&l.body_scale_m) {
                 ui.colored_label(
                     ui.visuals().warn_fg_color,

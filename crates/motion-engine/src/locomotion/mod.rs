@@ -13,6 +13,7 @@
 pub mod gait;
 pub mod planting;
 pub mod retime;
+pub mod segments;
 
 use crate::character::{rotate_ground, ClipAnalysis};
 use crate::markers::MarkerSet;
