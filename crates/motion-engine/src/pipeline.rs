@@ -82,12 +82,13 @@ impl Default for PipelineSettings {
 
 impl PipelineSettings {
     /// The paper's formulation as ALGORITHM.md fixes it: paper-mode correspondence, no
-    /// mean-shift term, w_pose 100, w_reg 1e-3, frame-by-frame timing, the §6 root speed
-    /// (the root always travels) and no foot planting.
+    /// mean-shift term, w_mean 10, w_pose 100, w_reg 1e-3, frame-by-frame timing, the §6
+    /// root speed (the root always travels) and no foot planting.
     pub fn reference() -> PipelineSettings {
         let mut s = PipelineSettings::default();
         s.correspondence.mode = crate::correspondence::CorrespondenceMode::Paper;
         s.transfer.w_mean_shift = 0.0;
+        s.transfer.w_mean = 10.0;
         s.transfer.w_pose = 100.0;
         s.transfer.w_reg = 1e-3;
         s.foot_planting = false;
