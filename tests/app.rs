@@ -768,6 +768,11 @@ fn a_saved_session_opens_to_the_same_work() {
     h.state_mut()
         .apply(Command::SavePairs(dir.path().join("pairs.json")));
     h.state_mut().apply(Command::SaveSession(path.clone()));
+    assert_eq!(
+        h.state().state().recent().files.first(),
+        Some(&path),
+        "File > Open Recent offers the saved session first"
+    );
     let saved = h.state().state().project().session().clone();
     h.state_mut()
         .apply(Command::edit("clear", |d| d.pairs.clear()));

@@ -37,6 +37,9 @@ impl App {
                         return;
                     }
                 }
+                for p in &paths {
+                    self.state.recent_mut().add(p);
+                }
                 let empty = Slot::ALL.map(|s| self.state.project().slot(s).is_none());
                 for (slot, path) in assign_slots(slot, empty, paths.len())
                     .into_iter()
@@ -85,12 +88,18 @@ impl App {
             Command::SaveSession(path) => {
                 self.state.project_mut().keep_layout(self.ui.layout());
                 match self.state.project().session().save(&path) {
-                    Ok(()) => self.info(format!("Saved the session to {}", path.display())),
+                    Ok(()) => {
+                        self.state.recent_mut().add(&path);
+                        self.info(format!("Saved the session to {}", path.display()))
+                    }
                     Err(e) => self.error(format!("{e:#}")),
                 }
             }
             Command::OpenSession(path) => match Session::load(&path) {
-                Ok(s) => self.open_session(s),
+                Ok(s) => {
+                    self.state.recent_mut().add(&path);
+                    self.open_session(s)
+                }
                 Err(e) => self.error(format!("Could not open the session: {e:#}")),
             },
             Command::SavePairs(path) => {

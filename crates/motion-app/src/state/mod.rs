@@ -14,6 +14,7 @@ pub mod layout;
 pub mod loading;
 pub mod playback;
 pub mod project;
+pub mod recent;
 pub mod scene;
 pub mod selection;
 pub mod session;
@@ -50,6 +51,7 @@ pub struct AppState {
     status: Status,
     recovery: Option<Recovery>,
     export_settings: ExportSettings,
+    recent: recent::Recent,
 }
 
 impl AppState {
@@ -58,7 +60,11 @@ impl AppState {
         autosave: Option<Autosave>,
         solve_when_ready: bool,
     ) -> AppState {
+        let recent_store = autosave
+            .as_ref()
+            .and_then(|a| a.dir.parent().map(|d| d.join("recent.json")));
         AppState {
+            recent: recent::Recent::load(recent_store),
             project: Project::new(autosave),
             jobs: Jobs::new(wake.clone()),
             solve: SolveState::new(wake, solve_when_ready),
@@ -101,6 +107,15 @@ impl AppState {
 
     pub fn export_settings(&self) -> &ExportSettings {
         &self.export_settings
+    }
+
+    /// File → Open Recent's list.
+    pub fn recent(&self) -> &recent::Recent {
+        &self.recent
+    }
+
+    pub(crate) fn recent_mut(&mut self) -> &mut recent::Recent {
+        &mut self.recent
     }
 
     pub(crate) fn project_mut(&mut self) -> &mut Project {

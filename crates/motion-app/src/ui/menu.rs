@@ -27,6 +27,35 @@ pub fn menu_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
                     out.push(Command::LoadFiles { slot: None, paths });
                 }
             }
+            ui.menu_button("Open Recent", |ui| {
+                let files = &state.recent().files;
+                if files.is_empty() {
+                    ui.weak("Nothing opened yet");
+                }
+                for path in files {
+                    let name = path
+                        .file_name()
+                        .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+                    let exists = path.is_file();
+                    let label = if exists { name } else { format!("{name} (missing)") };
+                    let button = ui
+                        .add_enabled(exists, egui::Button::new(label))
+                        .on_hover_text(path.display().to_string());
+                    if button.clicked() {
+                        let is_session = path
+                            .extension()
+                            .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+                        out.push(if is_session {
+                            Command::OpenSession(path.clone())
+                        } else {
+                            Command::LoadFiles {
+                                slot: None,
+                                paths: vec![path.clone()],
+                            }
+                        });
+                    }
+                }
+            });
             ui.separator();
             if ui.button("Open session…").clicked() {
                 if let Some(p) = json_dialog("Open session").pick_file() {
