@@ -15,7 +15,7 @@ use motion_engine::pipeline::{self, PipelineSettings, TransferRequest};
 use motion_engine::skeleton::{Channel, Joint, Pose, Skeleton};
 use std::ops::ControlFlow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 const FPS: f64 = 30.0;
 const FRAMES: usize = 30;
@@ -94,24 +94,6 @@ fn transfer(
     }
 }
 
-fn clip_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut entries: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
-    entries.sort();
-    for path in entries {
-        if path.is_dir() {
-            clip_files(&path, out);
-        } else if matches!(
-            path.extension().and_then(|e| e.to_str()),
-            Some("bvh" | "glb" | "gltf" | "fbx")
-        ) {
-            out.push(path);
-        }
-    }
-}
-
 #[test]
 fn every_rig_in_the_data_set_transfers_or_says_why() {
     let Some(mocap) = common::mocap_dir() else {
@@ -119,8 +101,8 @@ fn every_rig_in_the_data_set_transfers_or_says_why() {
     };
     let (a, a_new) = source(&mocap);
     let mut files = Vec::new();
-    clip_files(&mocap.join("../rigs"), &mut files);
-    clip_files(&mocap, &mut files);
+    common::clip_files(&mocap.join("../rigs"), &mut files);
+    common::clip_files(&mocap, &mut files);
     assert!(files.len() >= 15, "found only {files:?}");
     let mut failures = Vec::new();
     for path in &files {

@@ -9,24 +9,6 @@ mod common;
 use motion_engine::import::{import_clip, ImportOptions, Imported};
 use std::path::{Path, PathBuf};
 
-fn files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut entries: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
-    entries.sort();
-    for path in entries {
-        if path.is_dir() {
-            files(&path, out);
-        } else if matches!(
-            path.extension().and_then(|e| e.to_str()),
-            Some("bvh" | "glb" | "gltf" | "fbx")
-        ) {
-            out.push(path);
-        }
-    }
-}
-
 fn read(path: &Path) -> Imported {
     import_clip(path, &ImportOptions::default())
         .unwrap_or_else(|e| panic!("{} must read: {e}", path.display()))
@@ -42,8 +24,8 @@ fn every_file_in_the_data_set_reads_and_moves() {
         return;
     };
     let mut all = Vec::new();
-    files(&mocap.join("../rigs"), &mut all);
-    files(&mocap, &mut all);
+    common::clip_files(&mocap.join("../rigs"), &mut all);
+    common::clip_files(&mocap, &mut all);
     assert!(all.len() >= 40, "found only {} files", all.len());
     let mut failures = Vec::new();
     for path in &all {

@@ -135,3 +135,23 @@ pub fn worst_joint_distance_m(
     }
     worst
 }
+
+/// Every clip file (.bvh, .glb, .gltf, .fbx) under `dir`, recursively, in sorted order,
+/// appended to `out`; a folder that cannot be read adds nothing.
+pub fn clip_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut entries: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
+    entries.sort();
+    for path in entries {
+        if path.is_dir() {
+            clip_files(&path, out);
+        } else if matches!(
+            path.extension().and_then(|e| e.to_str()),
+            Some("bvh" | "glb" | "gltf" | "fbx")
+        ) {
+            out.push(path);
+        }
+    }
+}
