@@ -7,7 +7,7 @@
 
 use crate::clip::Clip;
 use crate::limits::LimitViolation;
-use crate::locomotion::gait::{Gait, Measure};
+use crate::locomotion::gait::{fastest_turns_deg, Gait, Measure};
 use crate::pipeline::Prepared;
 use serde::Serialize;
 
@@ -96,22 +96,6 @@ fn unmeasured(measure: &'static str, limit: String, why: String) -> QualityCheck
         ok: None,
         message: format!("{measure} not judged: {why}"),
     }
-}
-
-/// Per joint: the largest turn between two frames (degrees).
-fn fastest_turns(clip: &Clip) -> Vec<f64> {
-    let n = clip.skeleton.len();
-    let mut out = vec![0.0f64; n];
-    for w in clip.poses.windows(2) {
-        for (j, o) in out.iter_mut().enumerate() {
-            *o = o.max(
-                w[0].rotations[j]
-                    .angle_between(w[1].rotations[j])
-                    .to_degrees(),
-            );
-        }
-    }
-    out
 }
 
 /// Per joint: the largest turn from its first frame (degrees).
@@ -298,7 +282,7 @@ pub fn judge(p: &Prepared, clip: &Clip, m: &Measured) -> Quality {
         ),
     });
     // Flips: turns faster than B's own.
-    let (fast_b, fast_b2) = (fastest_turns(example), fastest_turns(clip));
+    let (fast_b, fast_b2) = (fastest_turns_deg(example), fastest_turns_deg(clip));
     let flips: Vec<usize> = (0..clip.skeleton.len())
         .filter(|&j| fast_b2[j] > TURN_OVER_OWN * fast_b[j] + TURN_SLACK_DEG)
         .collect();

@@ -574,20 +574,37 @@ fn world_ground_positions(a: &ClipAnalysis) -> Vec<Vec<[f64; 2]>> {
         .collect()
 }
 
+/// Per joint, its largest frame-to-frame change of local rotation (degrees).
+pub fn fastest_turns_deg(clip: &crate::clip::Clip) -> Vec<f64> {
+    let mut out = vec![0.0f64; clip.skeleton.len()];
+    for w in clip.poses.windows(2) {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = o.max(
+                w[0].rotations[j]
+                    .angle_between(w[1].rotations[j])
+                    .to_degrees(),
+            );
+        }
+    }
+    out
+}
+
 /// Largest frame-to-frame change of any joint's local rotation (degrees), and the
 /// joint's index.
 pub fn max_joint_jump_deg(clip: &crate::clip::Clip) -> (f64, Option<usize>) {
-    let mut best = (0.0, None);
-    for t in 1..clip.poses.len() {
-        let (a, b) = (&clip.poses[t - 1].rotations, &clip.poses[t].rotations);
-        for j in 0..a.len().min(b.len()) {
-            let d = a[j].angle_between(b[j]).to_degrees();
-            if d > best.0 {
-                best = (d, Some(j));
-            }
-        }
-    }
-    best
+    fastest_turns_deg(clip)
+        .into_iter()
+        .enumerate()
+        .fold(
+            (0.0, None),
+            |best, (j, d)| {
+                if d > best.0 {
+                    (d, Some(j))
+                } else {
+                    best
+                }
+            },
+        )
 }
 
 #[cfg(test)]
