@@ -1158,10 +1158,11 @@ impl BatchProgress {
 
     fn done(&self, r: &JobRecord) {
         let done = self.done.fetch_add(1, Ordering::SeqCst) + 1;
-        let failed = self.failed.load(Ordering::SeqCst) + usize::from(!r.succeeded());
-        if !r.succeeded() {
-            self.failed.fetch_add(1, Ordering::SeqCst);
-        }
+        let failed = if r.succeeded() {
+            self.failed.load(Ordering::SeqCst)
+        } else {
+            self.failed.fetch_add(1, Ordering::SeqCst) + 1
+        };
         if let Some(bar) = &self.bar {
             bar.set_message(format!("{failed} failed"));
             bar.inc(1);

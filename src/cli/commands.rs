@@ -737,16 +737,15 @@ pub struct Job {
 pub fn run_job(job: &Job) -> Result<report::TransferReport> {
     let started = Instant::now();
     let progress = Progress::new(job.quiet);
-    let transfer = Transfer::prepare(&job.request);
-    let solved = transfer.as_ref().map_err(|e| e.to_string()).and_then(|t| {
-        t.solve(None, |it| {
+    let run = Transfer::prepare(&job.request).and_then(|t| {
+        let solved = t.solve(None, |it| {
             progress.iteration(it.iteration, it.terms.total);
             ControlFlow::Continue(())
-        })
-        .map_err(|e| e.to_string())
+        })?;
+        Ok((t, solved))
     });
     progress.finish();
-    let (transfer, solved) = (transfer?, solved.map_err(anyhow::Error::msg)?);
+    let (transfer, solved) = run?;
     let export_start = Instant::now();
     for out in &job.outputs {
         export::write_clip_onto(out, &solved.clip, job.onto.as_ref())?;

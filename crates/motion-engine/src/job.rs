@@ -45,11 +45,6 @@ impl Transfer {
         self.prepared.clone()
     }
 
-    /// Whether `x` has the problem's shape (a warm start from an earlier solve fits).
-    pub fn fits(&self, x: &Coordinations) -> bool {
-        pipeline::fits(&self.prepared, x)
-    }
-
     /// Solves (warm from `warm` when it fits), synthesises Q_B' and checks it
     /// (`pipeline::solve_prepared`).
     pub fn solve(
@@ -66,10 +61,5 @@ impl Transfer {
         let mut timings = self.prepared.timings;
         timings.solve = solved.total_secs;
         report::build(&self.prepared, &solved.result, &solved.clip, timings)
-    }
-
-    /// The prepared problem back, when nothing else shares it (for `TransferOutcome`).
-    pub fn into_prepared(self) -> Result<Prepared, Arc<Prepared>> {
-        Arc::try_unwrap(self.prepared)
     }
 }
