@@ -137,16 +137,32 @@ pub enum AnalysisError {
     },
 }
 
-fn heading_of(world: &[WorldTransform], root: usize, prev: f64) -> f64 {
-    math::yaw_of(world[root].rotation, prev)
+/// The inverse of the body root's world rotation in the rest pose: the heading is the
+/// yaw of the root's turn away from its rest frame, so a rig's bone rolls, or a root
+/// whose frame a tool turned, do not change it (ALGORITHM.md §1 takes the yaw of the
+/// root's world rotation; for a root whose rest frame is upright, as in BVH, the two
+/// agree).
+fn rest_frame_inverse(skeleton: &Skeleton, root: usize) -> DQuat {
+    skeleton.world_transforms(&skeleton.rest_pose())[root]
+        .rotation
+        .inverse()
+}
+
+fn heading_of(world: &[WorldTransform], root: usize, rest_inverse: DQuat, prev: f64) -> f64 {
+    math::yaw_of(world[root].rotation * rest_inverse, prev)
 }
 
 /// Raw-then-smoothed heading over a clip (ALGORITHM.md §1).
-fn headings(worlds: &[Vec<WorldTransform>], root: usize, fps: f64) -> Vec<f64> {
+fn headings(
+    worlds: &[Vec<WorldTransform>],
+    root: usize,
+    rest_inverse: DQuat,
+    fps: f64,
+) -> Vec<f64> {
     let mut raw = Vec::with_capacity(worlds.len());
     let mut prev = 0.0;
     for w in worlds {
-        let y = math::unwrap_near(heading_of(w, root, prev), prev);
+        let y = math::unwrap_near(heading_of(w, root, rest_inverse, prev), prev);
         raw.push(y);
         prev = y;
     }
@@ -237,7 +253,12 @@ impl Character {
                 .iter()
                 .map(|p| skeleton.world_transforms(p))
                 .collect();
-            let heading = headings(&worlds, body_root, clip.fps);
+            let heading = headings(
+                &worlds,
+                body_root,
+                rest_frame_inverse(&skeleton, body_root),
+                clip.fps,
+            );
             let body: Vec<DQuat> = worlds
                 .iter()
                 .zip(&heading)
@@ -246,7 +267,7 @@ impl Character {
             reference_rotations[body_root] = math::mean_rotation(&body);
         } else {
             let w = skeleton.world_transforms(&rest);
-            let psi = heading_of(&w, body_root, 0.0);
+            let psi = heading_of(&w, body_root, rest_frame_inverse(&skeleton, body_root), 0.0);
             reference_rotations[body_root] = DQuat::from_rotation_y(-psi) * w[body_root].rotation;
         }
         let mut dofs = vec![DofKind::RootHeight];
@@ -265,21 +286,6 @@ impl Character {
             rotation_channels[j] = count;
             dofs.extend((0..count).map(|channel| DofKind::Rotation { joint: j, channel }));
         }
-        if let Some(clip) = example {
-            for j in 0..n {
-                if j == body_root || !skeleton.is_descendant(j, body_root) {
-                    continue;
-                }
-                let first = clip.poses[0].translations[j];
-                if clip
-                    .poses
-                    .iter()
-                    .any(|p| (p.translations[j] - first).length() > 1e-6 * (1.0 + first.length()))
-                {
-                    dofs.extend((0..3).map(|axis| DofKind::Translation { joint: j, axis }));
-                }
-            }
-        }
         let example_scale = match example {
             Some(clip) => {
                 let worlds: Vec<_> = clip
@@ -296,6 +302,27 @@ impl Character {
         } else {
             1.0
         };
+        // A joint's translation is a DOF when it moves by more than 1e-6 h (in the
+        // world, so the units and a parent's scale do not decide it): below that it is
+        // the file's rounding.
+        if let Some(clip) = example {
+            let mut world_scale = vec![1.0; n];
+            for (j, joint) in skeleton.joints.iter().enumerate() {
+                world_scale[j] = joint.parent.map_or(1.0, |p| world_scale[p]) * joint.scale;
+            }
+            for j in 0..n {
+                if j == body_root || !skeleton.is_descendant(j, body_root) {
+                    continue;
+                }
+                let parent_scale = skeleton.joints[j].parent.map_or(1.0, |p| world_scale[p]);
+                let first = clip.poses[0].translations[j];
+                if clip.poses.iter().any(|p| {
+                    (p.translations[j] - first).length() * parent_scale > 1e-6 * example_scale
+                }) {
+                    dofs.extend((0..3).map(|axis| DofKind::Translation { joint: j, axis }));
+                }
+            }
+        }
         let markers = MarkerSet::new(&skeleton, body_root, example_scale);
         let mut character = Character {
             skeleton,
@@ -384,7 +411,12 @@ impl Character {
             .iter()
             .map(|p| self.skeleton.world_transforms(p))
             .collect();
-        let heading = headings(&worlds, root, clip.fps);
+        let heading = headings(
+            &worlds,
+            root,
+            rest_frame_inverse(&self.skeleton, root),
+            clip.fps,
+        );
         let (h, ground_height) = body_scale(&worlds, root);
         if h.is_nan() || h <= 1e-9 || !h.is_finite() {
             return Err(AnalysisError::Degenerate {
