@@ -303,7 +303,8 @@ fn sided_pairs(clip: &Clip) -> Vec<(usize, [usize; 2])> {
 /// point), not from the direction of travel: a take played backwards, and the MANN dog
 /// lying before its walk, keep the sides of the forward walk, and the correspondence onto
 /// a backward trot stays right. (The casual man's legs end at the knees, its feet being
-/// IK controls outside the body: its sides still follow the travel direction.)
+/// IK controls outside the body: its sides follow the way its shins' tips swing, which
+/// a take played backwards turns around.)
 #[test]
 fn backward_and_lying_takes_keep_their_sides() {
     let Some(mocap) = common::mocap_dir() else {

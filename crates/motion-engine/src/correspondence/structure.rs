@@ -13,8 +13,9 @@
 //!    pose) form a *limb pair*, the closest rest-pose mirrors first (left and right
 //!    legs before a front and a hind one), the mean pose's symmetry breaking ties, and
 //!    the one on the body's right on side −1 (right of the body's own front: towards the
-//!    head end of a flat spine, else where the feet point, the travel direction only when
-//!    neither tells); of the remaining (central) children the one leading to more limb
+//!    head end of a flat spine or where the feet point, the clearer of the two, the
+//!    way the lowest limbs move while lifted, the travel direction only when nothing
+//!    tells); of the remaining (central) children the one leading to more limb
 //!    pairs continues the spine, then the one whose far end sits highest in the rest
 //!    pose (a head above a tail), then furthest (a head beyond a belly bone), then
 //!    the one reaching furthest forward and up in the mean pose, then the largest; the
@@ -195,6 +196,9 @@ pub enum SideCue {
     FlatSpine,
     /// Where the lowest pair's distal bones point, across the body (a human's feet).
     Feet,
+    /// Where the lowest pair's ends move while they are lifted (a leg swings forward,
+    /// and in an in-place loop its stance slides back): legs that end at the knee.
+    Swing,
     /// Neither: the direction of travel, which a backward walk would turn around.
     Travel,
 }
@@ -205,6 +209,7 @@ impl SideCue {
         match self {
             SideCue::FlatSpine => 1.0,
             SideCue::Feet => 0.9,
+            SideCue::Swing => 0.7,
             SideCue::Travel => 0.4,
         }
     }
@@ -214,6 +219,7 @@ impl SideCue {
         match self {
             SideCue::FlatSpine => "the flat spine's head end",
             SideCue::Feet => "where the feet point",
+            SideCue::Swing => "where the lowest limbs move while lifted",
             SideCue::Travel => "the direction of travel (a weak cue)",
         }
     }
@@ -562,7 +568,8 @@ impl BodyStructure {
             .into_iter()
             .partition(|&(_, c)| along_trunk(&t, c, head_end));
         small.extend(trunk.into_iter().map(|(idx, c)| (c, idx)));
-        let (side_cue, side_margins) = orient_sides(&t, &spine, &mut pairs);
+        let swing = |joints: [usize; 2]| swing_forward(character, markers, joints);
+        let (side_cue, side_margins) = orient_sides(&t, &spine, &mut pairs, &swing);
         let head = spine_direction(&t, &spine);
         pairs.sort_by(|a, b| {
             let (fa, fb) = (
@@ -647,23 +654,33 @@ pub const FRONT_CUE_SHARE: f64 = 0.5;
 
 /// The body's own forward direction in the mean pose's frame (horizontal, unit), from the
 /// body rather than from where the take travels, so that a backward walk or a lying take
-/// keeps its sides: towards the spine's head end when the spine lies flat (a quadruped);
-/// else where the distal bones of the lowest limb pair point, across the body (a human's
-/// feet); the travel direction (+Z) only when neither tells (legs that end at the knee).
-fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> (DVec3, SideCue) {
+/// keeps its sides: towards the spine's head end when the spine lies flat (a quadruped),
+/// or where the distal bones of the lowest limb pair point, across the body (a human's
+/// feet), whichever of the two is the more horizontal when both tell; else where the
+/// lowest pair's ends move while lifted (legs that end at the knee swing it forward);
+/// the travel direction (+Z) only when nothing tells (no steps).
+fn body_forward(
+    t: &Tree,
+    spine: &[usize],
+    pairs: &[(usize, [usize; 2])],
+    swing: &dyn Fn([usize; 2]) -> Option<DVec3>,
+) -> (DVec3, SideCue) {
     let horizontal = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
     let to_head = t.position[*spine.last().unwrap()] - t.position[spine[0]];
-    if horizontal(to_head).length() >= FRONT_CUE_SHARE * to_head.length() {
-        if let Some(f) = horizontal(to_head).try_normalize() {
-            return (f, SideCue::FlatSpine);
-        }
-    }
+    // Each cue with its strength, the horizontal share of its direction: a cue that
+    // barely passes must not outvote a clear one (a robot whose short spine leans 30°
+    // has feet that point plainly forward), or a take one frame shorter turns sides.
+    let spine_cue = horizontal(to_head)
+        .try_normalize()
+        .map(|f| (f, horizontal(to_head).length() / to_head.length()))
+        .filter(|&(_, share)| share >= FRONT_CUE_SHARE);
     let height = |p: &[usize; 2]| t.position[t.end_joint[p[0]]].y + t.position[t.end_joint[p[1]]].y;
     let lowest = pairs
         .iter()
         .map(|(_, p)| p)
         .min_by(|a, b| height(a).total_cmp(&height(b)));
-    if let Some(&pair) = lowest {
+    let lowest_ends = lowest.map(|p| [t.end_joint[p[0]], t.end_joint[p[1]]]);
+    let feet_cue = lowest.and_then(|&pair| {
         let across = horizontal(centroid(t, pair[0]) - centroid(t, pair[1])).try_normalize();
         let mut sum = DVec3::ZERO;
         let mut total = 0.0;
@@ -678,13 +695,80 @@ fn body_forward(t: &Tree, spine: &[usize], pairs: &[(usize, [usize; 2])]) -> (DV
             sum += across.map_or(flat, |a| flat - flat.dot(a) * a);
             total += bone.length();
         }
-        if total > 0.0 && sum.length() >= FRONT_CUE_SHARE * total {
-            if let Some(f) = sum.try_normalize() {
-                return (f, SideCue::Feet);
-            }
+        let share = if total > 0.0 {
+            sum.length() / total
+        } else {
+            0.0
+        };
+        sum.try_normalize()
+            .map(|f| (f, share))
+            .filter(|&(_, share)| share >= FRONT_CUE_SHARE)
+    });
+    match (spine_cue, feet_cue) {
+        (Some((f, s)), Some((_, r))) if s >= r => (f, SideCue::FlatSpine),
+        (_, Some((f, _))) => (f, SideCue::Feet),
+        (Some((f, _)), None) => (f, SideCue::FlatSpine),
+        (None, None) => match lowest_ends.and_then(swing) {
+            Some(f) => (f, SideCue::Swing),
+            None => (DVec3::Z, SideCue::Travel),
+        },
+    }
+}
+
+/// The swing cue needs at least this correlation between the lowest limbs' ends' height
+/// and their horizontal velocity.
+pub const SWING_CUE_CORRELATION: f64 = 0.2;
+
+/// Where the ends `joints` of the lowest limb pair move while they are high, in the
+/// travel frame (horizontal, unit): a walking leg lifts as it swings forward and is
+/// low while it stays back, also in place. `None` when the two do not go together
+/// (correlation below `SWING_CUE_CORRELATION`: no steps in the take) or a joint has no
+/// marker.
+fn swing_forward(
+    character: &Character,
+    markers: &DMatrix<f64>,
+    joints: [usize; 2],
+) -> Option<DVec3> {
+    let k = markers.ncols();
+    if k < 3 {
+        return None;
+    }
+    let (mut c, mut yy, mut vv) = (DVec3::ZERO, 0.0, 0.0);
+    for joint in joints {
+        // The limb's tip below its last joint when it has one (a foot on an IK
+        // control), else the joint.
+        let on = |tip: bool| {
+            character.markers.markers.iter().position(|m| {
+                m.joint == joint
+                    && if tip {
+                        m.kind == MarkerKind::Tip
+                    } else {
+                        matches!(m.kind, MarkerKind::Joint | MarkerKind::EndSite)
+                    }
+            })
+        };
+        let i = on(true).or_else(|| on(false))?;
+        let at = |t: usize| {
+            DVec3::new(
+                markers[(3 * i, t)],
+                markers[(3 * i + 1, t)],
+                markers[(3 * i + 2, t)],
+            )
+        };
+        let mean_y = (0..k).map(|t| at(t).y).sum::<f64>() / k as f64;
+        for t in 1..k - 1 {
+            let v = at(t + 1) - at(t - 1);
+            let v = DVec3::new(v.x, 0.0, v.z);
+            let y = at(t).y - mean_y;
+            c += y * v;
+            yy += y * y;
+            vv += v.length_squared();
         }
     }
-    (DVec3::Z, SideCue::Travel)
+    let correlation = c.length() / (yy * vv).sqrt().max(1e-300);
+    (correlation >= SWING_CUE_CORRELATION)
+        .then(|| c.try_normalize())
+        .flatten()
 }
 
 /// Puts each limb pair's member on the body's right (side −1) first: left is up × forward
@@ -699,8 +783,9 @@ fn orient_sides(
     t: &Tree,
     spine: &[usize],
     pairs: &mut [(usize, [usize; 2])],
+    swing: &dyn Fn([usize; 2]) -> Option<DVec3>,
 ) -> (SideCue, SideMargins) {
-    let (f, cue) = body_forward(t, spine, pairs);
+    let (f, cue) = body_forward(t, spine, pairs, swing);
     let left = DVec3::Y.cross(f);
     let mut margins = Vec::with_capacity(pairs.len());
     for (_, p) in pairs.iter_mut() {
