@@ -167,6 +167,9 @@ pub struct TransferSettingsArgs {
     /// Weight W of the mean-shift analogy term (0 drops it, as the paper has none).
     #[arg(long, value_name = "W", value_parser = finite)]
     pub mean_shift: Option<f64>,
+    /// Weight W of the prior that holds B''s mean pose near B's own (default 10).
+    #[arg(long, value_name = "W", value_parser = finite)]
+    pub mean_prior: Option<f64>,
     /// When B' steps.
     #[arg(long, value_enum, value_name = "TIMING")]
     pub retiming: Option<RetimingArg>,
@@ -212,6 +215,9 @@ impl TransferSettingsArgs {
         }
         if let Some(w) = self.mean_shift {
             s.transfer.w_mean_shift = w;
+        }
+        if let Some(w) = self.mean_prior {
+            s.transfer.w_mean = w;
         }
         if let Some(r) = self.retiming {
             s.retiming = r.into();

@@ -1,10 +1,9 @@
 //! The developer tools' arguments: `evaluate` (quality on ../shared/data) and `bench`
 //! (speed). Their work lives in `crate::evaluate` and `crate::bench`.
 
-use super::settings::{ModeArg, SolverArg};
+use super::settings::{SolverArg, TransferSettingsArgs};
 use anyhow::Result;
 use clap::Args;
-use motion_engine::pipeline::PipelineSettings;
 
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
@@ -15,30 +14,30 @@ pub struct EvaluateArgs {
     /// Print the tables as JSON.
     #[arg(long)]
     json: bool,
-    /// Evaluate the paper's formulation (`transfer --reference`); --mode overrides its
-    /// correspondence mode.
-    #[arg(long)]
-    reference: bool,
-    /// Correspondence mode for the transfers.
-    #[arg(long, value_enum, value_name = "MODE")]
-    mode: Option<ModeArg>,
+    /// The transfers' settings, as `transfer` takes them (`--reference` evaluates the
+    /// paper's formulation).
+    #[command(flatten)]
+    settings: TransferSettingsArgs,
     /// Only the correspondence tables (a quick look at the rigs), no transfers.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "truth_only")]
     correspondence_only: bool,
+    /// Only the transfers against ground truth (fidelity).
+    #[arg(long)]
+    truth_only: bool,
 }
 
 /// `evaluate`: the quality tables of README "Quality".
 pub fn evaluate(a: &EvaluateArgs) -> Result<i32> {
     let dir = crate::evaluate::data_dir(a.data.clone())?;
-    let mut settings = if a.reference {
-        PipelineSettings::reference()
+    let settings = a.settings.resolve();
+    let scope = if a.correspondence_only {
+        crate::evaluate::Scope::CorrespondenceOnly
+    } else if a.truth_only {
+        crate::evaluate::Scope::TruthOnly
     } else {
-        PipelineSettings::default()
+        crate::evaluate::Scope::All
     };
-    if let Some(m) = a.mode {
-        settings.correspondence.mode = m.into();
-    }
-    let e = crate::evaluate::evaluate(&dir, &settings, a.correspondence_only, &mut |s| {
+    let e = crate::evaluate::evaluate(&dir, &settings, scope, &mut |s| {
         eprintln!("evaluating: {s}");
     })?;
     if a.json {

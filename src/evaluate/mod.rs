@@ -5,8 +5,9 @@
 pub mod edit;
 pub mod labels;
 
+
 use anyhow::{bail, Context, Result};
-use edit::SkeletonEdit;
+use edit::{EditSpec, SkeletonEdit};
 use motion_engine::character::Character;
 use motion_engine::clip::Clip;
 use motion_engine::correspondence::CorrespondenceMode;
@@ -304,20 +305,71 @@ pub fn rig_correspondence(source: &Clip, target: &Clip, file_name: &str) -> Resu
     })
 }
 
+/// A ground-truth setup: A is the Bandai normal walk `normal_001`; B is the Bandai
+/// take `b_take` on the skeleton `edit` makes; the truth is the same edit of A'.
+#[derive(Clone, Copy, Debug)]
+pub struct TruthSetup {
+    pub name: &'static str,
+    /// The Bandai take that B is, by its file's suffix: "normal_001" is A itself.
+    pub b_take: &'static str,
+    pub edit: EditSpec,
+}
+
+/// B is A's own clip on the first edit (the setup the method was tuned on).
+pub const TRUTH_OWN_TAKE: TruthSetup = TruthSetup {
+    name: "B = A's take, edit 1",
+    b_take: "normal_001",
+    edit: edit::EDIT_SHORT_LEGS,
+};
+
+/// B is another take of the same actor (a 1 s snippet) on a second edit.
+pub const TRUTH_OTHER_TAKE: TruthSetup = TruthSetup {
+    name: "B = another take, edit 2",
+    b_take: "normal_002",
+    edit: edit::EDIT_LONG_LEGS,
+};
+
+pub const TRUTH_SETUPS: [TruthSetup; 2] = [TRUTH_OWN_TAKE, TRUTH_OTHER_TAKE];
+
+/// A limb's amplitude and timing in B' against the truth.
+#[derive(Clone, Debug, Serialize)]
+pub struct LimbRow {
+    /// "left arm", "right leg", "spine and head".
+    pub limb: String,
+    /// Mean over its moving markers of rms(B') / rms(truth).
+    pub amplitude_ratio: f64,
+    /// How late B''s limb moves against the truth's (seconds; the lag of the best
+    /// cross-correlation within ±0.5 s, no time warping).
+    pub phase_lag_s: f64,
+    /// Mean distance of its markers' mean positions from the truth's (h).
+    pub mean_pose_error_h: f64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct TransferRow {
+    pub setup: String,
     pub style: String,
     pub transfer_error_h: f64,
     pub do_nothing_error_h: f64,
     pub copy_by_name_error_h: f64,
     pub mean_pose_error_h: f64,
     pub amplitude_ratio: f64,
+    pub limbs: Vec<LimbRow>,
     /// cadence(B')/cadence(truth) and speed(B')/speed(truth).
     pub cadence_ratio: Measure,
     pub speed_ratio: Measure,
     pub iterations: usize,
     pub converged: bool,
     pub solve_secs: f64,
+}
+
+impl TransferRow {
+    pub fn error_over_copy(&self) -> f64 {
+        self.transfer_error_h / self.copy_by_name_error_h.max(1e-12)
+    }
+    pub fn error_over_nothing(&self) -> f64 {
+        self.transfer_error_h / self.do_nothing_error_h.max(1e-12)
+    }
 }
 
 /// Travel-frame markers (/h) of a clip on the evaluation character.
@@ -338,11 +390,15 @@ fn centred(x: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// Mean over markers of rms(B') / rms(truth), for markers that move in the truth.
 fn amplitude_ratio(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
+    amplitude_ratio_of(result, truth, &(0..truth.nrows() / 3).collect::<Vec<_>>())
+}
+
+/// `amplitude_ratio` over the markers `of`.
+fn amplitude_ratio_of(result: &DMatrix<f64>, truth: &DMatrix<f64>, of: &[usize]) -> f64 {
     let (cr, ct) = (centred(result), centred(truth));
-    let m = truth.nrows() / 3;
     let rms =
         |x: &DMatrix<f64>, p: usize| (x.rows(3 * p, 3).norm_squared() / x.ncols() as f64).sqrt();
-    let moving: Vec<usize> = (0..m).filter(|&p| rms(&ct, p) > 0.01).collect();
+    let moving: Vec<usize> = of.iter().copied().filter(|&p| rms(&ct, p) > 0.01).collect();
     moving
         .iter()
         .map(|&p| rms(&cr, p) / rms(&ct, p))
@@ -350,25 +406,104 @@ fn amplitude_ratio(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
         / moving.len().max(1) as f64
 }
 
-fn mean_pose_error(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
-    let (a, b) = (result.column_mean(), truth.column_mean());
-    let m = a.len() / 3;
-    (0..m)
-        .map(|p| (a.rows(3 * p, 3) - b.rows(3 * p, 3)).norm())
-        .sum::<f64>()
-        / m.max(1) as f64
+/// The lag (frames at `fps`) within ±0.5 s at which B''s markers `of` best correlate
+/// with the truth's, in seconds: positive when B' is late.
+fn phase_lag_s(result: &DMatrix<f64>, truth: &DMatrix<f64>, of: &[usize], fps: f64) -> f64 {
+    let (cr, ct) = (centred(result), centred(truth));
+    let k = cr.ncols().min(ct.ncols()) as i64;
+    let max_lag = ((0.5 * fps).round() as i64).min(k / 2);
+    let correlation = |lag: i64| {
+        let (mut dot, mut n) = (0.0, 0usize);
+        for t in 0..k {
+            let u = t + lag;
+            if u < 0 || u >= k {
+                continue;
+            }
+            for &p in of {
+                dot += cr
+                    .fixed_view::<3, 1>(3 * p, u as usize)
+                    .dot(&ct.fixed_view::<3, 1>(3 * p, t as usize));
+            }
+            n += 1;
+        }
+        dot / n.max(1) as f64
+    };
+    let best = (-max_lag..=max_lag)
+        .max_by(|&a, &b| correlation(a).total_cmp(&correlation(b)))
+        .unwrap_or(0);
+    best as f64 / fps
 }
 
-/// Transfer from the Bandai normal walk to the edited skeleton, against the edited A'.
+/// Which markers, by their name labels, belong to a limb.
+type LabelFilter<'a> = &'a dyn Fn(&labels::Label) -> bool;
+
+/// B''s limbs against the truth's, by the markers' name labels (display only).
+fn limb_rows(
+    character: &Character,
+    result: &DMatrix<f64>,
+    truth: &DMatrix<f64>,
+    fps: f64,
+) -> Vec<LimbRow> {
+    use labels::{Part, Side};
+    let la = labels::marker_labels(character);
+    let limbs: [(&str, LabelFilter); 5] = [
+        ("spine and head", &|l| {
+            matches!(l.part, Part::Spine | Part::Head)
+        }),
+        ("left arm", &|l| l.part == Part::Arm && l.side == Side::Left),
+        ("right arm", &|l| {
+            l.part == Part::Arm && l.side == Side::Right
+        }),
+        ("left leg", &|l| l.part == Part::Leg && l.side == Side::Left),
+        ("right leg", &|l| {
+            l.part == Part::Leg && l.side == Side::Right
+        }),
+    ];
+    limbs
+        .iter()
+        .filter_map(|(name, of)| {
+            let markers: Vec<usize> = (0..la.len()).filter(|&m| of(&la[m])).collect();
+            (!markers.is_empty()).then(|| LimbRow {
+                limb: (*name).into(),
+                amplitude_ratio: amplitude_ratio_of(result, truth, &markers),
+                phase_lag_s: phase_lag_s(result, truth, &markers, fps),
+                mean_pose_error_h: mean_pose_error_of(result, truth, &markers),
+            })
+        })
+        .collect()
+}
+
+fn mean_pose_error(result: &DMatrix<f64>, truth: &DMatrix<f64>) -> f64 {
+    mean_pose_error_of(result, truth, &(0..truth.nrows() / 3).collect::<Vec<_>>())
+}
+
+/// `mean_pose_error` over the markers `of`.
+fn mean_pose_error_of(result: &DMatrix<f64>, truth: &DMatrix<f64>, of: &[usize]) -> f64 {
+    let (a, b) = (result.column_mean(), truth.column_mean());
+    of.iter()
+        .map(|&p| (a.rows(3 * p, 3) - b.rows(3 * p, 3)).norm())
+        .sum::<f64>()
+        / of.len().max(1) as f64
+}
+
+/// Transfer from the Bandai normal walk onto `setup`'s B, against the edited A'.
 pub fn transfer_against_truth(
     dir: &Path,
+    setup: &TruthSetup,
     style: &str,
     settings: &PipelineSettings,
 ) -> Result<TransferRow> {
     let normal = bandai(dir, "normal")?;
     let styled = bandai(dir, style)?;
-    let edit = SkeletonEdit::new(&normal).context("the Bandai clip has no Chest joint")?;
-    let target = edit.apply(&normal);
+    let b_take = load(
+        &dir.join(format!("human/bandai1_walk_{}.bvh", setup.b_take)),
+        None,
+        None,
+        None,
+    )?;
+    let edit = SkeletonEdit::new(&b_take, &setup.edit)
+        .with_context(|| format!("the Bandai clip has no {} joint", setup.edit.fold))?;
+    let target = edit.apply(&b_take);
     let truth = edit.apply(&styled);
     let request = TransferRequest {
         source: normal.clone(),
@@ -406,13 +541,21 @@ pub fn transfer_against_truth(
         &edit.copy_by_name(&styled, height_ratio),
     )?;
     let error = |x: &DMatrix<f64>| mean_marker_error(x, &x_truth, &dtw_path(x, &x_truth));
+    let limbs = limb_rows(
+        &evaluation_character,
+        &x_result,
+        &x_truth,
+        pipeline::DEFAULT_FPS,
+    );
     Ok(TransferRow {
+        setup: setup.name.into(),
         style: style.into(),
         transfer_error_h: error(&x_result),
         do_nothing_error_h: error(&x_nothing),
         copy_by_name_error_h: error(&x_copy),
         mean_pose_error_h: mean_pose_error(&x_result, &x_truth),
         amplitude_ratio: amplitude_ratio(&x_result, &x_truth),
+        limbs,
         cadence_ratio: gait_result
             .cadence_hz
             .ratio(&gait_truth.cadence_hz, "cadence(B')/cadence(truth)"),
@@ -589,15 +732,26 @@ pub struct Evaluation {
     pub failures: Vec<(String, String)>,
 }
 
-/// All tables; `correspondence_only` skips the transfers (a quick look at the rigs).
+/// Which tables `evaluate` makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scope {
+    All,
+    /// The correspondence tables only (a quick look at the rigs), no transfers.
+    CorrespondenceOnly,
+    /// The transfers against ground truth only (fidelity).
+    TruthOnly,
+}
+
+/// The tables of `scope`.
 pub fn evaluate(
     dir: &Path,
     settings: &PipelineSettings,
-    correspondence_only: bool,
+    scope: Scope,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Evaluation> {
     let normal = bandai(dir, "normal")?;
-    let edit = SkeletonEdit::new(&normal).context("the Bandai clip has no Chest joint")?;
+    let edit = SkeletonEdit::new(&normal, &edit::EDIT_SHORT_LEGS)
+        .context("the Bandai clip has no Chest joint")?;
     let targets = [
         (
             "CMU 08_01",
@@ -612,7 +766,16 @@ pub fn evaluate(
         ("MANN dog", dog_walk(dir)?),
     ];
     let mut correspondence = Vec::new();
-    for (name, target) in &targets {
+    let (correspondence_only, truth_only) = (
+        scope == Scope::CorrespondenceOnly,
+        scope == Scope::TruthOnly,
+    );
+    let targets = if truth_only {
+        &targets[..0]
+    } else {
+        &targets[..]
+    };
+    for (name, target) in targets {
         for mode in [
             CorrespondenceMode::Paper,
             CorrespondenceMode::Aligned,
@@ -624,17 +787,22 @@ pub fn evaluate(
     }
     let data = dir.parent().unwrap_or(dir);
     let mut rigs = Vec::new();
-    for take in RIG_TAKES {
+    let takes = if truth_only {
+        &RIG_TAKES[..0]
+    } else {
+        &RIG_TAKES[..]
+    };
+    for &take in takes {
         progress(&format!("correspondence on {} (structural)", take.0));
         rigs.push(rig_row(&normal, data, take));
     }
     let mut transfer = Vec::new();
     let styles: &[&str] = if correspondence_only { &[] } else { &STYLES };
-    for &style in styles {
-        progress(&format!(
-            "transfer normal → {style} onto the edited skeleton"
-        ));
-        transfer.push(transfer_against_truth(dir, style, settings)?);
+    for setup in &TRUTH_SETUPS {
+        for &style in styles {
+            progress(&format!("transfer normal → {style} ({})", setup.name));
+            transfer.push(transfer_against_truth(dir, setup, style, settings)?);
+        }
     }
     let mut locomotion = Vec::new();
     let mut failures = Vec::new();
@@ -643,7 +811,7 @@ pub fn evaluate(
     } else {
         vec![("given settings", settings.clone())]
     };
-    let cases = if correspondence_only {
+    let cases = if correspondence_only || truth_only {
         Vec::new()
     } else {
         locomotion_cases(dir)?
@@ -717,34 +885,75 @@ pub fn print_tables(e: &Evaluation) {
     if e.transfer.is_empty() && e.locomotion.is_empty() {
         return;
     }
-    println!("\nTransfer against ground truth (B = edited Bandai skeleton; errors in h after DTW; cadence and speed as B'/truth)");
-    println!("| A' style | transfer | do nothing | copy by name | mean pose | amplitude | cadence | speed | iterations | solve s |\n|---|---|---|---|---|---|---|---|---|---|");
-    for r in &e.transfer {
+    println!("\nTransfer against ground truth (A = Bandai normal walk; B = a Bandai take on an edited skeleton; errors in h after DTW; cadence and speed as B'/truth)");
+    for setup in TRUTH_SETUPS {
+        let rows: Vec<&TransferRow> = e
+            .transfer
+            .iter()
+            .filter(|r| r.setup == setup.name)
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
         println!(
-            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} | {}{} | {:.2} |",
-            r.style,
-            r.transfer_error_h,
-            r.do_nothing_error_h,
-            r.copy_by_name_error_h,
-            r.mean_pose_error_h,
-            r.amplitude_ratio,
-            cell(&r.cadence_ratio, 3),
-            cell(&r.speed_ratio, 3),
-            r.iterations,
-            if r.converged { "" } else { " (not converged)" },
-            r.solve_secs
+            "\n{} (B = {}, {})",
+            setup.name, setup.b_take, setup.edit.name
         );
+        println!("| A' style | transfer | do nothing | copy by name | x copy | x nothing | mean pose | amplitude | cadence | speed | iterations | solve s |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for r in &rows {
+            println!(
+                "| {} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {:.4} | {:.2} | {} | {} | {}{} | {:.2} |",
+                r.style,
+                r.transfer_error_h,
+                r.do_nothing_error_h,
+                r.copy_by_name_error_h,
+                r.error_over_copy(),
+                r.error_over_nothing(),
+                r.mean_pose_error_h,
+                r.amplitude_ratio,
+                cell(&r.cadence_ratio, 3),
+                cell(&r.speed_ratio, 3),
+                r.iterations,
+                if r.converged { "" } else { " (not converged)" },
+                r.solve_secs
+            );
+        }
+        let n = rows.len() as f64;
+        let mean = |f: &dyn Fn(&TransferRow) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n;
+        println!(
+            "| mean | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {:.4} | {:.2} | | | | |",
+            mean(&|r| r.transfer_error_h),
+            mean(&|r| r.do_nothing_error_h),
+            mean(&|r| r.copy_by_name_error_h),
+            mean(&|r| r.error_over_copy()),
+            mean(&|r| r.error_over_nothing()),
+            mean(&|r| r.mean_pose_error_h),
+            mean(&|r| r.amplitude_ratio),
+        );
+        println!(
+            "\nPer limb, {} (amplitude B'/truth / B''s lag in s / mean pose error in h)",
+            setup.name
+        );
+        let limbs: Vec<&str> = rows[0].limbs.iter().map(|l| l.limb.as_str()).collect();
+        println!(
+            "| A' style | {} |\n|---{}|",
+            limbs.join(" | "),
+            "|---".repeat(limbs.len())
+        );
+        for r in &rows {
+            let cells: Vec<String> = r
+                .limbs
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{:.2} / {:+.3} / {:.4}",
+                        l.amplitude_ratio, l.phase_lag_s, l.mean_pose_error_h
+                    )
+                })
+                .collect();
+            println!("| {} | {} |", r.style, cells.join(" | "));
+        }
     }
-    let n = e.transfer.len().max(1) as f64;
-    let mean = |f: &dyn Fn(&TransferRow) -> f64| e.transfer.iter().map(f).sum::<f64>() / n;
-    println!(
-        "| mean | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | | | | |",
-        mean(&|r| r.transfer_error_h),
-        mean(&|r| r.do_nothing_error_h),
-        mean(&|r| r.copy_by_name_error_h),
-        mean(&|r| r.mean_pose_error_h),
-        mean(&|r| r.amplitude_ratio),
-    );
     println!("\nLocomotion of B' (speeds and strides in h of B; skate in h/s over B's feet; B's own value after the slash)");
     println!("| case | run | speed ratio (analogy) | cadence ratio (analogy) | stride h | skate | feet | lowest foot h | contact | max jump ° |\n|---|---|---|---|---|---|---|---|---|---|");
     for r in &e.locomotion {
