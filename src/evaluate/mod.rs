@@ -4,7 +4,7 @@
 
 pub mod edit;
 pub mod labels;
-
+pub mod variants;
 
 use anyhow::{bail, Context, Result};
 use edit::{EditSpec, SkeletonEdit};
