@@ -239,3 +239,52 @@ fn loops_cut_and_repeated_keep_the_cadence() {
         );
     }
 }
+
+/// The largest turn of one joint below the root between two frames of `clip`, degrees.
+fn largest_turn_deg(clip: &Clip, a: usize, b: usize) -> f64 {
+    (1..clip.skeleton.len())
+        .map(|j| {
+            clip.poses[a].rotations[j]
+                .angle_between(clip.poses[b].rotations[j])
+                .to_degrees()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// A game loop as A' (one stride cut from the old walk) gives a B' that is one whole
+/// cycle of the dog's and tiles: the step from its last frame to its first is no larger
+/// than twice its median step, with the feet planted. (Before, B' kept A''s 37 frames,
+/// 1.7 dog strides, and its seam was 6.4× the median step in body DOFs.)
+#[test]
+fn a_looping_source_gives_a_looping_target() {
+    let Some(mocap) = common::mocap_dir() else {
+        return;
+    };
+    let a = bandai(&mocap, "normal");
+    let a_new = variant(&bandai(&mocap, "old"), VariantKind::LoopCut, 1)
+        .expect("a stride cut from the old walk")
+        .clip;
+    let dog =
+        walk_of(&mocap.join("quadruped/dog_mann_D1_007_KAN01_001_walk.bvh")).trimmed_secs(1.6, 9.4);
+    let r = run(&a, &a_new, &dog);
+    let clip = &r.clip;
+    let k = clip.frame_count();
+    let mut steps: Vec<f64> = (0..k - 1)
+        .map(|t| largest_turn_deg(clip, t, t + 1))
+        .collect();
+    steps.sort_by(f64::total_cmp);
+    let (median, seam) = (steps[steps.len() / 2], largest_turn_deg(clip, k - 1, 0));
+    println!(
+        "A' {} frames, B' {k} frames; seam {seam:.1}°, median step {median:.1}°, largest {:.1}°",
+        a_new.frame_count(),
+        steps[steps.len() - 1]
+    );
+    assert!(
+        k < a_new.frame_count(),
+        "B' is one dog stride, shorter than A''s"
+    );
+    assert!(
+        seam <= 2.0 * median,
+        "B' pops at the seam: {seam:.1}° against a median step of {median:.1}°"
+    );
+}

@@ -16,7 +16,7 @@ use crate::correspondence::{
 };
 use crate::limits::JointLimits;
 use crate::locomotion::gait::FOOT_HEIGHT_H;
-use crate::locomotion::planting::{plant_feet, Path};
+use crate::locomotion::planting::{plant_feet, plant_feet_looped, Path};
 use crate::locomotion::retime::Retiming;
 use crate::locomotion::{GaitInputs, LocomotionPlan, RootMotion, Travel};
 use crate::pca::Pca;
@@ -580,15 +580,32 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
             h: h_b,
             travel_angle: p.target_travel_angle(),
         };
-        plant_feet(
-            &p.problem.kinematics,
-            &q,
-            &p.locomotion.feet,
-            &p.locomotion.stepping,
-            &feet_path,
-            &p.problem.constraints,
-            limits,
-        )
+        p.locomotion
+            .warp
+            .cycle
+            .and_then(|cycle| {
+                plant_feet_looped(
+                    &p.problem.kinematics,
+                    &q,
+                    cycle,
+                    &p.locomotion.feet,
+                    &p.locomotion.stepping,
+                    &feet_path,
+                    &p.problem.constraints,
+                    limits,
+                )
+            })
+            .unwrap_or_else(|| {
+                plant_feet(
+                    &p.problem.kinematics,
+                    &q,
+                    &p.locomotion.feet,
+                    &p.locomotion.stepping,
+                    &feet_path,
+                    &p.problem.constraints,
+                    limits,
+                )
+            })
     } else {
         q
     };

@@ -371,6 +371,21 @@ pub(crate) fn smoothed(v: &[[f64; 2]], half: usize) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// `smoothed` for a loop of `cycle` frames (the frames from `cycle` on repeat the
+/// first): the window wraps around the loop.
+pub(crate) fn smoothed_cyclic(v: &[[f64; 2]], half: usize, cycle: usize) -> Vec<[f64; 2]> {
+    let half = half.min(cycle.saturating_sub(1) / 2);
+    let n = (2 * half + 1) as f64;
+    (0..v.len())
+        .map(|t| {
+            (0..=2 * half).fold([0.0, 0.0], |s, i| {
+                let j = (t % cycle + cycle + i - half) % cycle;
+                [s[0] + v[j][0] / n, s[1] + v[j][1] / n]
+            })
+        })
+        .collect()
+}
+
 /// Measures the gait of an analysed clip on its character's markers, with the feet
 /// given (from `find_feet` on the character's example).
 pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> Gait {

@@ -183,7 +183,15 @@ impl LocomotionPlan {
         let (applied, warp) = match (retiming, periods) {
             (Retiming::FrameByFrame, _) => (Retiming::FrameByFrame, TimeWarp::identity(a2.frames)),
             (_, (Some(pa), Some(pa2), Some(pb))) => {
-                (retiming, TimeWarp::new(retiming, a2.frames, pa2, pa / pb))
+                // A game loop as A' gives a B' that is one whole cycle of its own, so
+                // that it tiles as A' does (issue 20: no pop at the seam).
+                let looped = (source_new.looped && retiming == Retiming::KeepDuration)
+                    .then(|| gait::loop_length_frames(&a2.markers))
+                    .flatten()
+                    .and_then(|cycle| TimeWarp::looped(a2.frames, cycle, pa / pb));
+                let warp =
+                    looped.unwrap_or_else(|| TimeWarp::new(retiming, a2.frames, pa2, pa / pb));
+                (retiming, warp)
             }
             (_, (pa, pa2, pb)) => {
                 let missing: Vec<&str> = [(pa, "A"), (pa2, "A'"), (pb, "B")]
@@ -366,7 +374,18 @@ fn analogy_velocity(
         .map_or((0.5 * a2.fps) as usize, |p| {
             (p * a2.fps / 2.0).round() as usize
         });
-    let averaged: Vec<[f64; 2]> = gait::smoothed(&a2.ground_velocity, half)
+    // Over a stride, around the loop when A' is one (the ends of a game loop have no
+    // frames beyond them to average with: the loop's own other end is their neighbour).
+    let cycle = source_new
+        .looped
+        .then(|| gait::loop_length_frames(&a2.markers))
+        .flatten()
+        .filter(|&n| n >= 2 && n <= a2.ground_velocity.len());
+    let smoothed = match cycle {
+        Some(n) => gait::smoothed_cyclic(&a2.ground_velocity, half, n),
+        None => gait::smoothed(&a2.ground_velocity, half),
+    };
+    let averaged: Vec<[f64; 2]> = smoothed
         .iter()
         .map(|v| [v[0] * scale, v[1] * scale])
         .collect();

@@ -327,6 +327,85 @@ pub fn plant_feet(
     out
 }
 
+/// `plant_feet` for a B' that is one cycle of a loop (`cycle` frames; `q` has `cycle`
+/// frames, or `cycle + 1` when its last repeats its first): the loop is planted tiled
+/// three times, so that a contact or a swing across the seam is one, and the middle
+/// cycle is kept; what still differs at the seam is spread over the cycle. B' then
+/// tiles without a pop. `None` when `q` is not such a cycle.
+#[allow(clippy::too_many_arguments)]
+pub fn plant_feet_looped(
+    kin: &BodyKinematics,
+    q: &DMatrix<f64>,
+    cycle: usize,
+    feet: &[usize],
+    steps: &Stepping,
+    path: &Path,
+    constraints: &[DofConstraint],
+    limits: Option<&JointLimits>,
+) -> Option<DMatrix<f64>> {
+    let k = q.ncols();
+    let repeats_first = k == cycle + 1;
+    if cycle < 4 || !(k == cycle || repeats_first) || path.ground.len() < k {
+        return None;
+    }
+    // One cycle's change of the path: to the repeated frame, else one step past the end.
+    let step_past = |v: &[f64]| {
+        if repeats_first {
+            v[cycle] - v[0]
+        } else {
+            v[cycle - 1] - v[0] + (v[cycle - 1] - v[cycle - 2])
+        }
+    };
+    let ground_x: Vec<f64> = path.ground.iter().map(|g| g[0]).collect();
+    let ground_z: Vec<f64> = path.ground.iter().map(|g| g[1]).collect();
+    let (dx, dz, dh) = (
+        step_past(&ground_x),
+        step_past(&ground_z),
+        step_past(path.heading),
+    );
+    let tiled = 3 * cycle + usize::from(repeats_first);
+    let at = |t: usize| (t % cycle, (t / cycle) as f64);
+    let mut q3 = DMatrix::zeros(q.nrows(), tiled);
+    let mut ground = Vec::with_capacity(tiled);
+    let mut heading = Vec::with_capacity(tiled);
+    for t in 0..tiled {
+        let (i, c) = if t == tiled - 1 && repeats_first {
+            (cycle, 2.0)
+        } else {
+            at(t)
+        };
+        q3.set_column(t, &q.column(i));
+        let g = path.ground[i];
+        ground.push([g[0] + c * dx, g[1] + c * dz]);
+        heading.push(path.heading[i] + c * dh);
+    }
+    let tiled_path = Path {
+        ground: &ground,
+        heading: &heading,
+        h: path.h,
+        travel_angle: path.travel_angle,
+    };
+    // Pose constraints hold in the middle cycle.
+    let shifted: Vec<DofConstraint> = constraints
+        .iter()
+        .map(|c| DofConstraint {
+            frame: c.frame + cycle,
+            ..c.clone()
+        })
+        .collect();
+    let planted = plant_feet(kin, &q3, feet, steps, &tiled_path, &shifted, limits);
+    let mut out = planted.columns(cycle, k).clone_owned();
+    // The middle cycle ends where the next begins (tiled frame 2·cycle, which is also
+    // its own repeated last frame); what is left of the seam (the trimming and the
+    // IK's warm start differ a little between cycles) is spread over the cycle.
+    let seam = out.column(0) - planted.column(2 * cycle);
+    for t in 0..k {
+        let s = t as f64 / cycle as f64 - 0.5;
+        out.column_mut(t).axpy(s, &seam, 1.0);
+    }
+    Some(out)
+}
+
 /// What the targets of a foot are made from.
 struct Plan<'a> {
     original: &'a [Vec<DVec3>],

@@ -57,6 +57,8 @@ pub struct TimeWarp {
     /// Per output frame, the (fractional) A' frame whose place on the path it takes:
     /// real time when the duration is kept, warped time when the strides are.
     path_time: Vec<f64>,
+    /// Output frames of one cycle when B' is a loop (`looped`): B' tiles with it.
+    pub cycle: Option<usize>,
 }
 
 impl TimeWarp {
@@ -66,6 +68,7 @@ impl TimeWarp {
             rate: 1.0,
             taps: (0..frames).map(|t| vec![(t, 1.0)]).collect(),
             path_time: (0..frames).map(|t| t as f64).collect(),
+            cycle: None,
         }
     }
 
@@ -90,6 +93,7 @@ impl TimeWarp {
                     rate,
                     taps: times.iter().map(|&s| linear_taps(s, frames)).collect(),
                     path_time: times,
+                    cycle: None,
                 }
             }
             _ => {
@@ -127,9 +131,53 @@ impl TimeWarp {
                     rate,
                     taps,
                     path_time: (0..frames).map(|t| t as f64).collect(),
+                    cycle: None,
                 }
             }
         }
+    }
+
+    /// The warp for a game loop of `frames` A' frames whose cycle is `cycle` frames
+    /// (`frames` is `cycle`, or `cycle + 1` when the last frame repeats the first),
+    /// played at about `rate`: B' is one whole cycle of its own, round(cycle / rate)
+    /// frames (the rate nudged so that the cycle is a whole number of frames; plus the
+    /// repeated last frame when A' has one), and reads A' around the loop, so that B'
+    /// tiles as A' does. `None` when `frames` is not one cycle (several, or a hold after
+    /// it) or the rate is not usable.
+    pub fn looped(frames: usize, cycle: usize, rate: f64) -> Option<TimeWarp> {
+        let repeats_first = frames == cycle + 1;
+        if !(frames == cycle || repeats_first)
+            || cycle < 4
+            || rate.is_nan()
+            || rate <= 0.0
+            || rate.is_infinite()
+        {
+            return None;
+        }
+        let out_cycle = ((cycle as f64 / rate).round() as usize).max(4);
+        let rate = cycle as f64 / out_cycle as f64;
+        let out = out_cycle + usize::from(repeats_first);
+        let times: Vec<f64> = (0..out).map(|t| t as f64 * rate).collect();
+        let taps = times
+            .iter()
+            .map(|&s| {
+                let i = s.floor() as usize;
+                let f = s - i as f64;
+                let (a, b) = (i % cycle, (i + 1) % cycle);
+                if f < 1e-9 {
+                    vec![(a, 1.0)]
+                } else {
+                    vec![(a, 1.0 - f), (b, f)]
+                }
+            })
+            .collect();
+        Some(TimeWarp {
+            rate,
+            taps,
+            // The path runs once through A''s loop.
+            path_time: times.iter().map(|&s| s.min((frames - 1) as f64)).collect(),
+            cycle: Some(out_cycle),
+        })
     }
 
     /// Output frames.
@@ -256,6 +304,21 @@ mod tests {
         let expected = sine(101, 16.0);
         assert!((out - expected).abs().max() < 1e-9);
         assert!(TimeWarp::new(Retiming::FrameByFrame, 50, 32.0, 2.0).is_identity());
+    }
+
+    #[test]
+    fn a_loop_becomes_one_whole_cycle_that_tiles() {
+        // One cycle of 36 frames with its first frame repeated at the end, played 0.9x.
+        let (cycle, rate) = (36, 0.9);
+        let w = TimeWarp::looped(cycle + 1, cycle, rate).unwrap();
+        assert_eq!(w.frames(), 40 + 1);
+        let out = w.content(&sine(cycle + 1, cycle as f64));
+        let expected = sine(41, 40.0);
+        assert!((out - expected).abs().max() < 0.01);
+        // Without the repeated frame the output has none either.
+        assert_eq!(TimeWarp::looped(cycle, cycle, rate).unwrap().frames(), 40);
+        // Two cycles, or a cycle and a hold, are not one loop.
+        assert!(TimeWarp::looped(2 * cycle, cycle, rate).is_none());
     }
 
     #[test]
