@@ -1,5 +1,6 @@
 //! Killing the real app (SIGKILL) during a solve and starting it again offers the
-//! autosaved session with nothing lost. Runs the binary in a real window under Xvfb;
+//! autosaved session with nothing lost; the display going away under it is a clean
+//! end that keeps the session. Runs the binary in a real window under Xvfb;
 //! fails (or skips, with MOTION_ANALOGIES_ALLOW_SKIP=1) where Xvfb is not installed.
 
 mod common;
@@ -141,6 +142,63 @@ fn sigterm_ends_cleanly_and_the_next_start_offers_nothing() {
         !text.contains("autosave: offering"),
         "nothing was lost, so nothing is offered: {text}"
     );
+}
+
+/// The X server exits under the window (winit panics on its lost connection): the app
+/// ends with status 0 and no panic, keeps the session it was editing as a session file
+/// first in File > Open Recent, and leaves no autosave for the next start to offer as a
+/// crash.
+#[test]
+fn the_display_going_away_ends_cleanly_and_keeps_the_session() {
+    let Some((mut x, display)) = xvfb() else {
+        common::missing("Xvfb", "apt-get install xvfb");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state");
+    let log = dir.path().join("app.log");
+    let mut app = start_app(&display, &state, &["--demo", "dog-sneaky"], &log);
+    // Loading the demo case's clips is a change: the autosave keeps it.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while autosaves(&state).is_empty() {
+        assert!(Instant::now() < deadline, "the autosave is written");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = x.0.kill();
+    let _ = x.0.wait();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let status = loop {
+        if let Some(status) = app.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the app ends when its display goes"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(
+        status.success() && !text.contains("panicked"),
+        "{status}: {text}"
+    );
+    assert!(
+        text.contains("the display went away; the session is saved as"),
+        "{text}"
+    );
+    assert!(
+        autosaves(&state).is_empty(),
+        "an autosave is left to offer as lost"
+    );
+    let kept: Vec<_> = std::fs::read_dir(state.join("sessions"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(kept.len(), 1, "{kept:?}");
+    assert!(Session::load(&kept[0]).is_ok());
+    let recent = std::fs::read_to_string(state.join("recent.json")).unwrap();
+    assert!(recent.contains(kept[0].file_name().unwrap().to_str().unwrap()));
 }
 
 #[test]

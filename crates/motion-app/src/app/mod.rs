@@ -427,7 +427,47 @@ static TERMINATE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool:
 static CLOSING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 static REPAINT: std::sync::OnceLock<eframe::egui::Context> = std::sync::OnceLock::new();
 
+/// Whether a panic says the window system's connection is gone (winit unwraps its X11
+/// or Wayland connection's error: the X server exited, an SSH tunnel closed).
+pub fn is_display_lost(message: &str, file: &str) -> bool {
+    let in_window_system =
+        file.contains("winit") || file.contains("x11rb") || file.contains("wayland");
+    let about_connection = ["Connection", "connection", "BrokenPipe", "Broken pipe"]
+        .iter()
+        .any(|w| message.contains(w));
+    in_window_system && about_connection
+}
+
+/// The display went away under the window: a clean end, not a crash. The session is
+/// kept (`Autosave::keep_as_session`) and the process exits with status 0.
+fn on_display_lost(autosave: Option<&Autosave>) -> ! {
+    TERMINATE.store(true, std::sync::atomic::Ordering::SeqCst);
+    match autosave.and_then(Autosave::keep_as_session) {
+        Some(kept) => eprintln!(
+            "app: the display went away; the session is saved as {} (File > Open Recent)",
+            kept.display()
+        ),
+        None => eprintln!("app: the display went away; nothing was changed, nothing to save"),
+    }
+    std::process::exit(0)
+}
+
 pub fn run_native(options: AppOptions) -> anyhow::Result<()> {
+    let autosave = options.autosave.clone();
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        let file = info.location().map_or("", |l| l.file());
+        if is_display_lost(message, file) {
+            on_display_lost(autosave.as_ref());
+        }
+        default_hook(info);
+    }));
     ctrlc::set_handler(|| {
         TERMINATE.store(true, std::sync::atomic::Ordering::SeqCst);
         if let Some(ctx) = REPAINT.get() {
@@ -454,4 +494,23 @@ pub fn run_native(options: AppOptions) -> anyhow::Result<()> {
         }),
     )
     .map_err(|e| anyhow::anyhow!("could not open the window: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_display_lost;
+
+    #[test]
+    fn a_lost_display_is_told_from_other_panics() {
+        // What winit 0.30 panics with when the X server exits under it.
+        let winit = "/root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/winit-0.30.13/src/platform_impl/linux/x11/window.rs";
+        let message = "called `Result::unwrap()` on an `Err` value: Connection(IoError(Custom { kind: Other, error: UnknownError }))";
+        assert!(is_display_lost(message, winit));
+        // The app's own bugs stay panics.
+        assert!(!is_display_lost(
+            message,
+            "crates/motion-app/src/ui/viewport.rs"
+        ));
+        assert!(!is_display_lost("index out of bounds", winit));
+    }
 }

@@ -417,6 +417,28 @@ impl Autosave {
     pub fn clear(&self) {
         Autosave::forget(&self.path());
     }
+
+    /// Keeps this run's autosave as a session of its own (`STATE_DIR/sessions/ID.session.json`,
+    /// put first in File → Open Recent) and removes the autosave, so that nothing is
+    /// lost and no later start offers it as a crash: a run whose display went away
+    /// ends this way. `None` when there is no autosave to keep (nothing was changed).
+    pub fn keep_as_session(&self) -> Option<PathBuf> {
+        let from = self.path();
+        if !from.is_file() {
+            Autosave::forget(&from);
+            return None;
+        }
+        let state_dir = self.dir.parent()?;
+        let sessions = state_dir.join("sessions");
+        std::fs::create_dir_all(&sessions).ok()?;
+        let to = sessions.join(format!("{}.session.json", self.id));
+        std::fs::rename(&from, &to)
+            .or_else(|_| std::fs::copy(&from, &to).map(|_| ()))
+            .ok()?;
+        Autosave::forget(&from);
+        super::recent::Recent::load(Some(state_dir.join("recent.json"))).add(&to);
+        Some(to)
+    }
 }
 
 /// Whether the process named in an owner file still runs (Linux: its /proc entry).
@@ -463,6 +485,26 @@ mod tests {
         s.save(&path).unwrap();
         assert_eq!(Session::load(&path).unwrap(), s);
         assert!(Session::from_json("{\"format\": \"x\"}").is_err());
+    }
+
+    #[test]
+    fn a_run_whose_display_went_away_keeps_its_session_and_leaves_no_autosave() {
+        let state = tempfile::tempdir().unwrap();
+        let mut session = Session::default();
+        session.camera.yaw = 0.5;
+        let autosave = Autosave::new_in(state.path());
+        autosave.write(&session).unwrap();
+        let kept = autosave.keep_as_session().expect("the autosave is kept");
+        assert_eq!(kept.parent().unwrap(), state.path().join("sessions"));
+        assert_eq!(Session::load(&kept).unwrap(), session);
+        assert!(!autosave.path().exists());
+        assert!(!Autosave::owner_path(&autosave.path()).exists());
+        let later = Autosave::new_in(state.path());
+        assert!(later.lost_sessions().is_empty(), "offered as lost");
+        let recent = crate::state::recent::Recent::load(Some(state.path().join("recent.json")));
+        assert_eq!(recent.files.first(), Some(&kept));
+        // Nothing changed, nothing written: nothing to keep.
+        assert!(Autosave::new_in(state.path()).keep_as_session().is_none());
     }
 
     #[test]
