@@ -669,6 +669,74 @@ fn a_gltf_with_several_animations_offers_a_chooser_and_draws_its_skinned_mesh() 
     }
 }
 
+/// A take whose motion changes (CMU 131_01: a start, a walk, a stop) offers its parts
+/// on the slot card (a Part chooser); choosing the walk reloads the slot with that part only, the
+/// chooser still offering the whole take, and the session keeps the choice.
+#[test]
+fn a_take_with_several_parts_offers_them_and_reads_the_one_chosen() {
+    let Some(take) = mocap("human/cmu_131_01_mj_style_start_walk_stop.bvh") else {
+        return;
+    };
+    let mut h = demo("dog-march");
+    let card = h.state().ui_state().slot_rect(Slot::SourceNew).unwrap();
+    drop_files(&mut h, Some(card.center()), &[take]);
+    step_until(&mut h, "the take to load", |a| {
+        a.state()
+            .project()
+            .slot(Slot::SourceNew)
+            .is_some_and(|l| l.clip.name.contains("131"))
+            && idle(a)
+    });
+    let l = h.state().state().project().slot(Slot::SourceNew).unwrap();
+    let whole_secs = l.clip.duration_secs();
+    let parts = l.take_segments.clone();
+    assert!(parts.len() >= 2, "{parts:?}");
+    // The walk: the part that travels fastest.
+    let walk = parts
+        .iter()
+        .max_by(|a, b| a.speed_h_per_sec.total_cmp(&b.speed_h_per_sec))
+        .unwrap()
+        .clone();
+    // The card offers the parts (the chooser's item is applied as its click would:
+    // kittest does not open egui's combo popups).
+    h.get_by_label("Part");
+    let mut source = h
+        .state()
+        .state()
+        .project()
+        .slot(Slot::SourceNew)
+        .unwrap()
+        .source
+        .clone();
+    source.range_secs = Some((walk.start_secs, walk.end_secs));
+    h.state_mut()
+        .apply(Command::SetSlotSource(Slot::SourceNew, source));
+    step_until(&mut h, "the part to load", |a| {
+        a.state()
+            .project()
+            .slot(Slot::SourceNew)
+            .is_some_and(|l| l.source.range_secs.is_some())
+            && idle(a)
+    });
+    let l = h.state().state().project().slot(Slot::SourceNew).unwrap();
+    assert_eq!(l.source.range_secs, Some((walk.start_secs, walk.end_secs)));
+    let secs = l.clip.duration_secs();
+    assert!(
+        (secs - (walk.end_secs - walk.start_secs)).abs() < 0.1 && secs < whole_secs - 1.0,
+        "{secs:.2} s read of a {whole_secs:.2} s take for {walk:?}"
+    );
+    assert_eq!(
+        l.take_segments.len(),
+        parts.len(),
+        "the whole take's parts stay on offer"
+    );
+    let saved = h.state().state().project().session().clone();
+    assert_eq!(
+        saved.slots[1].as_ref().and_then(|s| s.range_secs),
+        Some((walk.start_secs, walk.end_secs))
+    );
+}
+
 /// Stop cancels a running solve within an iteration and keeps the last iterate.
 #[test]
 fn stop_cancels_a_running_solve() {

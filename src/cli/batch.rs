@@ -568,6 +568,9 @@ struct SetupClip {
     animation: Option<String>,
     units_m: Option<f64>,
     z_up: bool,
+    /// The part of the take a session's slot reads (`--source-range` /
+    /// `--target-range` override it).
+    range: Option<(f64, f64)>,
 }
 
 /// What every job shares: A, the B's, pairs, constraints and settings, from the flags
@@ -599,6 +602,7 @@ impl Setup {
                 animation: animation.clone(),
                 units_m: a.units_m,
                 z_up: false,
+                range: None,
             };
             return Ok(Setup {
                 source: clip("--source", &source, &a.source_animation),
@@ -647,6 +651,7 @@ impl Setup {
                 animation: source.animation.clone(),
                 units_m: source.metres_per_unit.or(a.units_m),
                 z_up: source.z_up,
+                range: source.range_secs,
             })
         };
         let d = &session.document;
@@ -680,7 +685,7 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
             flag: setup.source.flag,
             path: &setup.source.path,
             animation: setup.source.animation.as_ref(),
-            range: a.source_range,
+            range: a.source_range.or(setup.source.range),
             must_move: true,
             z_up: setup.source.z_up,
         },
@@ -707,7 +712,7 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
                     flag: t.flag,
                     path: &t.path,
                     animation: t.animation.as_ref(),
-                    range: a.target_range,
+                    range: a.target_range.or(t.range),
                     must_move: setup.target_has_example,
                     z_up: t.z_up,
                 },

@@ -31,6 +31,9 @@ pub struct LoadedClip {
     pub gait: Option<motion_engine::locomotion::gait::Gait>,
     /// Where the motion changes within the take (more than one: the card lists them).
     pub segments: Vec<motion_engine::locomotion::segments::Segment>,
+    /// The parts of the whole take, when the slot reads only one of them
+    /// (`ClipSource::range_secs`): what the card's Part chooser offers.
+    pub take_segments: Vec<motion_engine::locomotion::segments::Segment>,
     /// A body made for a clip that brings no mesh (BVH, the demo characters): what
     /// the viewport draws for it; the clip itself (and so an export) is unchanged.
     pub body: Option<Arc<BodyMesh>>,
@@ -77,6 +80,7 @@ impl LoadedClip {
             is_static,
             units,
             gait,
+            take_segments: segments.clone(),
             segments,
             body,
             body_scale_m: character.example_scale * clip.skeleton.metres_per_unit,
@@ -87,6 +91,15 @@ impl LoadedClip {
             animation: None,
             notes: Vec::new(),
         }
+    }
+
+    /// Where the motion of `clip` changes (the segments of its analysis).
+    pub fn segments_of(clip: &Clip) -> Vec<motion_engine::locomotion::segments::Segment> {
+        let character = motion_engine::character::Character::new(clip.skeleton.clone(), Some(clip));
+        character
+            .analyze(&clip.resampled(motion_engine::pipeline::DEFAULT_FPS))
+            .map(|a| motion_engine::locomotion::segments::segments(&a))
+            .unwrap_or_default()
     }
 
     /// The name of the animation read, if the file has several.
@@ -112,7 +125,27 @@ pub fn load_file(source: &ClipSource) -> Result<LoadedClip> {
     if imported.clip.frame_count() == 0 {
         anyhow::bail!("{}: the clip has no frames", path.display());
     }
-    let mut loaded = LoadedClip::new(imported.clip, source.clone(), imported.animations);
+    let (clip, take_segments) = match source.range_secs {
+        Some((start, end)) => {
+            // The whole take's parts stay on offer; the slot reads the one chosen.
+            let whole = LoadedClip::segments_of(&imported.clip);
+            let part = imported.clip.trimmed_secs(start, end);
+            if part.frame_count() < 2 {
+                anyhow::bail!(
+                    "{}: the part {start:.2}-{end:.2} s keeps {} frame(s) of a {:.2} s take",
+                    path.display(),
+                    part.frame_count(),
+                    imported.clip.duration_secs()
+                );
+            }
+            (part, Some(whole))
+        }
+        None => (imported.clip, None),
+    };
+    let mut loaded = LoadedClip::new(clip, source.clone(), imported.animations);
+    if let Some(whole) = take_segments {
+        loaded.take_segments = whole;
+    }
     loaded.animation = imported.animation;
     loaded.notes = imported.notes;
     Ok(loaded)

@@ -84,6 +84,10 @@ pub struct ClipSource {
     /// The file is Z-up: turn it to the core's Y-up.
     #[serde(default)]
     pub z_up: bool,
+    /// Only this part of the take, (start, end) in seconds (one of the parts the slot
+    /// card lists where the motion changes); the whole take when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range_secs: Option<(f64, f64)>,
 }
 
 impl ClipSource {
@@ -93,6 +97,7 @@ impl ClipSource {
             animation: None,
             metres_per_unit: None,
             z_up: false,
+            range_secs: None,
         }
     }
 
@@ -104,6 +109,7 @@ impl ClipSource {
             animation: None,
             metres_per_unit: None,
             z_up: false,
+            range_secs: None,
         }
     }
 

@@ -130,13 +130,8 @@ fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
                         ))
                 ));
             }
-            if l.segments.len() > 1 {
-                let parts: Vec<String> = l.segments.iter().map(|s| s.describe()).collect();
-                ui.small(format!(
-                    "The motion changes within the take: {}. The app reads the whole take; \
-                     the command line's --source-range / --target-range S:E picks one part.",
-                    parts.join("; ")
-                ));
+            if l.take_segments.len() > 1 {
+                part_ui(ui, slot, l, out);
             }
             if !(0.05..=5.0).contains(&l.body_scale_m) {
                 ui.colored_label(
@@ -169,6 +164,47 @@ fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
         ui.colored_label(ui.visuals().error_fg_color, e);
         ui.small("The slot keeps its previous clip. Check the file and drop it again.");
     }
+}
+
+/// The take's parts where its motion changes (a start, a walk, a stop): the card
+/// reads the whole take or the one part chosen (`ClipSource::range_secs`, the app's
+/// `--source-range` / `--target-range`).
+fn part_ui(ui: &mut Ui, slot: Slot, loaded: &LoadedClip, out: &mut Vec<Command>) {
+    let source = &loaded.source;
+    let describe = |r: Option<(f64, f64)>| match r {
+        None => "Whole take".to_owned(),
+        Some((a, b)) => loaded
+            .take_segments
+            .iter()
+            .find(|s| (s.start_secs - a).abs() < 1e-6 && (s.end_secs - b).abs() < 1e-6)
+            .map_or_else(|| format!("{a:.1}-{b:.1} s"), |s| s.describe()),
+    };
+    ui.small("The motion changes within the take: read one part, or the whole take.");
+    let file_source = matches!(source.origin, ClipOrigin::File { .. });
+    ui.add_enabled_ui(file_source, |ui| {
+        egui::ComboBox::new(("part", slot.index()), "Part")
+            .selected_text(describe(source.range_secs))
+            .show_ui(ui, |ui| {
+                let choices = std::iter::once(None).chain(
+                    loaded
+                        .take_segments
+                        .iter()
+                        .map(|s| Some((s.start_secs, s.end_secs))),
+                );
+                for range in choices {
+                    let chosen = range == source.range_secs;
+                    if ui.selectable_label(chosen, describe(range)).clicked() && !chosen {
+                        out.push(Command::SetSlotSource(
+                            slot,
+                            ClipSource {
+                                range_secs: range,
+                                ..source.clone()
+                            },
+                        ));
+                    }
+                }
+            });
+    });
 }
 
 fn overrides_ui(
