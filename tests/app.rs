@@ -737,6 +737,81 @@ fn a_take_with_several_parts_offers_them_and_reads_the_one_chosen() {
     );
 }
 
+/// The body-part map on the Correspondence tab: one click swaps a limb pair's sides (B's
+/// right hind leg then follows A's left leg, and its markers are paired with that
+/// leg's), the map says it was given by hand, and Undo brings the automatic map back.
+#[test]
+fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
+    let mut h = demo("dog-march");
+    let source_of = |h: &Harness<'static, App>, id: &str| {
+        let p = h.state().state().solve().prepared().unwrap();
+        p.part_map
+            .iter()
+            .find(|r| r.target == id)
+            .and_then(|r| r.source.clone())
+    };
+    let pairs = |h: &Harness<'static, App>| {
+        let p = h.state().state().solve().prepared().unwrap();
+        p.correspondence
+            .matches
+            .iter()
+            .map(|m| {
+                (
+                    p.target.markers.markers[m.target_marker].name.clone(),
+                    p.source.markers.markers[m.source_marker].name.clone(),
+                )
+            })
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    let (right, left) = (source_of(&h, "limb0.R"), source_of(&h, "limb0.L"));
+    assert!(
+        right.is_some() && left.is_some() && right != left,
+        "{right:?} {left:?}"
+    );
+    let before = pairs(&h);
+    // The map heads the Correspondence tab; scroll to the button as a user would.
+    h.get_by_label("Swap sides of limb0").scroll_to_me();
+    for _ in 0..30 {
+        h.step(); // the scroll is animated
+    }
+    h.get_by_label("Swap sides of limb0").click();
+    h.step();
+    step_until(&mut h, "the re-analysis", |a| {
+        idle(a)
+            && !a
+                .state()
+                .project()
+                .document()
+                .settings
+                .correspondence
+                .part_map
+                .is_empty()
+    });
+    assert_eq!(source_of(&h, "limb0.R"), left);
+    assert_eq!(source_of(&h, "limb0.L"), right);
+    let p = h.state().state().solve().prepared().unwrap();
+    assert!(p.part_map.iter().any(|r| r.target == "limb0.R" && r.manual));
+    let after = pairs(&h);
+    let changed = before
+        .iter()
+        .filter(|(t, s)| after.get(*t) != Some(*s))
+        .count();
+    assert!(changed > 0, "the marker pairs are rewritten");
+    h.state_mut().apply(Command::Undo);
+    step_until(&mut h, "the undo's re-analysis", |a| {
+        idle(a)
+            && a.state()
+                .project()
+                .document()
+                .settings
+                .correspondence
+                .part_map
+                .is_empty()
+    });
+    assert_eq!(source_of(&h, "limb0.R"), right);
+    assert_eq!(pairs(&h), before);
+}
+
 /// Stop cancels a running solve within an iteration and keeps the last iterate.
 #[test]
 fn stop_cancels_a_running_solve() {

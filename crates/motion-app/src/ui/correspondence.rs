@@ -6,11 +6,147 @@
 use super::{PairSort, UiState};
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Ui};
+use motion_engine::correspondence::parts::{PartOverride, PartPairing};
 use motion_engine::correspondence::{ManualPair, Match};
 
 fn set_pair(pairs: &mut Vec<ManualPair>, pair: ManualPair) {
     pairs.retain(|p| p.target != pair.target);
     pairs.push(pair);
+}
+
+/// Sets B's chain `target` to follow A's chain `source` (`None`: unassigned) in the
+/// part map's overrides (the CLI's `--part-map` JSON).
+fn set_part(map: &mut Vec<PartOverride>, target: &str, source: Option<String>) {
+    map.retain(|o| o.target != target);
+    map.push(PartOverride {
+        target: target.to_owned(),
+        source,
+    });
+}
+
+/// The other side of limb chain `id` (`limb0.R` → `limb0.L`), `None` for other chains.
+fn other_side(id: &str) -> Option<String> {
+    let (limb, side) = id.rsplit_once('.')?;
+    let other = match side {
+        "R" => "L",
+        "L" => "R",
+        _ => return None,
+    };
+    limb.starts_with("limb").then(|| format!("{limb}.{other}"))
+}
+
+/// Below this confidence a pairing is marked doubtful (as the CLI's `doubtful:`).
+pub const DOUBTFUL_BELOW: f64 = 0.6;
+
+/// The body-part map: each chain of B with the chain of A it follows and how sure the
+/// map is. One click swaps a limb pair's sides, unassigns a chain (a tail), or gives it
+/// back to the automatic map; each is an undoable edit of the part map (saved in the
+/// session, the CLI's `--part-map`), which rewrites the marker pairs.
+fn part_map_ui(
+    ui: &mut Ui,
+    map: &[PartPairing],
+    overrides: &[PartOverride],
+    out: &mut Vec<Command>,
+) {
+    egui::CollapsingHeader::new("Body-part map")
+        .default_open(true)
+        .show(ui, |ui| {
+            if map.is_empty() {
+                ui.weak("No body parts: the correspondence is by markers only.");
+                return;
+            }
+            let source_of = |id: &str| {
+                map.iter()
+                    .find(|p| p.target == id)
+                    .and_then(|p| p.source.clone())
+            };
+            // One block per chain, wrapped to the panel's width (the dock's side panels
+            // are narrow): what it follows and how sure, then its buttons.
+            for row in map {
+                ui.horizontal_wrapped(|ui| {
+                    ui.strong(&row.target).on_hover_text(&row.target_joints);
+                    ui.label("follows");
+                    match (&row.source, &row.source_joints) {
+                        (Some(s), joints) => ui
+                            .label(s)
+                            .on_hover_text(joints.clone().unwrap_or_default()),
+                        (None, _) => ui.weak("nothing of A (unassigned)"),
+                    };
+                    if row.source.is_none() {
+                        // A tail or a wing with no counterpart: nothing to be sure of.
+                        if row.manual {
+                            ui.label("(by hand)");
+                        }
+                        return;
+                    }
+                    let doubtful = row.confidence < DOUBTFUL_BELOW || !row.doubts.is_empty();
+                    let sure = format!(
+                        "sure {:.2}{}{}",
+                        row.confidence,
+                        if doubtful { ", doubtful" } else { "" },
+                        if row.manual { " (by hand)" } else { "" }
+                    );
+                    let label = if doubtful {
+                        ui.colored_label(ui.visuals().warn_fg_color, sure)
+                    } else {
+                        ui.label(sure)
+                    };
+                    if !row.doubts.is_empty() {
+                        label.on_hover_text(row.doubts.join("; "));
+                    }
+                });
+                ui.horizontal_wrapped(|ui| {
+                    if let Some(other) = other_side(&row.target) {
+                        // Once per pair, on its right limb's row.
+                        if row.target.ends_with(".R") {
+                            let (mine, theirs) = (source_of(&row.target), source_of(&other));
+                            let name =
+                                format!("Swap sides of {}", row.target.trim_end_matches(".R"));
+                            if ui
+                                .add_enabled(
+                                    mine.is_some() && theirs.is_some(),
+                                    egui::Button::new(name),
+                                )
+                                .on_hover_text("Each limb of this pair follows the other side of A")
+                                .clicked()
+                            {
+                                let (t, o) = (row.target.clone(), other.clone());
+                                out.push(Command::edit("swap sides", move |d| {
+                                    let map = &mut d.settings.correspondence.part_map;
+                                    set_part(map, &t, theirs);
+                                    set_part(map, &o, mine);
+                                }));
+                            }
+                        }
+                    }
+                    if row.source.is_some()
+                        && ui
+                            .button(format!("Unassign {}", row.target))
+                            .on_hover_text(
+                                "This chain follows nothing of A (it keeps B's own pose)",
+                            )
+                            .clicked()
+                    {
+                        let t = row.target.clone();
+                        out.push(Command::edit("unassign part", move |d| {
+                            set_part(&mut d.settings.correspondence.part_map, &t, None)
+                        }));
+                    }
+                    if overrides.iter().any(|o| o.target == row.target)
+                        && ui
+                            .button(format!("Automatic {}", row.target))
+                            .on_hover_text("Back to the automatic map for this chain")
+                            .clicked()
+                    {
+                        let t = row.target.clone();
+                        out.push(Command::edit("automatic part", move |d| {
+                            d.settings.correspondence.part_map.retain(|o| o.target != t)
+                        }));
+                    }
+                });
+                ui.add_space(2.0);
+            }
+        });
 }
 
 pub fn correspondence_ui(
@@ -74,6 +210,8 @@ pub fn correspondence_ui(
         }
         return;
     };
+    part_map_ui(ui, &p.part_map, &settings.part_map, out);
+    ui.separator();
     let name_t = |m: &Match| p.target.markers.markers[m.target_marker].name.clone();
     let name_s = |m: &Match| p.source.markers.markers[m.source_marker].name.clone();
     let mut rows: Vec<&Match> = p.correspondence.matches.iter().collect();
