@@ -9,7 +9,6 @@ use glam::{DMat4, DQuat, DVec3};
 use motion_engine::character::Character;
 use motion_engine::clip::Clip;
 use motion_engine::locomotion::gait;
-use motion_engine::math::Axis;
 use motion_engine::skeleton::{Channel, Joint, Pose};
 
 /// What a variant changes.
@@ -509,14 +508,7 @@ fn with_ik_controls(clip: &Clip) -> Clip {
         .collect();
     let world: Vec<_> = clip.poses.iter().map(|p| sk.world_transforms(p)).collect();
     let root_world = |t: usize| world[t][0];
-    let channels = vec![
-        Channel::Position(Axis::X),
-        Channel::Position(Axis::Y),
-        Channel::Position(Axis::Z),
-        Channel::Rotation(Axis::Z),
-        Channel::Rotation(Axis::X),
-        Channel::Rotation(Axis::Y),
-    ];
+    let channels = Channel::BVH_ROOT.to_vec();
     let order = Joint::completed_rotation_order(&channels);
     for (k, &foot) in feet.iter().enumerate() {
         for (what, pole) in [("ik_target", false), ("ik_pole", true)] {

@@ -238,6 +238,8 @@ impl Character {
             .map(|j| j.rotation_order.unwrap_or(EulerOrder::ZXY))
             .collect();
         let rest = skeleton.rest_pose();
+        let rest_world = skeleton.world_transforms(&rest);
+        let rest_inverse = rest_world[body_root].rotation.inverse();
         let fixed_pose = match example {
             Some(c) => c.poses[0].clone(),
             None => rest.clone(),
@@ -253,12 +255,7 @@ impl Character {
                 .iter()
                 .map(|p| skeleton.world_transforms(p))
                 .collect();
-            let heading = headings(
-                &worlds,
-                body_root,
-                rest_frame_inverse(&skeleton, body_root),
-                clip.fps,
-            );
+            let heading = headings(&worlds, body_root, rest_inverse, clip.fps);
             let body: Vec<DQuat> = worlds
                 .iter()
                 .zip(&heading)
@@ -266,9 +263,9 @@ impl Character {
                 .collect();
             reference_rotations[body_root] = math::mean_rotation(&body);
         } else {
-            let w = skeleton.world_transforms(&rest);
-            let psi = heading_of(&w, body_root, rest_frame_inverse(&skeleton, body_root), 0.0);
-            reference_rotations[body_root] = DQuat::from_rotation_y(-psi) * w[body_root].rotation;
+            let psi = heading_of(&rest_world, body_root, rest_inverse, 0.0);
+            reference_rotations[body_root] =
+                DQuat::from_rotation_y(-psi) * rest_world[body_root].rotation;
         }
         let mut dofs = vec![DofKind::RootHeight];
         let mut rotation_channels = vec![0; n];
@@ -306,15 +303,13 @@ impl Character {
         // world, so the units and a parent's scale do not decide it): below that it is
         // the file's rounding.
         if let Some(clip) = example {
-            let mut world_scale = vec![1.0; n];
-            for (j, joint) in skeleton.joints.iter().enumerate() {
-                world_scale[j] = joint.parent.map_or(1.0, |p| world_scale[p]) * joint.scale;
-            }
             for j in 0..n {
                 if j == body_root || !skeleton.is_descendant(j, body_root) {
                     continue;
                 }
-                let parent_scale = skeleton.joints[j].parent.map_or(1.0, |p| world_scale[p]);
+                let parent_scale = skeleton.joints[j]
+                    .parent
+                    .map_or(1.0, |p| rest_world[p].scale);
                 let first = clip.poses[0].translations[j];
                 if clip.poses.iter().any(|p| {
                     (p.translations[j] - first).length() * parent_scale > 1e-6 * example_scale

@@ -15,6 +15,19 @@ pub enum Channel {
     Rotation(Axis),
 }
 
+impl Channel {
+    /// A root's usual BVH channels: `Xposition Yposition Zposition Zrotation Xrotation
+    /// Yrotation`.
+    pub const BVH_ROOT: [Channel; 6] = [
+        Channel::Position(Axis::X),
+        Channel::Position(Axis::Y),
+        Channel::Position(Axis::Z),
+        Channel::Rotation(Axis::Z),
+        Channel::Rotation(Axis::X),
+        Channel::Rotation(Axis::Y),
+    ];
+}
+
 /// One joint of a skeleton: its name, parent, rest transform and animated channels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Joint {

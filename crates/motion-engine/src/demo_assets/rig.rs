@@ -9,16 +9,6 @@ use glam::{DQuat, DVec3};
 /// Every generated clip runs at this rate.
 pub const FPS: f64 = 30.0;
 
-/// Root channels: BVH's usual `Xposition Yposition Zposition Zrotation Xrotation Yrotation`.
-const ROOT_CHANNELS: [Channel; 6] = [
-    Channel::Position(Axis::X),
-    Channel::Position(Axis::Y),
-    Channel::Position(Axis::Z),
-    Channel::Rotation(Axis::Z),
-    Channel::Rotation(Axis::X),
-    Channel::Rotation(Axis::Y),
-];
-
 /// All three rotation axes, in the Z X Y order the skeletons use.
 pub const ZXY: &[Axis] = &[Axis::Z, Axis::X, Axis::Y];
 /// A hinge about the joint's X axis (knees, elbows, ankles, toes).
@@ -63,7 +53,13 @@ impl SkeletonBuilder {
     /// The body root: three position and three rotation channels. Its offset is the
     /// standing rest position (the position channels replace it in every frame).
     pub fn root(&mut self, name: &str, offset_cm: [f64; 3]) -> usize {
-        self.push(name.into(), None, offset_cm, ROOT_CHANNELS.to_vec(), false)
+        self.push(
+            name.into(),
+            None,
+            offset_cm,
+            Channel::BVH_ROOT.to_vec(),
+            false,
+        )
     }
 
     /// A joint rotating about `axes`, in that channel order.

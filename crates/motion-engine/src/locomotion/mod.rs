@@ -180,14 +180,18 @@ impl LocomotionPlan {
             frames(&source_new),
             target.as_ref().and_then(frames),
         );
+        // A' as a game loop: its cycle in frames (`None` for a take).
+        let a2_cycle = source_new
+            .looped
+            .then(|| gait::loop_length_frames(&a2.markers))
+            .flatten();
         let (applied, warp) = match (retiming, periods) {
             (Retiming::FrameByFrame, _) => (Retiming::FrameByFrame, TimeWarp::identity(a2.frames)),
             (_, (Some(pa), Some(pa2), Some(pb))) => {
                 // A game loop as A' gives a B' that is one whole cycle of its own, so
                 // that it tiles as A' does (issue 20: no pop at the seam).
-                let looped = (source_new.looped && retiming == Retiming::KeepDuration)
-                    .then(|| gait::loop_length_frames(&a2.markers))
-                    .flatten()
+                let looped = a2_cycle
+                    .filter(|_| retiming == Retiming::KeepDuration)
                     .and_then(|cycle| TimeWarp::looped(a2.frames, cycle, pa / pb));
                 let warp =
                     looped.unwrap_or_else(|| TimeWarp::new(retiming, a2.frames, pa2, pa / pb));
@@ -228,6 +232,7 @@ impl LocomotionPlan {
                 &source,
                 &source_new,
                 target.as_ref(),
+                a2_cycle,
                 &mut notes,
             ),
         };
@@ -336,6 +341,7 @@ fn analogy_velocity(
     source: &Gait,
     source_new: &Gait,
     target: Option<&Gait>,
+    a2_cycle: Option<usize>,
     notes: &mut Vec<String>,
 ) -> (Vec<[f64; 2]>, bool) {
     let frames = warp.frames();
@@ -376,11 +382,7 @@ fn analogy_velocity(
         });
     // Over a stride, around the loop when A' is one (the ends of a game loop have no
     // frames beyond them to average with: the loop's own other end is their neighbour).
-    let cycle = source_new
-        .looped
-        .then(|| gait::loop_length_frames(&a2.markers))
-        .flatten()
-        .filter(|&n| n >= 2 && n <= a2.ground_velocity.len());
+    let cycle = a2_cycle.filter(|&n| n >= 2 && n <= a2.ground_velocity.len());
     let smoothed = match cycle {
         Some(n) => gait::smoothed_cyclic(&a2.ground_velocity, half, n),
         None => gait::smoothed(&a2.ground_velocity, half),
