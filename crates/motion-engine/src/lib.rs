@@ -22,6 +22,7 @@ pub mod clip;
 pub mod constraints;
 pub mod controls;
 pub mod correspondence;
+pub mod curves;
 pub mod demo;
 pub mod demo_assets;
 pub mod export;

@@ -149,6 +149,15 @@ fn span(character: &Character, joints: &[usize]) -> String {
     }
 }
 
+/// The chains of a character by the ids the part map uses (`spine`, `limb0.R`, …),
+/// each with its joints in words ("Hips … Head (6 joints)").
+pub fn chain_ids(character: &Character, structure: &BodyStructure) -> Vec<(String, String)> {
+    chains(structure)
+        .into_iter()
+        .map(|(chain, joints)| (chain.id(), span(character, &joints)))
+        .collect()
+}
+
 /// The body-part map of a structural correspondence `c`: every chain of B, the chain
 /// of A it follows, and its confidence.
 pub fn part_map(

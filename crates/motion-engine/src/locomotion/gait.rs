@@ -323,6 +323,11 @@ pub struct FootMeasures {
     pub skate_h_per_sec: Measure,
     /// Lowest height over the clip (h above the ground).
     pub lowest_height_h: f64,
+    /// Per frame, how fast the foot slides while in contact (h/s, the quantity
+    /// `skate_h_per_sec` averages: its world speed, or in place its departure from the
+    /// belt); `None` out of contact. Not in the report (the timeline draws it).
+    #[serde(skip)]
+    pub slide_h_per_sec: Vec<Option<f64>>,
 }
 
 /// The gait of one clip.
@@ -415,6 +420,7 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
     let mut stance_velocities: Vec<Vec<(usize, [f64; 2])>> = Vec::with_capacity(feet.len());
     for &f in feet {
         let mut stance_v = Vec::new();
+        let mut slide = vec![None; k];
         let y: Vec<f64> = x.row(3 * f + 1).iter().copied().collect();
         let low = y.iter().copied().fold(f64::INFINITY, f64::min);
         lowest = lowest.min(low);
@@ -428,8 +434,10 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
         for t in 1..k {
             if in_contact(t - 1) && in_contact(t) {
                 let (a, b) = (world[t - 1][f], world[t][f]);
-                distance += (b[0] - a[0]).hypot(b[1] - a[1]);
+                let step = (b[0] - a[0]).hypot(b[1] - a[1]);
+                distance += step;
                 time += 1.0 / fps;
+                slide[t] = Some(step * fps);
                 stance_v.push((
                     t,
                     [
@@ -457,6 +465,7 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
             contact_share: contact_frames as f64 / k.max(1) as f64,
             skate_h_per_sec: skate,
             lowest_height_h: low,
+            slide_h_per_sec: slide,
         });
         stance_velocities.push(stance_v);
     }
@@ -497,14 +506,14 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
             if v.is_empty() {
                 continue;
             }
-            let s = v
-                .iter()
-                .map(|&(t, v)| {
-                    let b = belt(t);
-                    (v[0] - b[0]).hypot(v[1] - b[1])
-                })
-                .sum::<f64>()
-                / v.len() as f64;
+            let mut sum = 0.0;
+            for &(t, v) in v {
+                let b = belt(t);
+                let off = (v[0] - b[0]).hypot(v[1] - b[1]);
+                m.slide_h_per_sec[t] = Some(off);
+                sum += off;
+            }
+            let s = sum / v.len() as f64;
             m.skate_h_per_sec = Measure::of(s);
             skate_sum += s;
         }
