@@ -70,6 +70,11 @@ fn idle(app: &App) -> bool {
     !app.is_busy()
 }
 
+/// The live re-solve has caught up with every edit: nothing runs and B' is not stale.
+fn live_resolved(app: &App) -> bool {
+    idle(app) && !app.state().solve().is_stale() && app.state().solve().last_solve().is_some()
+}
+
 /// The scene at 1 s, framed from the default camera, with no status message: the same
 /// picture however many frames the load or the solve took.
 fn frame_the_scene_at_one_second(h: &mut Harness<'static, App>) {
@@ -351,8 +356,8 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     let previewed = head_tip(&mut h);
     assert!(previewed.distance(before) > 0.01, "{before} -> {previewed}");
     let wanted = h.state().state().project().document().constraints[0].joints["Head"].clone();
-    step_until(&mut h, "the re-analysis", idle);
-    solve(&mut h, "Re-solve from the last solution");
+    // Live re-solve (on by default) takes the edit from the last solution.
+    step_until(&mut h, "the live re-solve", live_resolved);
     let app = h.state();
     assert!(app.state().solve().last_solve().unwrap().warm_started);
     let p = app.state().solve().prepared().unwrap();
@@ -740,9 +745,55 @@ fn a_take_with_several_parts_offers_them_and_reads_the_one_chosen() {
 /// The body-part map on the Correspondence tab: one click swaps a limb pair's sides (B's
 /// right hind leg then follows A's left leg, and its markers are paired with that
 /// leg's), the map says it was given by hand, and Undo brings the automatic map back.
+/// The solved swing of the first joint of B's chain `chain`: per frame of B', its body
+/// DOF that moves most over the clip. With `like`, that joint's DOF index from another
+/// solve is kept, so two solves compare on the same channel.
+fn chain_swing(app: &App, chain: &str, like: Option<usize>) -> (usize, Vec<f64>) {
+    use motion_engine::character::DofKind;
+    let solve = app.state().solve();
+    let p = solve.prepared().unwrap();
+    let row = p.part_map.iter().find(|r| r.target == chain).unwrap();
+    let first = row.target_joints.split(" … ").next().unwrap();
+    let joint = p.target.skeleton.find(first).unwrap();
+    let motion = solve.solution().unwrap().motion(&p.problem.eigenmotion);
+    let spread = |d: usize| {
+        let r = motion.row(d);
+        let mean = r.mean();
+        r.iter().map(|v| (v - mean).powi(2)).sum::<f64>()
+    };
+    let d = like.unwrap_or_else(|| {
+        (0..motion.nrows())
+            .filter(
+                |&d| matches!(p.target.dofs[d], DofKind::Rotation { joint: j, .. } if j == joint),
+            )
+            .max_by(|&a, &b| spread(a).total_cmp(&spread(b)))
+            .unwrap()
+    });
+    (d, motion.row(d).iter().copied().collect())
+}
+
+fn correlation(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len()) as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        ab += (x - ma) * (y - mb);
+        aa += (x - ma).powi(2);
+        bb += (y - mb).powi(2);
+    }
+    ab / (aa * bb).sqrt().max(1e-12)
+}
+
 #[test]
 fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     let mut h = demo("dog-march");
+    solve(&mut h, "Run");
+    let (right_dof, right_before) = chain_swing(h.state(), "limb0.R", None);
+    let (left_dof, left_before) = chain_swing(h.state(), "limb0.L", None);
+    assert!(
+        correlation(&right_before, &left_before) < 0.0,
+        "the two sides swing out of phase before the swap"
+    );
     let source_of = |h: &Harness<'static, App>, id: &str| {
         let p = h.state().state().solve().prepared().unwrap();
         p.part_map
@@ -776,8 +827,8 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     }
     h.get_by_label("Swap sides of limb0").click();
     h.step();
-    step_until(&mut h, "the re-analysis", |a| {
-        idle(a)
+    step_until(&mut h, "the re-analysis and the live re-solve", |a| {
+        live_resolved(a)
             && !a
                 .state()
                 .project()
@@ -797,9 +848,54 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
         .filter(|(t, s)| after.get(*t) != Some(*s))
         .count();
     assert!(changed > 0, "the marker pairs are rewritten");
+    // The viewport colours B's limb as the limb of A it now follows.
+    let coloured_as = |h: &Harness<'static, App>, chain: &str| {
+        use motion_engine::correspondence::structure::Chain;
+        let solve = h.state().state().solve();
+        let p = solve.prepared().unwrap();
+        let row = p.part_map.iter().find(|r| r.target == chain).unwrap();
+        let joint = p
+            .target
+            .skeleton
+            .find(row.target_joints.split(" … ").next().unwrap())
+            .unwrap();
+        solve.eigen().unwrap().body_parts.target[joint].map(Chain::of)
+    };
+    assert_eq!(
+        coloured_as(&h, "limb0.R"),
+        left.as_deref()
+            .and_then(motion_engine::correspondence::structure::Chain::parse)
+    );
+    // B''s limbs are swapped too: after the live re-solve, each side of the front legs
+    // swings as the other side swung before.
+    let (_, right_after) = chain_swing(h.state(), "limb0.R", Some(right_dof));
+    let (_, left_after) = chain_swing(h.state(), "limb0.L", Some(left_dof));
+    let (rr, rl) = (
+        correlation(&right_after, &right_before),
+        correlation(&right_after, &left_before),
+    );
+    let (ll, lr) = (
+        correlation(&left_after, &left_before),
+        correlation(&left_after, &right_before),
+    );
+    assert!(
+        rr < 0.0 && ll < 0.0 && rl > 0.5 && lr > 0.5,
+        "after the swap R~R {rr:.2} R~L {rl:.2}, L~L {ll:.2} L~R {lr:.2}"
+    );
+    assert!(h.state().state().solve().last_solve().unwrap().warm_started);
+    // The map saves as the CLI's --part-map JSON, and loads back (after the undo below).
+    let dir = tempfile::tempdir().unwrap();
+    let parts = dir.path().join("parts.json");
+    h.state_mut().apply(Command::SavePartMap(parts.clone()));
+    let saved: Vec<motion_engine::correspondence::parts::PartOverride> =
+        serde_json::from_str(&std::fs::read_to_string(&parts).unwrap()).unwrap();
+    assert_eq!(saved.len(), 2, "{saved:?}");
+    assert!(saved
+        .iter()
+        .any(|o| o.target == "limb0.R" && o.source == left));
     h.state_mut().apply(Command::Undo);
-    step_until(&mut h, "the undo's re-analysis", |a| {
-        idle(a)
+    step_until(&mut h, "the undo's re-analysis and live re-solve", |a| {
+        live_resolved(a)
             && a.state()
                 .project()
                 .document()
@@ -810,6 +906,104 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     });
     assert_eq!(source_of(&h, "limb0.R"), right);
     assert_eq!(pairs(&h), before);
+    h.state_mut().apply(Command::LoadPartMap(parts));
+    step_until(&mut h, "the loaded map's re-analysis", |a| {
+        idle(a)
+            && !a
+                .state()
+                .project()
+                .document()
+                .settings
+                .correspondence
+                .part_map
+                .is_empty()
+    });
+    assert_eq!(source_of(&h, "limb0.R"), left);
+    assert_eq!(pairs(&h), after);
+}
+
+/// Under the timeline: B''s feet, body speed and worst joint beside B's, and a mark
+/// where a measure is off. A head keyed 120° off its pose turns faster than the dog's
+/// own head ever does; its mark, clicked, goes to the frame where it turns most.
+#[test]
+fn a_joint_turning_too_fast_is_marked_under_the_timeline_and_the_mark_seeks_to_it() {
+    let mut h = demo("dog-march");
+    solve(&mut h, "Run");
+    {
+        let app = h.state();
+        let curves = &app.state().solve().last_solve().unwrap().curves;
+        let p = app.state().solve().prepared().unwrap();
+        assert_eq!(curves.feet.len(), p.locomotion.feet.len());
+        assert!(curves.feet.iter().all(|f| f.contact.iter().any(|&c| c)));
+        assert!(curves.worst_joint.is_some());
+    }
+    h.get_by_label("Constraints").click();
+    h.state_mut().apply(Command::Seek(20.0 / 30.0));
+    h.step();
+    let head = h
+        .state()
+        .state()
+        .solve()
+        .prepared()
+        .unwrap()
+        .target
+        .skeleton
+        .find("Head")
+        .unwrap();
+    click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
+    h.get_by_label("Add for Head").click();
+    h.step();
+    h.state_mut().apply(Command::edit("rotate Head", |d| {
+        d.constraints[0].joints.get_mut("Head").unwrap()[0] += 120.0;
+    }));
+    step_until(&mut h, "the live re-solve", live_resolved);
+    let (mark, fps) = {
+        let app = h.state();
+        let curves = &app.state().solve().last_solve().unwrap().curves;
+        let mark = curves
+            .marks
+            .iter()
+            .find(|m| m.kind == motion_engine::curves::MarkKind::FastTurn && m.joint == head)
+            .unwrap_or_else(|| panic!("the head is marked: {:#?}", curves.marks))
+            .clone();
+        (mark, curves.fps)
+    };
+    h.state_mut().apply(Command::Seek(0.0));
+    h.step();
+    assert_eq!(h.state().state().current_frame(), 0);
+    // A click on the lane of fast turns, at the head's worst frame: the timeline goes
+    // to the worst frame of the most severe fast turn there.
+    let lane = h
+        .get_by_label_contains("Marks: joints turning too fast")
+        .rect();
+    let last_frame = (h.state().state().duration_secs() * fps).round();
+    let (left, width) = (lane.left() + 6.0, lane.width() - 12.0);
+    let x = left + ((mark.worst_frame as f64 + 0.5) / last_frame) as f32 * width;
+    let at = eframe::egui::pos2(x, lane.center().y);
+    let expected = {
+        let app = h.state();
+        let curves = &app.state().solve().last_solve().unwrap().curves;
+        let worst = curves
+            .worst_at(mark.worst_frame, usize::MAX)
+            .into_iter()
+            .find(|m| m.kind == motion_engine::curves::MarkKind::FastTurn)
+            .unwrap()
+            .worst_frame;
+        worst
+    };
+    h.hover_at(at);
+    h.step();
+    for pressed in [true, false] {
+        h.event(eframe::egui::Event::PointerButton {
+            pos: at,
+            button: eframe::egui::PointerButton::Primary,
+            pressed,
+            modifiers: Default::default(),
+        });
+        h.step();
+    }
+    let frame = h.state().state().current_frame();
+    assert_eq!(frame, expected, "the click went to frame {frame}");
 }
 
 /// Stop cancels a running solve within an iteration and keeps the last iterate.
@@ -1209,10 +1403,29 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
         modifiers: Default::default(),
     });
     h.step();
+    let head_of = |h: &Harness<'static, App>| {
+        h.state().state().solve().result_clip().unwrap().poses[20].rotations[head]
+    };
+    let before_drag = head_of(&h);
     for k in 1..=15 {
         h.event(Event::PointerMoved(at(swept_deg * k as f32 / 15.0)));
         h.step();
     }
+    // B' follows before the mouse is released: with the button still held, the live
+    // re-solve of the drag so far reaches the viewport, and the edit in progress stays.
+    step_until(&mut h, "B' to move while the button is held", |a| {
+        let clip = a.state().solve().result_clip().unwrap();
+        clip.poses[20].rotations[head]
+            .angle_between(before_drag)
+            .to_degrees()
+            > 5.0
+            && !a.state().is_solving()
+    });
+    assert!(
+        h.state().ui_state().gizmo_dragging(),
+        "the drag is still in progress"
+    );
+    assert_eq!(h.state().state().project().document().constraints.len(), 1);
     let end = at(swept_deg);
     h.event(Event::PointerButton {
         pos: end,
@@ -1237,9 +1450,9 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
             "only the dragged channel turns"
         );
     }
-    step_until(&mut h, "the re-analysis", idle);
-    solve(&mut h, "Re-solve from the last solution");
+    step_until(&mut h, "the live re-solve of the whole drag", live_resolved);
     let app = h.state();
+    assert!(app.state().solve().last_solve().unwrap().warm_started);
     let p = app.state().solve().prepared().unwrap();
     let q: Vec<f64> = app
         .state()

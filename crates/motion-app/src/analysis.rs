@@ -3,7 +3,7 @@
 //! their explained variance, and in aligned mode B's curves turned into A's components.
 
 use motion_engine::correspondence::eigen::alignment;
-use motion_engine::correspondence::structure::{BodyStructure, Part};
+use motion_engine::correspondence::structure::{BodyStructure, Chain, Part};
 use motion_engine::correspondence::{CorrespondenceMode, CorrespondenceSettings, MotionSide};
 use motion_engine::pca::Pca;
 use motion_engine::pipeline::Prepared;
@@ -24,7 +24,8 @@ pub struct EigenView {
     pub series: Vec<EigenSeries>,
     /// L, the components the transfer uses (of A').
     pub components: usize,
-    /// Per joint of A and of B, its body part, for the viewport's colours.
+    /// Per joint of A, its body part, and of B the part of A it follows (the part
+    /// map), for the viewport's colours.
     pub body_parts: BodyParts,
 }
 
@@ -50,8 +51,35 @@ impl BodyParts {
         };
         BodyParts {
             source: parts(&p.source, &p.source_analysis.markers),
-            target,
+            target: target
+                .into_iter()
+                .map(|part| part.map(|part| followed_part(p, part)))
+                .collect(),
         }
+    }
+}
+
+/// The part of A that B's `part` follows in the part map, so that B is coloured as the
+/// limb of A it moves like (a swapped pair shows swapped); a chain that follows nothing
+/// of A (a tail, an unassigned limb) is coloured as an appendage.
+fn followed_part(p: &Prepared, part: Part) -> Part {
+    let unassigned = Part::Appendage { index: 0, s: 0.0 };
+    let chain = Chain::of(part);
+    let Some(row) = p.part_map.iter().find(|r| r.target == chain.id()) else {
+        return part;
+    };
+    match row.source.as_deref().and_then(Chain::parse) {
+        Some(source) => chain_part(source),
+        None => unassigned,
+    }
+}
+
+/// A chain as a part at its start (for its colour).
+pub fn chain_part(chain: Chain) -> Part {
+    match chain {
+        Chain::Spine => Part::Spine { s: 0.0 },
+        Chain::Limb { pair, side } => Part::Limb { pair, side, s: 0.0 },
+        Chain::Appendage { index } => Part::Appendage { index, s: 0.0 },
     }
 }
 

@@ -60,6 +60,8 @@ pub struct SolveOutcome {
     pub pose_residuals_rad: Vec<f64>,
     /// The report's quality section: each measure of B' against B and the analogy.
     pub quality: motion_engine::quality::Quality,
+    /// B''s curves beside B's and the frames where a measure is off (the timeline).
+    pub curves: Arc<motion_engine::curves::Curves>,
 }
 
 impl SolveOutcome {
@@ -101,6 +103,8 @@ pub struct SolveWorker {
 /// Iterates are synthesised into a clip for the viewport at most this often; the
 /// objective history still gets every iterate.
 const CLIP_INTERVAL: Duration = Duration::from_millis(100);
+/// A warm-started solve's first preview waits this long.
+const WARM_FIRST_PREVIEW: Duration = Duration::from_millis(400);
 
 /// After each preview synthesis the preview thread rests this many times as long: at
 /// most an eighth of one core. On two cores the solver's own two threads feel every
@@ -312,8 +316,16 @@ fn run(
     }
     let started = Instant::now();
     let mut history = Vec::new();
-    // The first preview after one interval too: a short solve is done before it.
-    let mut last_clip = started;
+    // The first preview after one interval too: a short solve is done before it. A
+    // warm start (a live re-solve after an edit) waits longer: it is usually done in a
+    // tenth of a second, and a preview's synthesis beside it would only slow it on two
+    // cores.
+    let first_preview = if job.warm_start.is_some() {
+        WARM_FIRST_PREVIEW
+    } else {
+        CLIP_INTERVAL
+    };
+    let mut last_clip = started + first_preview - CLIP_INTERVAL;
     let queue = Arc::new(PreviewQueue::default());
     spawn_preview(
         prepared.clone(),
@@ -349,7 +361,9 @@ fn run(
     close_previews(&queue, latest);
     let solved = solved.map_err(|e| e.to_string())?;
     let report = transfer.report(&solved);
+    let curves = Arc::new(motion_engine::curves::build(&prepared, &solved.clip));
     let outcome = SolveOutcome {
+        curves,
         locomotion: report.locomotion,
         quality: report.quality,
         pose_residuals_rad: report.pose_constraint_residuals_rad,

@@ -7,6 +7,7 @@ use crate::state::loading::assign_slots;
 use crate::state::session::{Autosave, ClipOrigin, ClipSource, Session, Slot};
 use crate::state::Command;
 use motion_engine::constraints::PoseConstraint;
+use motion_engine::correspondence::parts::PartOverride;
 use motion_engine::correspondence::ManualPair;
 use std::path::{Path, PathBuf};
 
@@ -127,6 +128,29 @@ impl App {
                     d.constraints = c
                 })),
                 Err(e) => self.error(format!("Could not load constraints: {e:#}")),
+            },
+            Command::SavePartMap(path) => {
+                let map = &self
+                    .state
+                    .project()
+                    .document()
+                    .settings
+                    .correspondence
+                    .part_map;
+                let n = map.len();
+                match write_json(&path, map) {
+                    Ok(()) => self.info(format!(
+                        "Saved the part map ({n} chains set by hand) to {}",
+                        path.display()
+                    )),
+                    Err(e) => self.error(format!("{e:#}")),
+                }
+            }
+            Command::LoadPartMap(path) => match read_json::<Vec<PartOverride>>(&path) {
+                Ok(map) => self.apply(Command::edit("load part map", move |d| {
+                    d.settings.correspondence.part_map = map
+                })),
+                Err(e) => self.error(format!("Could not load the part map: {e:#}")),
             },
             Command::Seek(t) => {
                 let duration = self.state.duration_secs();

@@ -182,15 +182,30 @@ impl App {
         self.state.status_mut().error(text);
     }
 
-    /// Re-runs the analysis (prepare only) a moment after the last change.
+    /// Re-runs the analysis (prepare only) a moment after the last change; with live
+    /// re-solve, an edit of a solved document re-solves at once instead.
     fn analysis_changed(&mut self) {
         if self.state.project().slots_full() {
-            self.state.solve_mut().analysis_changed();
+            let live = self.live_resolve_due();
+            self.state.solve_mut().analysis_changed(live);
         }
         self.state.project_mut().schedule_autosave();
     }
 
+    /// Whether the next worker re-solves live: the option is on, and a shown B' was
+    /// edited since its solve (warm-started from it).
+    fn live_resolve_due(&self) -> bool {
+        let solve = self.state.solve();
+        self.state.project().view().live_resolve && solve.solution().is_some() && solve.is_stale()
+    }
+
     fn start_worker(&mut self, solve: bool) {
+        self.start_worker_quietly(solve, false);
+    }
+
+    /// Starts the worker; `quiet` leaves the status line alone (a live re-solve starts
+    /// on every step of a drag).
+    fn start_worker_quietly(&mut self, solve: bool, quiet: bool) {
         let request = match self.state.request() {
             Ok(r) => r,
             Err(e) => {
@@ -201,7 +216,7 @@ impl App {
                 return;
             }
         };
-        if solve {
+        if solve && !quiet {
             self.info("Solving…");
             eprintln!("solver: started");
         }
@@ -231,7 +246,8 @@ impl App {
             }
         }
         if self.state.solve().analysis_is_due() && !self.is_solving() {
-            self.start_worker(false);
+            let live = self.live_resolve_due();
+            self.start_worker_quietly(live, live);
         }
         self.poll_worker();
         if self.state.solve().wants_solve_when_ready()

@@ -54,6 +54,9 @@ pub enum Command {
     LoadPairs(PathBuf),
     SaveConstraints(PathBuf),
     LoadConstraints(PathBuf),
+    /// The body-part map's overrides as the CLI's `--part-map` JSON.
+    SavePartMap(PathBuf),
+    LoadPartMap(PathBuf),
     Seek(f64),
     TogglePlay,
     /// The view options (View menu, the timeline's loop and speed).

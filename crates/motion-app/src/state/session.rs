@@ -159,6 +159,11 @@ pub struct ViewOptions {
     pub speed: f32,
     /// One view of every figure, or A' and B' in panes of their own.
     pub panes: PaneLayout,
+    /// An edit of a solved document re-solves at once, warm-started, while the user
+    /// is still dragging (otherwise B' waits for Re-solve).
+    pub live_resolve: bool,
+    /// The last solve's curves and marks under the timeline.
+    pub show_curves: bool,
 }
 
 /// How the viewport shows the characters (View menu). The panes share the one
@@ -192,6 +197,8 @@ impl Default for ViewOptions {
             looping: true,
             speed: 1.0,
             panes: PaneLayout::Single,
+            live_resolve: true,
+            show_curves: true,
         }
     }
 }

@@ -34,6 +34,11 @@ pub struct SolveState {
     solve_error: Option<String>,
     /// The document changed since the shown solution was solved.
     stale: bool,
+    /// Counts the document's changes; the running solve works on the document as it
+    /// was at `solving_generation`, so a change during a live re-solve keeps B' stale
+    /// (and is solved next).
+    generation: u64,
+    solving_generation: u64,
     /// Solve as soon as the three slots are filled.
     when_ready: bool,
     wake: Wake,
@@ -53,6 +58,8 @@ impl SolveState {
             last_solve: None,
             solve_error: None,
             stale: false,
+            generation: 0,
+            solving_generation: 0,
             when_ready: solve_when_ready,
             wake,
         }
@@ -109,9 +116,11 @@ impl SolveState {
         self.stale
     }
 
-    /// Re-runs the analysis a moment after the last change.
-    pub(crate) fn analysis_changed(&mut self) {
-        self.analysis_due = Some(Instant::now() + Duration::from_millis(120));
+    /// Re-runs the analysis (or, live, the solve) a moment after the last change: at
+    /// once when `now`, else after a pause that gathers a burst of changes.
+    pub(crate) fn analysis_changed(&mut self, now: bool) {
+        let pause = if now { 0 } else { 120 };
+        self.analysis_due = Some(Instant::now() + Duration::from_millis(pause));
     }
 
     pub(crate) fn analysis_is_due(&self) -> bool {
@@ -119,6 +128,7 @@ impl SolveState {
     }
 
     pub(crate) fn document_changed(&mut self) {
+        self.generation += 1;
         if self.solution.is_some() {
             self.stale = true;
         }
@@ -147,6 +157,7 @@ impl SolveState {
         let warm_start = if solve { self.solution.clone() } else { None };
         if solve {
             self.objective_history.clear();
+            self.solving_generation = self.generation;
         }
         self.worker = Some(SolveWorker::spawn(
             SolveJob {
@@ -215,7 +226,7 @@ impl SolveState {
                     self.objective_history = outcome.result.history.clone();
                     self.solution = Some(outcome.result.solution.clone());
                     self.last_solve = Some(*outcome);
-                    self.stale = false;
+                    self.stale = self.generation != self.solving_generation;
                     news.push(SolveNews::Finished);
                 }
                 SolveEvent::Failed(message) => {

@@ -44,10 +44,11 @@ pub const DOUBTFUL_BELOW: f64 = 0.6;
 /// session, the CLI's `--part-map`), which rewrites the marker pairs.
 fn part_map_ui(
     ui: &mut Ui,
-    map: &[PartPairing],
+    p: &motion_engine::pipeline::Prepared,
     overrides: &[PartOverride],
     out: &mut Vec<Command>,
 ) {
+    let map: &[PartPairing] = &p.part_map;
     egui::CollapsingHeader::new("Body-part map")
         .default_open(true)
         .show(ui, |ui| {
@@ -64,14 +65,9 @@ fn part_map_ui(
             // are narrow): what it follows and how sure, then its buttons.
             for row in map {
                 ui.horizontal_wrapped(|ui| {
+                    swatch(ui, row);
                     ui.strong(&row.target).on_hover_text(&row.target_joints);
-                    ui.label("follows");
-                    match (&row.source, &row.source_joints) {
-                        (Some(s), joints) => ui
-                            .label(s)
-                            .on_hover_text(joints.clone().unwrap_or_default()),
-                        (None, _) => ui.weak("nothing of A (unassigned)"),
-                    };
+                    follows_ui(ui, p, row, out);
                     if row.source.is_none() {
                         // A tail or a wing with no counterpart: nothing to be sure of.
                         if row.manual {
@@ -149,6 +145,72 @@ fn part_map_ui(
         });
 }
 
+/// A square in the colour the viewport gives B's chain: that of the chain of A it
+/// follows (sand when it follows nothing); none for the spine, drawn in each figure's
+/// own colour.
+fn swatch(ui: &mut Ui, row: &PartPairing) {
+    use motion_engine::correspondence::structure::Chain;
+    let part = match row.source.as_deref().map(Chain::parse) {
+        Some(Some(Chain::Spine)) => return,
+        Some(Some(chain)) => crate::analysis::chain_part(chain),
+        _ => motion_engine::correspondence::structure::Part::Appendage { index: 0, s: 0.0 },
+    };
+    let [r, g, b, _] = crate::state::scene::part_color(Some(part), [1.0; 4]);
+    let color = egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8);
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(10.0, 10.0), egui::Sense::hover());
+    ui.painter().rect_filled(rect, 2.0, color);
+}
+
+/// "follows" and a chooser of A's chains (or nothing) for B's chain of `row`: assigns
+/// an unmatched chain, moves a limb to another of A's limbs, or unassigns it.
+fn follows_ui(
+    ui: &mut Ui,
+    p: &motion_engine::pipeline::Prepared,
+    row: &PartPairing,
+    out: &mut Vec<Command>,
+) {
+    let label = ui.label("follows");
+    let current = row.source.clone().unwrap_or_else(|| "nothing of A".into());
+    let chooser = egui::ComboBox::from_id_salt(("follows", &row.target))
+        .selected_text(current)
+        .show_ui(ui, |ui| {
+            let mut chosen: Option<Option<String>> = None;
+            for (id, joints) in p.source_chains() {
+                let selected = row.source.as_deref() == Some(id.as_str());
+                if ui
+                    .selectable_label(selected, &id)
+                    .on_hover_text(joints)
+                    .clicked()
+                    && !selected
+                {
+                    chosen = Some(Some(id));
+                }
+            }
+            if ui
+                .selectable_label(row.source.is_none(), "nothing of A")
+                .clicked()
+                && row.source.is_some()
+            {
+                chosen = Some(None);
+            }
+            chosen
+        });
+    let response = chooser.response.labelled_by(label.id);
+    response.on_hover_text(match &row.source_joints {
+        Some(j) => format!(
+            "{j}. Choose another chain of A for {} to follow.",
+            row.target
+        ),
+        None => format!("Choose a chain of A for {} to follow.", row.target),
+    });
+    if let Some(Some(source)) = chooser.inner {
+        let t = row.target.clone();
+        out.push(Command::edit("assign part", move |d| {
+            set_part(&mut d.settings.correspondence.part_map, &t, source)
+        }));
+    }
+}
+
 pub fn correspondence_ui(
     ui: &mut Ui,
     state: &AppState,
@@ -210,7 +272,7 @@ pub fn correspondence_ui(
         }
         return;
     };
-    part_map_ui(ui, &p.part_map, &settings.part_map, out);
+    part_map_ui(ui, p, &settings.part_map, out);
     ui.separator();
     let name_t = |m: &Match| p.target.markers.markers[m.target_marker].name.clone();
     let name_s = |m: &Match| p.source.markers.markers[m.source_marker].name.clone();

@@ -102,6 +102,23 @@ pub fn menu_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
                     out.push(Command::SavePairs(p));
                 }
             }
+            if ui
+                .button("Load part map…")
+                .on_hover_text("Which chain of A each chain of B follows, as the CLI's --part-map JSON")
+                .clicked()
+            {
+                if let Some(p) = json_dialog("Load part map").pick_file() {
+                    out.push(Command::LoadPartMap(p));
+                }
+            }
+            if ui.button("Save part map…").clicked() {
+                if let Some(p) = json_dialog("Save part map")
+                    .set_file_name("parts.json")
+                    .save_file()
+                {
+                    out.push(Command::SavePartMap(p));
+                }
+            }
             if ui.button("Load constraints…").clicked() {
                 if let Some(p) = json_dialog("Load constraints").pick_file() {
                     out.push(Command::LoadConstraints(p));

@@ -7,6 +7,7 @@
 
 mod constraints;
 mod correspondence;
+mod curves;
 mod eigen;
 pub mod gizmo;
 pub mod layout;
@@ -56,6 +57,11 @@ impl UiState {
     /// What the viewport laid out and drew last frame.
     pub fn viewport(&self) -> &ViewportState {
         &self.viewport
+    }
+
+    /// Whether a ring of the rotation gizmo is being dragged (the button held).
+    pub fn gizmo_dragging(&self) -> bool {
+        self.gizmo_drag.is_some()
     }
 }
 

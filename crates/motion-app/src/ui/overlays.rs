@@ -108,3 +108,82 @@ pub(super) fn figure_labels_ui(
         ui.painter().galley(r.min, galley, color);
     }
 }
+
+/// Marks ringed in the viewport at once.
+const SHOWN_MARKS: usize = 3;
+
+/// The colour of a mark of `kind`, on the timeline and in the viewport.
+pub(super) fn mark_color(kind: motion_engine::curves::MarkKind) -> egui::Color32 {
+    use motion_engine::curves::MarkKind;
+    match kind {
+        MarkKind::Sliding => egui::Color32::from_rgb(235, 70, 60),
+        MarkKind::FastTurn => egui::Color32::from_rgb(220, 90, 230),
+        MarkKind::BeyondRange => egui::Color32::from_rgb(240, 200, 40),
+    }
+}
+
+/// On B', a ring round each joint that a mark of the current frame names (a sliding
+/// foot, a joint turning too fast, one beyond B's range), with what is off: the three
+/// most severe, so that the labels stay readable. Shown for the last finished solve
+/// only (a streaming iterate has no measures yet).
+pub(super) fn result_marks_ui(
+    ui: &Ui,
+    state: &AppState,
+    rect: egui::Rect,
+    camera: &crate::render::OrbitCamera,
+    size: Vec2,
+    pickables: &[Pickable],
+) {
+    let solve = state.solve();
+    let Some(curves) = solve.last_solve().map(|s| &s.curves) else {
+        return;
+    };
+    if state.is_solving() {
+        return;
+    }
+    let frame = state.current_frame();
+    let shown = curves.worst_at(frame, SHOWN_MARKS);
+    let total = curves.marks_at(frame).count();
+    // What is off, listed at the pane's bottom left (labels by the joints would
+    // overlap on a small figure); each line in its ring's colour.
+    let mut line = rect.left_bottom() + egui::vec2(8.0, -8.0);
+    if total > shown.len() {
+        ui.painter().text(
+            line,
+            egui::Align2::LEFT_BOTTOM,
+            format!(
+                "and {} more marks at this frame (the timeline lists them)",
+                total - shown.len()
+            ),
+            egui::FontId::proportional(12.0),
+            egui::Color32::from_gray(190),
+        );
+        line.y -= 16.0;
+    }
+    for m in shown.iter().rev() {
+        ui.painter().text(
+            line,
+            egui::Align2::LEFT_BOTTOM,
+            format!("B' {}", m.describe(curves.fps)),
+            egui::FontId::proportional(13.0),
+            mark_color(m.kind),
+        );
+        line.y -= 16.0;
+    }
+    for m in shown {
+        let at = pickables.iter().find(|p| {
+            p.pick.figure == Figure::Result
+                && p.pick.kind == crate::state::scene::PickKind::Joint(m.joint)
+        });
+        let Some((screen, _)) = at.and_then(|p| camera.project(p.position, size)) else {
+            continue;
+        };
+        let pos = rect.left_top() + egui::vec2(screen.x, screen.y);
+        if !rect.contains(pos) {
+            continue;
+        }
+        let color = mark_color(m.kind);
+        ui.painter()
+            .circle_stroke(pos, 11.0, egui::Stroke::new(2.5, color));
+    }
+}

@@ -188,6 +188,17 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             .response
             .labelled_by(root_label.id);
     });
+    let mut view = state.project().view().clone();
+    if ui
+        .checkbox(&mut view.live_resolve, "Live re-solve")
+        .on_hover_text(
+            "Each edit (a pair, a constraint, a weight, a gizmo drag) re-solves at once from \
+             the shown B', which follows while you drag. Off: B' waits for Re-solve.",
+        )
+        .changed()
+    {
+        out.push(Command::SetView(view));
+    }
     if solve.is_stale() && !state.is_solving() {
         ui.colored_label(ui.visuals().warn_fg_color, "Edited since the last solve.");
         if ui.button("Re-solve from the last solution").clicked() {

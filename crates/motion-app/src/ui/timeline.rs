@@ -1,5 +1,6 @@
 //! The timeline: play/pause (Space), step (←/→), loop, speed, frame and time readout,
-//! and a scrubber with the pose-constraint keyframes drawn on it.
+//! a scrubber with the pose-constraint keyframes drawn on it, and under it the last
+//! solve's curves and marks (`curves`).
 
 use crate::state::{AppState, Command};
 use eframe::egui::{self, Color32, Sense, Ui};
@@ -35,6 +36,10 @@ pub fn timeline_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
         }
         let mut view = state.project().view().clone();
         ui.checkbox(&mut view.looping, "Loop");
+        ui.checkbox(&mut view.show_curves, "Curves").on_hover_text(
+            "Under the timeline: each foot's height and contacts, the body's speed and the \
+             fastest-turning joint, B' coloured and B grey, with marks where B' is off",
+        );
         let speed = ui.label("Speed");
         ui.add(
             egui::DragValue::new(&mut view.speed)
@@ -96,5 +101,13 @@ pub fn timeline_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             let f = (u * last_frame as f64).round();
             out.push(Command::Seek(f / fps));
         }
+    }
+    if state.project().view().show_curves {
+        let axis = super::curves::TimeAxis {
+            left: track.left(),
+            width: track.width(),
+            duration_secs: last_frame as f64 / fps,
+        };
+        super::curves::curves_ui(ui, state, axis, time_secs, out);
     }
 }

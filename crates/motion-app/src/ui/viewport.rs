@@ -311,6 +311,16 @@ fn pane_ui(
     let geometry = std::mem::take(&mut pane.prepared.geometry);
     let vertex_counts = (geometry.lit.len(), geometry.lines.len());
     draw_pane(ui, state, index, &pane, Arc::new(geometry), &pane_camera);
+    if pane.has_result {
+        super::overlays::result_marks_ui(
+            ui,
+            state,
+            pane.rect,
+            &pane_camera,
+            pane.size,
+            &pane.prepared.pickables,
+        );
+    }
     PaneDone {
         view: PaneView {
             rect: pane.rect,
