@@ -14,6 +14,7 @@ use std::ops::ControlFlow;
 use std::path::Path;
 use std::time::Instant;
 
+pub mod live;
 pub mod scaling;
 
 /// The goals for the human-to-dog case; printed next to the figures, not asserted.
@@ -352,6 +353,8 @@ pub struct BenchOptions {
     pub repeats: usize,
     /// The scaling table instead of the stage timings, up to these sizes.
     pub scaling: Option<ScalingLimits>,
+    /// The live-authoring latencies (`live`) instead of the stage timings.
+    pub live: bool,
 }
 
 /// The largest case of each axis of the scaling table.
@@ -368,6 +371,15 @@ pub fn run(options: &BenchOptions) -> Result<i32> {
     let repeats = options.repeats;
     if repeats == 0 {
         bail!("bench needs at least one repeat");
+    }
+    if options.live {
+        let live = live::run(repeats)?;
+        if options.json {
+            println!("{}", serde_json::to_string_pretty(&live)?);
+        } else {
+            live::print(&live);
+        }
+        return Ok(0);
     }
     if let Some(limits) = options.scaling {
         let table = scaling::run(&evaluate::data_dir(options.data.clone())?, repeats, limits)?;

@@ -62,6 +62,11 @@ pub struct BenchArgs {
     /// The solver's scaling table: DOF and frame axes instead of the stage timings.
     #[arg(long)]
     scaling: bool,
+    /// Live authoring: from an edit (a pair, a constraint, a weight) to the updated B'
+    /// on the app's demo, through the engine and through the app, instead of the stage
+    /// timings.
+    #[arg(long, conflicts_with = "scaling")]
+    live: bool,
     /// With --scaling: the largest DOF count (default 500).
     #[arg(long, value_name = "N", requires = "scaling", value_parser = clap::value_parser!(u32).range(1..))]
     max_dofs: Option<u32>,
@@ -80,6 +85,7 @@ pub fn bench(a: &BenchArgs) -> Result<i32> {
         data: a.data.clone(),
         json: a.json,
         repeats: a.repeat.map_or(3, whole),
+        live: a.live,
         scaling: a.scaling.then(|| crate::bench::ScalingLimits {
             max_dofs: a.max_dofs.map_or(500, whole),
             max_frames: a.max_frames.map_or(30_000, whole),
