@@ -306,22 +306,7 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     // A pose constraint on the dog's head at frame 20: select the joint in the viewport,
     // add it, turn it 25° and re-solve from the last solution.
     h.get_by_label("Pair markers").click();
-    h.get_by_label("Constraints").click();
-    h.state_mut().apply(Command::Seek(20.0 / 30.0));
-    h.step();
-    let head = h
-        .state()
-        .state()
-        .solve()
-        .prepared()
-        .unwrap()
-        .target
-        .skeleton
-        .find("Head")
-        .unwrap();
-    click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
-    h.get_by_label("Add for Head").click();
-    h.step();
+    key_the_head_at_frame_20(&mut h);
     assert_eq!(h.state().state().project().document().constraints.len(), 1);
     assert_eq!(
         h.state().state().project().document().constraints[0].frame,
@@ -370,6 +355,34 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
             "Head held at {wanted:?}, solved {got:?}"
         );
     }
+}
+
+/// Selects B''s head at frame 20 in the viewport and keys a pose constraint on it in
+/// the Constraints tab; returns the head's joint.
+fn key_the_head_at_frame_20(h: &mut Harness<'static, App>) -> usize {
+    h.get_by_label("Constraints").click();
+    let head = select_the_head_at_frame_20(h);
+    h.get_by_label("Add for Head").click();
+    h.step();
+    head
+}
+
+/// Goes to frame 20 and selects B''s head in the viewport; returns its joint.
+fn select_the_head_at_frame_20(h: &mut Harness<'static, App>) -> usize {
+    h.state_mut().apply(Command::Seek(20.0 / 30.0));
+    h.step();
+    let head = h
+        .state()
+        .state()
+        .solve()
+        .prepared()
+        .unwrap()
+        .target
+        .skeleton
+        .find("Head")
+        .unwrap();
+    click_pickable(h, Figure::Result, PickKind::Joint(head));
+    head
 }
 
 fn click_pickable(h: &mut Harness<'static, App>, figure: Figure, kind: PickKind) {
@@ -745,6 +758,17 @@ fn a_take_with_several_parts_offers_them_and_reads_the_one_chosen() {
 /// The body-part map on the Correspondence tab: one click swaps a limb pair's sides (B's
 /// right hind leg then follows A's left leg, and its markers are paired with that
 /// leg's), the map says it was given by hand, and Undo brings the automatic map back.
+/// The document sets some chain of the part map by hand.
+fn has_part_map(app: &App) -> bool {
+    !app.state()
+        .project()
+        .document()
+        .settings
+        .correspondence
+        .part_map
+        .is_empty()
+}
+
 /// The solved swing of the first joint of B's chain `chain`: per frame of B', its body
 /// DOF that moves most over the clip. With `like`, that joint's DOF index from another
 /// solve is kept, so two solves compare on the same channel.
@@ -828,15 +852,7 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     h.get_by_label("Swap sides of limb0").click();
     h.step();
     step_until(&mut h, "the re-analysis and the live re-solve", |a| {
-        live_resolved(a)
-            && !a
-                .state()
-                .project()
-                .document()
-                .settings
-                .correspondence
-                .part_map
-                .is_empty()
+        live_resolved(a) && has_part_map(a)
     });
     assert_eq!(source_of(&h, "limb0.R"), left);
     assert_eq!(source_of(&h, "limb0.L"), right);
@@ -895,28 +911,13 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
         .any(|o| o.target == "limb0.R" && o.source == left));
     h.state_mut().apply(Command::Undo);
     step_until(&mut h, "the undo's re-analysis and live re-solve", |a| {
-        live_resolved(a)
-            && a.state()
-                .project()
-                .document()
-                .settings
-                .correspondence
-                .part_map
-                .is_empty()
+        live_resolved(a) && !has_part_map(a)
     });
     assert_eq!(source_of(&h, "limb0.R"), right);
     assert_eq!(pairs(&h), before);
     h.state_mut().apply(Command::LoadPartMap(parts));
     step_until(&mut h, "the loaded map's re-analysis", |a| {
-        idle(a)
-            && !a
-                .state()
-                .project()
-                .document()
-                .settings
-                .correspondence
-                .part_map
-                .is_empty()
+        idle(a) && has_part_map(a)
     });
     assert_eq!(source_of(&h, "limb0.R"), left);
     assert_eq!(pairs(&h), after);
@@ -937,22 +938,7 @@ fn a_joint_turning_too_fast_is_marked_under_the_timeline_and_the_mark_seeks_to_i
         assert!(curves.feet.iter().all(|f| f.contact.iter().any(|&c| c)));
         assert!(curves.worst_joint.is_some());
     }
-    h.get_by_label("Constraints").click();
-    h.state_mut().apply(Command::Seek(20.0 / 30.0));
-    h.step();
-    let head = h
-        .state()
-        .state()
-        .solve()
-        .prepared()
-        .unwrap()
-        .target
-        .skeleton
-        .find("Head")
-        .unwrap();
-    click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
-    h.get_by_label("Add for Head").click();
-    h.step();
+    let head = key_the_head_at_frame_20(&mut h);
     h.state_mut().apply(Command::edit("rotate Head", |d| {
         d.constraints[0].joints.get_mut("Head").unwrap()[0] += 120.0;
     }));
@@ -1327,19 +1313,7 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
     use eframe::egui::{Event, PointerButton, Pos2};
     let mut h = demo("dog-march");
     solve(&mut h, "Run");
-    h.state_mut().apply(Command::Seek(20.0 / 30.0));
-    h.step();
-    let head = h
-        .state()
-        .state()
-        .solve()
-        .prepared()
-        .unwrap()
-        .target
-        .skeleton
-        .find("Head")
-        .unwrap();
-    click_pickable(&mut h, Figure::Result, PickKind::Joint(head));
+    let head = select_the_head_at_frame_20(&mut h);
     h.step();
     let g = h
         .state()

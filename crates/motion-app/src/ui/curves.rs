@@ -108,47 +108,60 @@ pub(super) fn curves_ui(
         label(&painter, rect, &foot.marker);
         playhead(&painter, rect, axis, head_secs);
     }
-    let speed = &curves.body_speed_h_per_sec;
-    let rect = row(
-        ui,
-        SPEED_ROW,
-        "Body speed over the ground (h/s): B' coloured, B grey",
-    );
-    let painter = ui.painter_at(rect);
-    let top = max_of(speed).max(0.1);
-    series(
-        &painter,
-        rect,
+    let rows = SpeedRows {
         axis,
-        curves.fps,
+        fps: curves.fps,
+        head_secs,
+    };
+    let speed = &curves.body_speed_h_per_sec;
+    let top = max_of(speed).max(0.1);
+    rows.show(
+        ui,
         speed,
-        0.0,
-        HEADROOM * top,
+        top,
         Color32::from_rgb(90, 170, 255),
+        "Body speed over the ground (h/s): B' coloured, B grey",
+        &format!("body speed (to {top:.2} h/s)"),
     );
-    label(&painter, rect, &format!("body speed (to {top:.2} h/s)"));
-    playhead(&painter, rect, axis, head_secs);
     if let Some((_, name)) = &curves.worst_joint {
         let turn = &curves.worst_joint_deg_per_sec;
-        let rect = row(
-            ui,
-            SPEED_ROW,
-            &format!("'{name}' turning speed (°/s), the joint furthest over B's own: B' coloured, B grey"),
-        );
-        let painter = ui.painter_at(rect);
         let top = max_of(turn).max(1.0);
+        rows.show(
+            ui,
+            turn,
+            top,
+            mark_color(MarkKind::FastTurn),
+            &format!("'{name}' turning speed (°/s), the joint furthest over B's own: B' coloured, B grey"),
+            &format!("'{name}' turn (to {top:.0}°/s)"),
+        );
+    }
+}
+
+/// Rows of one speed each, on the time axis.
+struct SpeedRows {
+    axis: TimeAxis,
+    fps: f64,
+    head_secs: f64,
+}
+
+impl SpeedRows {
+    /// B''s `s` in `color` beside B's in grey, from 0 to `top` (with headroom for the
+    /// row's `label`); `hover` is its tooltip.
+    fn show(&self, ui: &mut Ui, s: &Series, top: f64, color: Color32, hover: &str, text: &str) {
+        let rect = row(ui, SPEED_ROW, hover);
+        let painter = ui.painter_at(rect);
         series(
             &painter,
             rect,
-            axis,
-            curves.fps,
-            turn,
+            self.axis,
+            self.fps,
+            s,
             0.0,
             HEADROOM * top,
-            mark_color(MarkKind::FastTurn),
+            color,
         );
-        label(&painter, rect, &format!("'{name}' turn (to {top:.0}°/s)"));
-        playhead(&painter, rect, axis, head_secs);
+        label(&painter, rect, text);
+        playhead(&painter, rect, self.axis, self.head_secs);
     }
 }
 
