@@ -587,6 +587,10 @@ pub struct LocomotionRow {
     pub contact_share: f64,
     pub target_contact_share: f64,
     pub max_joint_jump_deg: f64,
+    /// Joints of B' beyond B's range, and turning faster than B's own (the report's
+    /// quality checks `ranges` and `turns`); `None` for B itself.
+    pub joints_beyond_range: Option<usize>,
+    pub joints_turning_fast: Option<usize>,
     pub in_place: bool,
     pub notes: Vec<String>,
 }
@@ -642,9 +646,20 @@ pub fn locomotion_row(
         contact_share: mean_contact_share(&l.result),
         target_contact_share: mean_contact_share(&b),
         max_joint_jump_deg: l.max_joint_jump_deg,
+        joints_beyond_range: quality_count(&r.quality, "ranges"),
+        joints_turning_fast: quality_count(&r.quality, "turns"),
         in_place: l.in_place,
         notes: l.notes,
     })
+}
+
+/// The count a quality check of the report measured (joints beyond range, turning fast).
+fn quality_count(q: &motion_engine::quality::Quality, measure: &str) -> Option<usize> {
+    q.checks
+        .iter()
+        .find(|c| c.measure == measure)
+        .and_then(|c| c.value)
+        .map(|v| v as usize)
 }
 
 /// The do-nothing baseline: B' = B, measured as B' would be.
@@ -672,6 +687,8 @@ pub fn do_nothing_row(case: &str, request: &TransferRequest) -> Result<Locomotio
         contact_share: mean_contact_share(&b),
         target_contact_share: mean_contact_share(&b),
         max_joint_jump_deg: jump,
+        joints_beyond_range: None,
+        joints_turning_fast: None,
         in_place: b.in_place,
         notes: Vec::new(),
     })
@@ -955,10 +972,11 @@ pub fn print_tables(e: &Evaluation) {
         }
     }
     println!("\nLocomotion of B' (speeds and strides in h of B; skate in h/s over B's feet; B's own value after the slash)");
-    println!("| case | run | speed ratio (analogy) | cadence ratio (analogy) | stride h | skate | feet | lowest foot h | contact | max jump ° |\n|---|---|---|---|---|---|---|---|---|---|");
+    println!("| case | run | speed ratio (analogy) | cadence ratio (analogy) | stride h | skate | feet | lowest foot h | contact | max jump ° | joints beyond range / turning fast |\n|---|---|---|---|---|---|---|---|---|---|---|");
+    let count = |n: Option<usize>| n.map_or("-".to_owned(), |n| n.to_string());
     for r in &e.locomotion {
         println!(
-            "| {} | {}{} | {} ({}) | {} ({}) | {} / {} | {} / {} | {} | {} | {:.2} / {:.2} | {:.1} |",
+            "| {} | {}{} | {} ({}) | {} ({}) | {} / {} | {} / {} | {} | {} | {:.2} / {:.2} | {:.1} | {} / {} |",
             r.case,
             r.run,
             if r.in_place { ", in place" } else { "" },
@@ -975,6 +993,8 @@ pub fn print_tables(e: &Evaluation) {
             r.contact_share,
             r.target_contact_share,
             r.max_joint_jump_deg,
+            count(r.joints_beyond_range),
+            count(r.joints_turning_fast),
         );
     }
     for (case, why) in &e.failures {
