@@ -377,8 +377,21 @@ mod tests {
         // Drag one foot's leg along the ground through a contact, and flip a joint for
         // one frame: each is marked, at its frames.
         let foot = &clean.feet[0];
-        let t0 = foot.contact.iter().position(|&c| c).unwrap();
-        let span = foot.contact[t0..].iter().take_while(|&&c| c).count();
+        let slides_within = |c: &Curves, t0: usize, span: usize| {
+            c.marks
+                .iter()
+                .filter(|m| m.kind == MarkKind::Sliding && m.joint == foot.joint)
+                .filter(|m| m.last >= t0 && m.first < t0 + span)
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        // Its longest contact that holds (no slide marked in it).
+        let (t0, span) = (0..foot.contact.len())
+            .filter(|&t| foot.contact[t] && (t == 0 || !foot.contact[t - 1]))
+            .map(|t| (t, foot.contact[t..].iter().take_while(|&&c| c).count()))
+            .filter(|&(t, n)| slides_within(&clean, t, n).is_empty())
+            .max_by_key(|&(_, n)| n)
+            .expect("a contact that holds");
         assert!(span >= 3, "a contact of a few frames");
         let mut broken = clip.clone();
         let h = p.target_analysis.as_ref().unwrap().h;
@@ -391,15 +404,18 @@ mod tests {
         broken.poses[flip].rotations[spine] =
             glam::DQuat::from_rotation_x(2.5) * broken.poses[flip].rotations[spine];
         let c = build(&p, &broken);
-        let slide = c
-            .marks
-            .iter()
-            .find(|m| m.kind == MarkKind::Sliding && m.joint == foot.joint)
-            .expect("the dragged foot is marked as sliding");
+        let slides = slides_within(&c, t0, span);
         assert!(
-            slide.first >= t0 && slide.last < t0 + span,
-            "{slide:?} within the contact {t0}+{span}"
+            !slides.is_empty(),
+            "the dragged foot is marked as sliding: {:#?}",
+            c.marks
         );
+        for slide in &slides {
+            assert!(
+                slide.first >= t0 && slide.last < t0 + span,
+                "{slide:?} within the contact {t0}+{span}"
+            );
+        }
         let turn = c
             .marks
             .iter()
