@@ -51,6 +51,24 @@ impl From<RetimingArg> for Retiming {
     }
 }
 
+/// The gain of a match (`--gains`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum GainsArg {
+    /// One gain per match, rms(B)/rms(A) (ALGORITHM.md §4, the paper's).
+    Scalar,
+    /// On each axis of the travel frame, at most the match's gain (default).
+    PerAxis,
+}
+
+impl From<GainsArg> for motion_engine::pipeline::Gains {
+    fn from(g: GainsArg) -> Self {
+        match g {
+            GainsArg::Scalar => motion_engine::pipeline::Gains::Scalar,
+            GainsArg::PerAxis => motion_engine::pipeline::Gains::PerAxis,
+        }
+    }
+}
+
 /// Where B' goes (`--travel`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum TravelArg {
@@ -179,6 +197,10 @@ pub struct TransferSettingsArgs {
     /// Hold every rotational DOF of B' within B's own range plus a margin.
     #[arg(long)]
     pub joint_limits: bool,
+    /// How much larger a B marker moves than its A marker: per axis of the travel
+    /// frame (default) or one gain per match (the reference).
+    #[arg(long, value_enum, value_name = "GAINS")]
+    pub gains: Option<GainsArg>,
     /// B''s root carries its travel (root motion), even when B's own walk is in place.
     #[arg(long, conflicts_with = "in_place")]
     pub root_motion: bool,
@@ -227,6 +249,9 @@ impl TransferSettingsArgs {
         }
         if self.joint_limits {
             s.joint_limits = true;
+        }
+        if let Some(g) = self.gains {
+            s.gains = g.into();
         }
         if self.root_motion {
             s.root_motion = RootMotion::Travel;

@@ -62,6 +62,39 @@ pub struct PipelineSettings {
     /// Whether B''s root travels or stays in place (by default as B's own walk).
     #[serde(default)]
     pub root_motion: RootMotion,
+    /// How much larger a B marker moves than the A marker it follows: one gain per
+    /// match (ALGORITHM.md §4, the reference) or per axis of the travel frame.
+    #[serde(default)]
+    pub gains: Gains,
+}
+
+/// The gain of a match in the tracking term (`--gains`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Gains {
+    /// ρ = rms(B marker) / rms(A marker), capped at 3, on all three axes (ALGORITHM.md
+    /// §4).
+    Scalar,
+    /// On each axis of the travel frame (forward, up, side), rms(B) / rms(A) on that
+    /// axis, at most the match's ρ: a direction B's marker hardly moves in is not
+    /// amplified because B's marker moves a lot in another (a dog's head bobs but does
+    /// not sway, so a marching human's head sway is not tripled onto it). Measured
+    /// against `Scalar` (docs/measurements.md, 2026-12-25): over the 27 shared rigs,
+    /// joints beyond B's range 119 → 88 and turning faster than B's 283 → 251; the
+    /// demo dog's neck swings ±12° instead of ±55°; truth errors 0.0429 → 0.0419 h
+    /// (setup 1) and 0.0549 → 0.0566 h (setup 2).
+    #[default]
+    PerAxis,
+}
+
+impl Gains {
+    /// The option's name, as the command line and the files spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Gains::Scalar => "scalar",
+            Gains::PerAxis => "per-axis",
+        }
+    }
 }
 
 impl Default for PipelineSettings {
@@ -76,6 +109,7 @@ impl Default for PipelineSettings {
             travel: Travel::default(),
             joint_limits: false,
             root_motion: RootMotion::default(),
+            gains: Gains::default(),
         }
     }
 }
@@ -96,6 +130,7 @@ impl PipelineSettings {
         s.travel = Travel::Reference;
         s.joint_limits = false;
         s.root_motion = RootMotion::Travel;
+        s.gains = Gains::Scalar;
         s
     }
 }
@@ -359,8 +394,38 @@ pub fn body_part_map(
     crate::correspondence::parts::part_map(source, &sa, target, &sb, c, &overrides)
 }
 
+/// Per axis of the travel frame (forward, up, side), how much larger B's marker moves
+/// than A's (`Gains`). A manual pair keeps its own gain on every axis, as does a match
+/// without B's example motion.
+fn axis_gains_of(
+    gains: Gains,
+    m: &crate::correspondence::Match,
+    a: &ClipAnalysis,
+    b: Option<&ClipAnalysis>,
+) -> [f64; 3] {
+    let (Some(b), false, Gains::PerAxis) = (b, m.manual, gains) else {
+        return [m.gain; 3];
+    };
+    let rms = |x: &DMatrix<f64>, row: usize| {
+        let r = x.row(row);
+        let mean = r.mean();
+        (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / r.len().max(1) as f64).sqrt()
+    };
+    [0, 1, 2].map(|r| {
+        let (rb, ra) = (
+            rms(&b.markers, 3 * m.target_marker + r),
+            rms(&a.markers, 3 * m.source_marker + r),
+        );
+        if ra <= 0.0 {
+            return m.gain;
+        }
+        (rb / ra).min(m.gain)
+    })
+}
+
 /// Tracked markers of the transfer: B' marker i moves like s ρ (x_A',j − x̄_A',j).
 fn tracked_markers(
+    gains: Gains,
     correspondence: &Correspondence,
     source_analysis: &ClipAnalysis,
     source_new: &ClipAnalysis,
@@ -375,14 +440,14 @@ fn tracked_markers(
         .map(|m| {
             let j = m.source_marker;
             let k = source_new.frames;
-            let sg = m.sign * m.gain;
+            let sg = axis_gains_of(gains, m, source_analysis, target_analysis).map(|g| m.sign * g);
             let target = DMatrix::from_fn(3, k, |r, t| {
-                sg * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r])
+                sg[r] * (source_new.markers[(3 * j + r, t)] - mean_new[3 * j + r])
             });
             let mean_target = mean_b.as_ref().map(|mb| {
                 let i = m.target_marker;
                 let mut t = [0, 1, 2]
-                    .map(|r| mb[3 * i + r] + sg * (mean_new[3 * j + r] - mean_a[3 * j + r]));
+                    .map(|r| mb[3 * i + r] + sg[r] * (mean_new[3 * j + r] - mean_a[3 * j + r]));
                 // A foot keeps its mean height: B stands on the same ground whatever A
                 // does with the marker it follows (a human's hands lifting in a march
                 // must not lift a dog's front paws off the floor).
@@ -508,6 +573,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         kinematics,
         eigenmotion: source_new_dof_pca.eigenmotion.clone(),
         tracked: tracked_markers(
+            s.gains,
             &correspondence,
             &source_analysis,
             &source_new_analysis,

@@ -188,6 +188,27 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             .response
             .labelled_by(root_label.id);
     });
+    ui.horizontal(|ui| {
+        use motion_engine::pipeline::Gains;
+        let gains_label = ui.label("Gains").on_hover_text(
+            "How much more B's marker moves than the marker of A it follows. Per axis: \
+             in each direction only as much more as B itself moves that way (a dog's head \
+             bobs but does not sway, so a human's head sway is not tripled onto it). \
+             Scalar: one gain in every direction (the paper's).",
+        );
+        let gains = s.gains;
+        egui::ComboBox::new("gains", "")
+            .selected_text(gains.name())
+            .show_ui(ui, |ui| {
+                for g in [Gains::PerAxis, Gains::Scalar] {
+                    if ui.selectable_label(g == gains, g.name()).clicked() && g != gains {
+                        out.push(Command::edit("gains", move |d| d.settings.gains = g));
+                    }
+                }
+            })
+            .response
+            .labelled_by(gains_label.id);
+    });
     let mut view = state.project().view().clone();
     if ui
         .checkbox(&mut view.live_resolve, "Live re-solve")
