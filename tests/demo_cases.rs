@@ -227,3 +227,48 @@ fn demo_all_writes_every_file() {
         "nothing else left in the folder"
     );
 }
+
+/// The side-to-side sway of the dog's head in B' against its own walk's: rms of the head
+/// tip's side coordinate in the travel frame (h), B' then B.
+fn head_sway(outcome: &TransferOutcome) -> (f64, f64) {
+    let p = &outcome.prepared;
+    let tip = p
+        .target
+        .markers
+        .find("Head.end")
+        .expect("the dog has a head tip");
+    let side_rms = |a: &motion_engine::character::ClipAnalysis| {
+        let row = a.markers.row(3 * tip + 2);
+        let mean = row.mean();
+        (row.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / row.len() as f64).sqrt()
+    };
+    let result = p.target.analyze(&outcome.clip).expect("B' analyses");
+    (
+        side_rms(&result),
+        side_rms(p.target_analysis.as_ref().unwrap()),
+    )
+}
+
+/// The dog's head follows the marching human's head, whose gain (the dog's head bobs
+/// far more than a human's) must not triple the human's sideways sway: with gains per
+/// axis the head sways no more than in the dog's own walk (0.6×); with the paper's one
+/// gain per match it shook ±45° (docs/measurements.md, 2026-12-25).
+#[test]
+fn the_marching_dog_does_not_shake_its_head() {
+    let run = |gains| {
+        let mut request = demo::case_request("dog-march").unwrap();
+        request.settings.gains = gains;
+        let outcome = pipeline::run(&request, |_| ControlFlow::Continue(())).unwrap();
+        head_sway(&outcome)
+    };
+    let (per_axis, own) = run(pipeline::Gains::PerAxis);
+    let (scalar, _) = run(pipeline::Gains::Scalar);
+    assert!(
+        per_axis < 1.5 * own,
+        "the head sways {per_axis:.4} h against the dog's own {own:.4} h"
+    );
+    assert!(
+        scalar > 3.0 * per_axis,
+        "the single gain sways it {scalar:.4} h, per axis {per_axis:.4} h"
+    );
+}
