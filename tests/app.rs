@@ -715,20 +715,17 @@ fn a_take_with_several_parts_offers_them_and_reads_the_one_chosen() {
         .max_by(|a, b| a.speed_h_per_sec.total_cmp(&b.speed_h_per_sec))
         .unwrap()
         .clone();
-    // The card offers the parts (the chooser's item is applied as its click would:
-    // kittest does not open egui's combo popups).
-    h.get_by_label("Part");
-    let mut source = h
-        .state()
-        .state()
-        .project()
-        .slot(Slot::SourceNew)
-        .unwrap()
-        .source
-        .clone();
-    source.range_secs = Some((walk.start_secs, walk.end_secs));
-    h.state_mut()
-        .apply(Command::SetSlotSource(Slot::SourceNew, source));
+    // The card offers the parts: open its chooser and click the walk.
+    h.get_by_label("Part").scroll_to_me();
+    for _ in 0..30 {
+        h.step(); // the scroll is animated
+    }
+    h.get_by_label("Part").click();
+    h.step();
+    h.step();
+    h.get_by_role_and_label(eframe::egui::accesskit::Role::Button, &walk.describe())
+        .click();
+    h.step();
     step_until(&mut h, "the part to load", |a| {
         a.state()
             .project()
@@ -921,6 +918,68 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     });
     assert_eq!(source_of(&h, "limb0.R"), left);
     assert_eq!(pairs(&h), after);
+}
+
+/// A chain's "follows" chooser in the part map: the dog's tail, which the automatic map
+/// leaves unmatched, is set to follow the human's spine with two clicks (the chooser,
+/// then the chain); its markers are then matched, and Undo unmatches them.
+#[test]
+fn the_follows_chooser_assigns_the_unmatched_tail_to_a_chain_of_a() {
+    use eframe::egui::accesskit::Role;
+    let mut h = demo("dog-march");
+    let tail_matches = |h: &Harness<'static, App>| {
+        let p = h.state().state().solve().prepared().unwrap();
+        p.correspondence
+            .matches
+            .iter()
+            .filter(|m| {
+                p.target.markers.markers[m.target_marker]
+                    .name
+                    .starts_with("Tail")
+            })
+            .count()
+    };
+    let follows = |h: &Harness<'static, App>| {
+        let p = h.state().state().solve().prepared().unwrap();
+        let row = p
+            .part_map
+            .iter()
+            .find(|r| r.target == "appendage0")
+            .unwrap();
+        row.source.clone()
+    };
+    assert_eq!(
+        follows(&h),
+        None,
+        "the automatic map leaves the tail unmatched"
+    );
+    assert_eq!(tail_matches(&h), 0);
+    // The map heads the Correspondence tab; the tail's chooser is the last of its rows.
+    let choosers = h
+        .get_all_by_role_and_label(Role::ComboBox, "follows")
+        .count();
+    let map = h.state().state().solve().prepared().unwrap().part_map.len();
+    assert_eq!(choosers, map, "one chooser per chain");
+    h.get_all_by_role_and_label(Role::ComboBox, "follows")
+        .last()
+        .unwrap()
+        .click();
+    h.step();
+    h.step();
+    h.get_by_role_and_label(Role::Button, "spine").click();
+    h.step();
+    step_until(&mut h, "the re-analysis", |a| idle(a) && has_part_map(a));
+    assert_eq!(follows(&h).as_deref(), Some("spine"));
+    assert!(
+        tail_matches(&h) > 0,
+        "the tail's markers follow the spine's"
+    );
+    h.state_mut().apply(Command::Undo);
+    step_until(&mut h, "the undo's re-analysis", |a| {
+        idle(a) && !has_part_map(a)
+    });
+    assert_eq!(follows(&h), None);
+    assert_eq!(tail_matches(&h), 0);
 }
 
 /// Under the timeline: B''s feet, body speed and worst joint beside B's, and a mark
