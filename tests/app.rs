@@ -922,9 +922,10 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
 
 /// A chain's "follows" chooser in the part map: the dog's tail, which the automatic map
 /// leaves unmatched, is set to follow the human's spine with two clicks (the chooser,
-/// then the chain); its markers are then matched, and Undo unmatches them.
+/// then the chain); its markers are then matched, and Undo unmatches them. Then two
+/// limbs are exchanged with one choice.
 #[test]
-fn the_follows_chooser_assigns_the_unmatched_tail_to_a_chain_of_a() {
+fn the_follows_chooser_assigns_the_unmatched_tail_and_exchanges_two_limbs() {
     use eframe::egui::accesskit::Role;
     let mut h = demo("dog-march");
     let tail_matches = |h: &Harness<'static, App>| {
@@ -980,6 +981,66 @@ fn the_follows_chooser_assigns_the_unmatched_tail_to_a_chain_of_a() {
     });
     assert_eq!(follows(&h), None);
     assert_eq!(tail_matches(&h), 0);
+    // Two limbs exchanged in one click: the dog's right hind leg takes what its right
+    // front leg followed, and the front leg what the hind leg followed.
+    let source_of = |h: &Harness<'static, App>, id: &str| {
+        let p = h.state().state().solve().prepared().unwrap();
+        p.part_map
+            .iter()
+            .find(|r| r.target == id)
+            .unwrap()
+            .source
+            .clone()
+    };
+    let (hind, front) = (source_of(&h, "limb0.R"), source_of(&h, "limb1.R"));
+    assert!(hind.is_some() && front.is_some() && hind != front);
+    // The rows run spine, limb0.R, …: the second chooser is the hind leg's.
+    h.get_all_by_role_and_label(Role::ComboBox, "follows")
+        .nth(1)
+        .unwrap()
+        .click();
+    h.step();
+    h.step();
+    let item = format!("{}, swapped with limb1.R", front.as_deref().unwrap());
+    h.get_by_role_and_label(Role::Button, &item).click();
+    h.step();
+    step_until(&mut h, "the swap's re-analysis", |a| {
+        idle(a) && has_part_map(a)
+    });
+    assert_eq!(source_of(&h, "limb0.R"), front);
+    assert_eq!(source_of(&h, "limb1.R"), hind);
+    // And "nothing of A" unassigns: the left front leg (the fifth row, scrolled into
+    // view: the overrides' "Automatic" buttons made the map taller).
+    h.get_all_by_role_and_label(Role::ComboBox, "follows")
+        .nth(4)
+        .unwrap()
+        .scroll_to_me();
+    for _ in 0..30 {
+        h.step(); // the scroll is animated
+    }
+    h.get_all_by_role_and_label(Role::ComboBox, "follows")
+        .nth(4)
+        .unwrap()
+        .click();
+    h.step();
+    h.step();
+    // The popup scrolls: its last item is below its fold.
+    h.get_by_role_and_label(Role::Button, "nothing of A")
+        .scroll_to_me();
+    for _ in 0..30 {
+        h.step();
+    }
+    h.get_by_role_and_label(Role::Button, "nothing of A")
+        .click();
+    h.step();
+    step_until(&mut h, "the unassign's re-analysis", |a| {
+        idle(a) && source_of_app(a, "limb1.L").is_none()
+    });
+}
+
+fn source_of_app(app: &App, id: &str) -> Option<String> {
+    let p = app.state().solve().prepared()?;
+    p.part_map.iter().find(|r| r.target == id)?.source.clone()
 }
 
 /// Under the timeline: B''s feet, body speed and worst joint beside B's, and a mark

@@ -161,8 +161,18 @@ fn swatch(ui: &mut Ui, row: &PartPairing) {
     ui.painter().rect_filled(rect, 2.0, color);
 }
 
+/// A choice in a chain's "follows" chooser.
+enum Choice {
+    /// The chain follows this chain of A (`None`: nothing of A).
+    Follow(Option<String>),
+    /// The chain follows `source`, and `other` (which followed it) takes what this
+    /// chain followed.
+    Exchange { source: String, other: String },
+}
+
 /// "follows" and a chooser of A's chains (or nothing) for B's chain of `row`: assigns
-/// an unmatched chain, moves a limb to another of A's limbs, or unassigns it.
+/// an unmatched chain, moves a limb to another of A's limbs, exchanges two limbs in
+/// one click ("limb1.R, swapped with limb1.R"), or unassigns it.
 fn follows_ui(
     ui: &mut Ui,
     p: &motion_engine::pipeline::Prepared,
@@ -174,16 +184,39 @@ fn follows_ui(
     let chooser = egui::ComboBox::from_id_salt(("follows", &row.target))
         .selected_text(current)
         .show_ui(ui, |ui| {
-            let mut chosen: Option<Option<String>> = None;
+            let mut chosen: Option<Choice> = None;
             for (id, joints) in p.source_chains() {
                 let selected = row.source.as_deref() == Some(id.as_str());
                 if ui
                     .selectable_label(selected, &id)
-                    .on_hover_text(joints)
+                    .on_hover_text(&joints)
                     .clicked()
                     && !selected
                 {
-                    chosen = Some(Some(id));
+                    chosen = Some(Choice::Follow(Some(id.clone())));
+                }
+                // Two limbs exchanged in one click: the chain that follows `id` now
+                // takes what this one followed.
+                let others = p
+                    .part_map
+                    .iter()
+                    .filter(|r| r.target != row.target && r.source.as_deref() == Some(id.as_str()));
+                for other in others.filter(|_| !selected) {
+                    if ui
+                        .selectable_label(false, format!("{id}, swapped with {}", other.target))
+                        .on_hover_text(format!(
+                            "{} follows {id} and {} follows {}",
+                            row.target,
+                            other.target,
+                            row.source.as_deref().unwrap_or("nothing of A")
+                        ))
+                        .clicked()
+                    {
+                        chosen = Some(Choice::Exchange {
+                            source: id.clone(),
+                            other: other.target.clone(),
+                        });
+                    }
                 }
             }
             if ui
@@ -191,7 +224,7 @@ fn follows_ui(
                 .clicked()
                 && row.source.is_some()
             {
-                chosen = Some(None);
+                chosen = Some(Choice::Follow(None));
             }
             chosen
         });
@@ -203,11 +236,20 @@ fn follows_ui(
         ),
         None => format!("Choose a chain of A for {} to follow.", row.target),
     });
-    if let Some(Some(source)) = chooser.inner {
-        let t = row.target.clone();
-        out.push(Command::edit("assign part", move |d| {
+    let t = row.target.clone();
+    match chooser.inner.flatten() {
+        Some(Choice::Follow(source)) => out.push(Command::edit("assign part", move |d| {
             set_part(&mut d.settings.correspondence.part_map, &t, source)
-        }));
+        })),
+        Some(Choice::Exchange { source, other }) => {
+            let mine = row.source.clone();
+            out.push(Command::edit("swap parts", move |d| {
+                let map = &mut d.settings.correspondence.part_map;
+                set_part(map, &t, Some(source));
+                set_part(map, &other, mine);
+            }))
+        }
+        None => {}
     }
 }
 
