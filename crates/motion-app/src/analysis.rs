@@ -35,6 +35,9 @@ pub struct EigenView {
 pub struct BodyParts {
     pub source: Vec<Option<Part>>,
     pub target: Vec<Option<Part>>,
+    /// A's chains by id, with their joints in words: what a chain of B can be set to
+    /// follow (the part map's chooser).
+    pub source_chains: Vec<(String, String)>,
 }
 
 impl BodyParts {
@@ -49,8 +52,10 @@ impl BodyParts {
                 .map(|m| parts(&p.target, &m))
                 .unwrap_or_default(),
         };
+        let source = BodyStructure::new(&p.source, &p.source_analysis.markers);
         BodyParts {
-            source: parts(&p.source, &p.source_analysis.markers),
+            source: joint_parts(&p.source.skeleton, &p.source.markers, &source.marker_parts),
+            source_chains: motion_engine::correspondence::parts::chain_ids(&p.source, &source),
             target: target
                 .into_iter()
                 .map(|part| part.map(|part| followed_part(p, part)))

@@ -224,7 +224,7 @@ pub fn build(p: &Prepared, clip: &Clip) -> Curves {
 }
 
 /// `build`, from B''s analysis and gait (as the report measured them).
-pub fn build_from(p: &Prepared, clip: &Clip, a: &ClipAnalysis, result_gait: &Gait) -> Curves {
+fn build_from(p: &Prepared, clip: &Clip, a: &ClipAnalysis, result_gait: &Gait) -> Curves {
     let b = p.target_analysis.as_ref();
     let example_gait = p.locomotion.target.as_ref();
     let markers = &p.target.markers.markers;

@@ -275,13 +275,6 @@ pub struct Prepared {
 }
 
 impl Prepared {
-    /// A's chains by id, with their joints in words: what a chain of B can be set to
-    /// follow in the part map (`--part-map`).
-    pub fn source_chains(&self) -> Vec<(String, String)> {
-        let s = BodyStructure::new(&self.source, &self.source_analysis.markers);
-        crate::correspondence::parts::chain_ids(&self.source, &s)
-    }
-
     /// Body scale h_B of the target.
     pub fn target_scale(&self) -> f64 {
         self.target_analysis
@@ -423,7 +416,8 @@ fn axis_gains_of(
     })
 }
 
-/// Tracked markers of the transfer: B' marker i moves like s ρ (x_A',j − x̄_A',j).
+/// Tracked markers of the transfer: B' marker i moves like s ρ (x_A',j − x̄_A',j), ρ
+/// one gain or one per axis (`Gains`).
 fn tracked_markers(
     gains: Gains,
     correspondence: &Correspondence,

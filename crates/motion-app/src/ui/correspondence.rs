@@ -45,6 +45,7 @@ pub const DOUBTFUL_BELOW: f64 = 0.6;
 fn part_map_ui(
     ui: &mut Ui,
     p: &motion_engine::pipeline::Prepared,
+    source_chains: &[(String, String)],
     overrides: &[PartOverride],
     out: &mut Vec<Command>,
 ) {
@@ -67,7 +68,7 @@ fn part_map_ui(
                 ui.horizontal_wrapped(|ui| {
                     swatch(ui, row);
                     ui.strong(&row.target).on_hover_text(&row.target_joints);
-                    follows_ui(ui, p, row, out);
+                    follows_ui(ui, p, source_chains, row, out);
                     if row.source.is_none() {
                         // A tail or a wing with no counterpart: nothing to be sure of.
                         if row.manual {
@@ -176,6 +177,7 @@ enum Choice {
 fn follows_ui(
     ui: &mut Ui,
     p: &motion_engine::pipeline::Prepared,
+    source_chains: &[(String, String)],
     row: &PartPairing,
     out: &mut Vec<Command>,
 ) {
@@ -185,11 +187,11 @@ fn follows_ui(
         .selected_text(current)
         .show_ui(ui, |ui| {
             let mut chosen: Option<Choice> = None;
-            for (id, joints) in p.source_chains() {
+            for (id, joints) in source_chains {
                 let selected = row.source.as_deref() == Some(id.as_str());
                 if ui
-                    .selectable_label(selected, &id)
-                    .on_hover_text(&joints)
+                    .selectable_label(selected, id.as_str())
+                    .on_hover_text(joints.as_str())
                     .clicked()
                     && !selected
                 {
@@ -314,7 +316,12 @@ pub fn correspondence_ui(
         }
         return;
     };
-    part_map_ui(ui, p, &settings.part_map, out);
+    // A's chains, found with its body parts off the UI thread (the eigenmotion view).
+    let source_chains = state
+        .solve()
+        .eigen()
+        .map_or(&[][..], |e| e.body_parts.source_chains.as_slice());
+    part_map_ui(ui, p, source_chains, &settings.part_map, out);
     ui.separator();
     let name_t = |m: &Match| p.target.markers.markers[m.target_marker].name.clone();
     let name_s = |m: &Match| p.source.markers.markers[m.source_marker].name.clone();
