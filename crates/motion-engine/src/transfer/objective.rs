@@ -34,6 +34,7 @@ pub struct ObjectiveTerms {
 type Column = (usize, DVec3, Option<DVec3>);
 
 /// Per-frame kinematics of the tracked markers.
+#[derive(Default)]
 struct FrameData {
     positions: Vec<DVec3>,
     /// The non-zero Jacobian columns (dof, ∂x/∂q_dof, axis) of every tracked marker,
@@ -58,69 +59,78 @@ fn frame_data(
     with_jacobian: bool,
     fk: &mut FrameKinematics,
 ) -> FrameData {
+    let mut out = FrameData::default();
+    fill_frame(problem, x, t, with_jacobian, fk, &mut out);
+    out
+}
+
+/// Frame t's data into `out`, reusing its buffers.
+fn fill_frame(
+    problem: &TransferProblem,
+    x: &Coordinations,
+    t: usize,
+    with_jacobian: bool,
+    fk: &mut FrameKinematics,
+    out: &mut FrameData,
+) {
     let q = x.pose(&problem.eigenmotion, t);
     problem.kinematics.forward(q.as_slice(), fk);
-    let positions = problem
-        .tracked
-        .iter()
-        .map(|m| fk.markers[m.marker])
-        .collect();
-    let (mut columns, mut starts) = (Vec::new(), Vec::new());
+    out.positions.clear();
+    out.positions
+        .extend(problem.tracked.iter().map(|m| fk.markers[m.marker]));
+    out.columns.clear();
+    out.starts.clear();
     if with_jacobian {
-        columns.reserve(16 * problem.tracked.len());
-        starts.reserve(problem.tracked.len() + 1);
+        let columns = &mut out.columns;
         for m in &problem.tracked {
-            starts.push(columns.len());
+            out.starts.push(columns.len());
             problem
                 .kinematics
                 .marker_jacobian(fk, m.marker, |d, v, w| columns.push((d, v, w)));
         }
-        starts.push(columns.len());
-    }
-    FrameData {
-        positions,
-        columns,
-        starts,
+        out.starts.push(columns.len());
     }
 }
 
 /// Frame data for all frames, computed on up to two threads.
 fn all_frames(problem: &TransferProblem, x: &Coordinations, with_jacobian: bool) -> Vec<FrameData> {
-    frames_in(problem, x, 0..problem.frames(), with_jacobian)
+    let mut out = Vec::new();
+    frames_in(problem, x, 0..problem.frames(), with_jacobian, &mut out);
+    out
 }
 
-/// Frame data for the frames of `range`, computed on up to two threads.
+/// Frame data for the frames of `range` into `out` (one entry a frame), computed on up
+/// to two threads. The entries already in `out` lend their buffers: a model's
+/// Jacobian columns are MBs a frame on a big rig, and allocating them afresh each
+/// iteration cost more in page faults than computing them.
 fn frames_in(
     problem: &TransferProblem,
     x: &Coordinations,
     range: std::ops::Range<usize>,
     with_jacobian: bool,
-) -> Vec<FrameData> {
+    out: &mut Vec<FrameData>,
+) {
+    out.resize_with(range.len(), FrameData::default);
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .clamp(1, 2);
+    let fill = |frames: &mut [FrameData], first: usize| {
+        let mut fk = FrameKinematics::default();
+        for (i, f) in frames.iter_mut().enumerate() {
+            fill_frame(problem, x, first + i, with_jacobian, &mut fk, f);
+        }
+    };
     if workers == 1 || range.len() < 64 {
-        let mut fk = FrameKinematics::default();
-        return range
-            .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
-            .collect();
+        fill(out, range.start);
+        return;
     }
-    let mid = range.start + range.len() / 2;
+    let half = range.len() / 2;
+    let (first, second) = out.split_at_mut(half);
     std::thread::scope(|s| {
-        let end = range.end;
-        let second = s.spawn(move || {
-            let mut fk = FrameKinematics::default();
-            (mid..end)
-                .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
-                .collect::<Vec<_>>()
-        });
-        let mut fk = FrameKinematics::default();
-        let mut out: Vec<FrameData> = (range.start..mid)
-            .map(|t| frame_data(problem, x, t, with_jacobian, &mut fk))
-            .collect();
-        out.extend(second.join().expect("frame worker panicked"));
-        out
-    })
+        let later = s.spawn(|| fill(second, range.start + half));
+        fill(first, range.start);
+        later.join().expect("frame worker panicked");
+    });
 }
 
 fn means(problem: &TransferProblem, frames: &[FrameData]) -> Vec<DVec3> {
@@ -393,7 +403,9 @@ pub fn normal_equations(problem: &TransferProblem, x: &Coordinations) -> NormalE
 /// H = JᵀJ + Σ r ∇²r, possibly indefinite).
 pub fn model(problem: &TransferProblem, x: &Coordinations, newton: bool) -> NormalEquations {
     let d = problem.dofs() * (problem.components() + 1);
-    let a = assemble(problem, x, newton, |_| DMatrix::zeros(d, d));
+    let a = assemble(problem, x, newton, &mut Scratch::default(), |_| {
+        DMatrix::zeros(d, d)
+    });
     NormalEquations {
         terms: a.terms,
         hessian: a.newton.unwrap_or(a.gauss_newton),
@@ -481,22 +493,31 @@ impl SymmetricSink for BlockSymmetric {
     fn add_marker_gram(&mut self, _d: usize, dofs: &[usize], gbar: &[f64], w: f64) {
         let nd = dofs.len();
         let s = gbar.len() / (3 * nd.max(1));
-        // G_m: 3 × (L+1), DOF dofs[m]'s columns of ḡ.
-        let g = |m: usize| DMatrix::from_fn(3, s, |c, a| gbar[3 * (a * nd + m) + c]);
-        let grams: Vec<DMatrix<f64>> = (0..nd).map(g).collect();
+        // Column a of G_m (3 × (L+1), DOF dofs[m]'s columns of ḡ).
+        let column = |m: usize, a: usize| {
+            let at = 3 * (a * nd + m);
+            DVec3::new(gbar[at], gbar[at + 1], gbar[at + 2])
+        };
         for m in 0..nd {
             for n in m..nd {
-                let gram = if m == n || self.rows_of(dofs[m], dofs[n]) == dofs[m] {
-                    grams[m].transpose() * &grams[n]
+                // The block's rows belong to one of the two DOFs: G_rowsᵀ G_columns.
+                let (r, c) = if m == n || self.rows_of(dofs[m], dofs[n]) == dofs[m] {
+                    (m, n)
                 } else {
-                    grams[n].transpose() * &grams[m]
+                    (n, m)
                 };
+                // One DOF twice in a chain: both orders land in its diagonal block.
+                let twice = m != n && dofs[m] == dofs[n];
                 let mut block = self.dof_block(dofs[m], dofs[n]);
-                if m != n && dofs[m] == dofs[n] {
-                    // One DOF twice in a chain: both orders land in its diagonal block.
-                    block += (&gram + gram.transpose()) * w;
-                } else {
-                    block += gram * w;
+                for b in 0..s {
+                    let gc = column(c, b);
+                    for a in 0..s {
+                        let v = w * column(r, a).dot(gc);
+                        block[(a, b)] += v;
+                        if twice {
+                            block[(b, a)] += v;
+                        }
+                    }
                 }
             }
         }
@@ -547,12 +568,49 @@ pub(super) fn model_in(
     x: &Coordinations,
     newton: bool,
     structure: Option<&Structure>,
+    scratch: &mut Scratch,
 ) -> Assembled<Hessian> {
     let n = problem.dofs() * (problem.components() + 1);
-    assemble(problem, x, newton, |_| match structure {
+    assemble(problem, x, newton, scratch, |_| match structure {
         Some(s) => Hessian::Blocks(BlockSymmetric::zeros(s.clone())),
         None => Hessian::Dense(DMatrix::zeros(n, n)),
     })
+}
+
+/// The per-frame buffers of `assemble`, kept from one model to the next: on a big rig
+/// they are tens of MB, and allocating them afresh each iteration cost more in page
+/// faults than zeroing them (the 196-DOF finger rig: 2 × 22 MB a model, and 60 MB of
+/// Jacobian columns).
+#[derive(Default)]
+pub(super) struct Scratch {
+    h: Vec<f64>,
+    lin: Vec<f64>,
+    frames: Vec<FrameData>,
+}
+
+impl Scratch {
+    fn zeroed(mut buffer: Vec<f64>, rows: usize, cols: usize) -> DMatrix<f64> {
+        buffer.clear();
+        buffer.resize(rows * cols, 0.0);
+        DMatrix::from_vec(rows, cols, buffer)
+    }
+
+    /// A zero rows × cols matrix for the frames' compact H_t.
+    fn zeroed_h(&mut self, rows: usize, cols: usize) -> DMatrix<f64> {
+        Scratch::zeroed(std::mem::take(&mut self.h), rows, cols)
+    }
+
+    /// A zero rows × cols matrix for the frames' b_t and Jacobians.
+    fn zeroed_lin(&mut self, rows: usize, cols: usize) -> DMatrix<f64> {
+        Scratch::zeroed(std::mem::take(&mut self.lin), rows, cols)
+    }
+
+    /// Takes the buffers back for the next model.
+    fn keep(&mut self, h: DMatrix<f64>, lin: DMatrix<f64>, frames: Vec<FrameData>) {
+        self.h = h.data.into();
+        self.lin = lin.data.into();
+        self.frames = frames;
+    }
 }
 
 /// Frames whose Jacobians a model holds at once: a longer clip is assembled chunk by
@@ -590,6 +648,7 @@ fn assemble<H: SymmetricSink + Clone>(
     problem: &TransferProblem,
     x: &Coordinations,
     newton: bool,
+    scratch: &mut Scratch,
     storage: impl FnOnce(&HessianPattern) -> H,
 ) -> Assembled<H> {
     let l1 = problem.components() + 1;
@@ -602,7 +661,8 @@ fn assemble<H: SymmetricSink + Clone>(
         let (terms, mu) = terms_and_means(problem, x);
         (terms, mu, None)
     } else {
-        let frames = all_frames(problem, x, true);
+        let mut frames = std::mem::take(&mut scratch.frames);
+        frames_in(problem, x, 0..k, true, &mut frames);
         let (terms, mu) = (terms_from(problem, x, &frames), means(problem, &frames));
         (terms, mu, Some(frames))
     };
@@ -646,13 +706,17 @@ fn assemble<H: SymmetricSink + Clone>(
         let c1 = (c0 + CHUNK_FRAMES).min(k);
         let frames = match whole.take() {
             Some(f) => f,
-            None => frames_in(problem, x, c0..c1, true),
+            None => {
+                let mut f = std::mem::take(&mut scratch.frames);
+                frames_in(problem, x, c0..c1, true, &mut f);
+                f
+            }
         };
         let (s0, s1) = (c0.div_ceil(stride), c1.div_ceil(stride));
         // Per-frame H_t (as compact columns of an nnz × samples matrix) and b_t, J_t,
         // split over two threads.
-        let mut h_frames = DMatrix::<f64>::zeros(rows, s1 - s0);
-        let mut lin_frames = DMatrix::<f64>::zeros(lin, c1 - c0);
+        let mut h_frames = scratch.zeroed_h(rows, s1 - s0);
+        let mut lin_frames = scratch.zeroed_lin(lin, c1 - c0);
         let mid = if c1 - c0 >= 64 {
             c0 + (c1 - c0) / 2
         } else {
@@ -681,6 +745,7 @@ fn assemble<H: SymmetricSink + Clone>(
         // Σ_t ñ(t)ᵀ ⊗ [b_t; J(t)]: the columns (0, a) of the coefficients are ñ_a(t).
         lin_sums.gemm(1.0, &lin_frames, &coeff.view((c0, 0), (c1 - c0, l1)), 1.0);
         parallel_product_add(&mut h_blocks, &h_frames, &h_coeff.rows(s0, s1 - s0));
+        scratch.keep(h_frames, lin_frames, frames);
     }
     let mut gradient = DVector::<f64>::zeros(d * l1);
     for a in 0..l1 {

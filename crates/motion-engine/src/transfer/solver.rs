@@ -7,7 +7,7 @@
 
 use super::dense::BlockedCholesky;
 use super::held::HeldDofs;
-use super::objective::{block_structure, model_in, Hessian, SymmetricSink};
+use super::objective::{block_structure, model_in, Hessian, Scratch, SymmetricSink};
 use super::objective::{evaluate, ObjectiveTerms};
 use super::operator::{self, OperatorModel, Preconditioner};
 use super::problem::{Coordinations, LinearSolver, TransferProblem};
@@ -256,6 +256,7 @@ impl Model {
         x: &Coordinations,
         newton: bool,
         (chosen, structure): (LinearSolver, Option<&Structure>),
+        scratch: &mut Scratch,
     ) -> Model {
         match chosen {
             LinearSolver::Iterative => {
@@ -263,7 +264,7 @@ impl Model {
             }
             chosen => {
                 let blocks = structure.filter(|_| chosen == LinearSolver::Direct);
-                let a = model_in(problem, x, newton, blocks);
+                let a = model_in(problem, x, newton, blocks, scratch);
                 match a.newton {
                     Some(hessian) => Model::Direct {
                         terms: a.terms,
@@ -855,13 +856,17 @@ fn solve_on(
     let mut newton = false;
     // A Newton model that did not give a step leaves its Gauss–Newton part here.
     let mut fallback: Option<Model> = None;
+    let mut scratch = Scratch::default();
     let mut iterations = 0;
     let linear_iterations = std::cell::Cell::new(0);
     let mut projected_gradient_norm;
     let stop_reason = loop {
         let mut ne = match fallback.take() {
             Some(m) => m,
-            None => Model::new(problem, &x, newton, (linear_solver, structure.as_ref())),
+            None => {
+                let solver = (linear_solver, structure.as_ref());
+                Model::new(problem, &x, newton, solver, &mut scratch)
+            }
         };
         terms = ne.terms();
         let c = if settings.orthogonal {
@@ -1013,8 +1018,9 @@ mod solve_tests {
         let x = perturbed_guess(&p);
         for newton in [false, true] {
             let structure = block_structure(&p, &x, 1.0);
-            let sparse = model_in(&p, &x, newton, structure.as_ref());
-            let full = model_in(&p, &x, newton, None);
+            let scratch = &mut Scratch::default();
+            let sparse = model_in(&p, &x, newton, structure.as_ref(), scratch);
+            let full = model_in(&p, &x, newton, None, scratch);
             assert_eq!(sparse.newton.is_some(), newton);
             let g = sparse.gradient;
             let blocks = sparse.newton.unwrap_or(sparse.gauss_newton);

@@ -387,8 +387,168 @@ fn inverse_block(block: DMatrix<f64>, scale: f64) -> Option<(DMatrix<f64>, usize
     Some((scaled * q.transpose(), negative))
 }
 
+/// Which positions two workers eliminate apart, and which are left for after.
+///
+/// The elimination tree (each position's parent is the first later position its column
+/// meets) splits into subtrees that share no position and update nothing of each other,
+/// only their common ancestors. The split is a function of the structure alone, never
+/// of the machine's cores, so the factor is the same number for number on any machine.
+struct Split {
+    /// Per position: 0 or 1 for a worker's subtree, 2 for the positions after them.
+    owner: Vec<u8>,
+}
+
+/// Share of the work below which a factor stays on one thread (threads cost tens of
+/// µs; the demo's factor takes about a millisecond).
+const PARALLEL_MIN_FLOPS: f64 = 1e5;
+
+impl Split {
+    fn of(structure: &Structure) -> Split {
+        let d = structure.d;
+        let cost: Vec<f64> = structure
+            .rows
+            .iter()
+            .map(|r| (1 + r.len()).pow(2) as f64)
+            .collect();
+        let parent: Vec<Option<usize>> =
+            structure.rows.iter().map(|r| r.first().copied()).collect();
+        let mut children = vec![Vec::new(); d];
+        let mut subtree = cost.clone();
+        for j in 0..d {
+            if let Some(p) = parent[j] {
+                children[p].push(j);
+                subtree[p] += subtree[j];
+            }
+        }
+        // Expand the heaviest subtree into its children while that shortens the longest
+        // path: the larger bin (longest-processing-time first) plus the positions left
+        // for after. A bounded number of tries: the best comes within a few levels.
+        let mut candidates: Vec<usize> = (0..d).filter(|&j| parent[j].is_none()).collect();
+        let mut after = Vec::new();
+        let mut after_cost = 0.0;
+        let mut best: Option<(f64, Vec<[usize; 2]>, Vec<usize>)> = None;
+        for _ in 0..64 {
+            candidates.sort_by(|&a, &b| subtree[b].total_cmp(&subtree[a]).then(a.cmp(&b)));
+            let mut bins = [0.0f64; 2];
+            let mut assigned = Vec::with_capacity(candidates.len());
+            for &c in &candidates {
+                let w = usize::from(bins[1] < bins[0]);
+                bins[w] += subtree[c];
+                assigned.push([c, w]);
+            }
+            let span = bins[0].max(bins[1]) + after_cost;
+            if best.as_ref().is_none_or(|b| span < b.0) {
+                best = Some((span, assigned, after.clone()));
+            }
+            let Some(&heaviest) = candidates.first() else {
+                break;
+            };
+            candidates.remove(0);
+            after.push(heaviest);
+            after_cost += cost[heaviest];
+            candidates.extend(children[heaviest].iter().copied());
+        }
+        let mut owner = vec![2u8; d];
+        if let Some((_, assigned, _)) = best {
+            // Every position of a candidate's subtree goes to its worker; the subtree
+            // of position c is c and the positions below it whose parent chain reaches c.
+            let mut root_owner = vec![None; d];
+            for [c, w] in assigned {
+                root_owner[c] = Some(w as u8);
+            }
+            for j in (0..d).rev() {
+                let from_parent = parent[j].and_then(|p| (owner[p] < 2).then_some(owner[p]));
+                if let Some(w) = root_owner[j].or(from_parent) {
+                    owner[j] = w;
+                }
+            }
+        }
+        Split { owner }
+    }
+}
+
+/// Eliminates position j: its pivot block's inverse D_j⁻¹ (with its negative
+/// eigenvalues), L_ij = A_ij D_j⁻¹ into its panel, and A_ik −= L_ij A_kjᵀ into the
+/// panels of the later positions k it meets. `panels` holds every panel j touches.
+fn eliminate(
+    structure: &Structure,
+    panels: &mut [DMatrix<f64>],
+    j: usize,
+    scale: f64,
+    update: &mut DMatrix<f64>,
+) -> Option<(DMatrix<f64>, usize)> {
+    let s = structure.s;
+    let m = panels[j].nrows() - s;
+    let (inverse, neg) = inverse_block(panels[j].view((0, 0), (s, s)).clone_owned(), scale)?;
+    let below = panels[j].rows(s, m).clone_owned();
+    let l_below = &below * &inverse;
+    panels[j].rows_mut(s, m).copy_from(&l_below);
+    let rows = &structure.rows[j];
+    // A_ik −= L_ij D_j L_kjᵀ = L_ij A_kjᵀ for i ≥ k in rows[j], one block column k at a
+    // time into panel k (whose rows hold every later row of j's).
+    for (kk, &k) in rows.iter().enumerate() {
+        let tail = m - kk * s;
+        update.resize_mut(tail, s, 0.0);
+        update.gemm(
+            1.0,
+            &l_below.rows(kk * s, tail),
+            &below.rows(kk * s, s).transpose(),
+            0.0,
+        );
+        let target = &mut panels[k];
+        let k_rows = &structure.rows[k];
+        let mut p = 0;
+        for (ii, &i) in rows[kk..].iter().enumerate() {
+            let block = if ii == 0 {
+                0
+            } else {
+                while k_rows[p] != i {
+                    p += 1;
+                }
+                p + 1
+            };
+            let mut t = target.view_mut((block * s, 0), (s, s));
+            t -= update.rows(ii * s, s);
+        }
+    }
+    Some((inverse, neg))
+}
+
+/// One worker's share of a factor: its subtrees' panels, and for each later position
+/// its subtrees update, a zero panel that gathers the updates.
+struct Share {
+    panels: Vec<DMatrix<f64>>,
+    positions: Vec<usize>,
+    gathered: Vec<usize>,
+}
+
+impl Share {
+    /// Eliminates the share's positions in order; their inverse pivot blocks and the
+    /// negative eigenvalue count, `None` on a singular pivot.
+    fn eliminate(
+        &mut self,
+        structure: &Structure,
+        scale: f64,
+    ) -> Option<(Vec<DMatrix<f64>>, usize)> {
+        let mut update = DMatrix::<f64>::zeros(0, 0);
+        let mut inverses = Vec::with_capacity(self.positions.len());
+        let mut negative = 0;
+        for &j in &self.positions {
+            let (inverse, neg) = eliminate(structure, &mut self.panels, j, scale, &mut update)?;
+            inverses.push(inverse);
+            negative += neg;
+        }
+        Some((inverses, negative))
+    }
+}
+
 impl SparseLdl {
     /// Factors `a`; `None` when a pivot block is singular.
+    ///
+    /// Two subtrees of the elimination tree (`Split`) are factored on two threads where
+    /// the factor is big enough, their updates of the positions after them gathered
+    /// apart and added once both are done; those positions are then eliminated in
+    /// order. The numbers do not depend on whether the two ran side by side.
     pub(super) fn new(a: BlockSymmetric) -> Option<SparseLdl> {
         let structure = a.structure;
         let mut panels = a.panels;
@@ -398,46 +558,71 @@ impl SparseLdl {
             .flat_map(|p| (0..s).map(move |i| p[(i, i)].abs()))
             .fold(0.0f64, f64::max)
             .max(f64::MIN_POSITIVE);
-        let mut inverse_diagonal = Vec::with_capacity(d);
-        let mut negative = 0;
-        let mut update = DMatrix::<f64>::zeros(0, 0);
-        for j in 0..d {
-            let m = panels[j].nrows() - s;
-            let (inverse, neg) =
-                inverse_block(panels[j].view((0, 0), (s, s)).clone_owned(), scale)?;
-            negative += neg;
-            let below = panels[j].rows(s, m).clone_owned();
-            let l_below = &below * &inverse;
-            panels[j].rows_mut(s, m).copy_from(&l_below);
-            let rows = &structure.rows[j];
-            // A_ik −= L_ij D_j L_kjᵀ = L_ij A_kjᵀ for i ≥ k in rows[j], one block
-            // column k at a time into panel k (whose rows hold every later row of j's).
-            for (kk, &k) in rows.iter().enumerate() {
-                let tail = m - kk * s;
-                update.resize_mut(tail, s, 0.0);
-                update.gemm(
-                    1.0,
-                    &l_below.rows(kk * s, tail),
-                    &below.rows(kk * s, s).transpose(),
-                    0.0,
-                );
-                let target = &mut panels[k];
-                let k_rows = &structure.rows[k];
-                let mut p = 0;
-                for (ii, &i) in rows[kk..].iter().enumerate() {
-                    let block = if ii == 0 {
-                        0
-                    } else {
-                        while k_rows[p] != i {
-                            p += 1;
-                        }
-                        p + 1
-                    };
-                    let mut t = target.view_mut((block * s, 0), (s, s));
-                    t -= update.rows(ii * s, s);
+        let split = Split::of(&structure);
+        let mut shares: Vec<Share> = (0..2u8)
+            .map(|w| {
+                let positions: Vec<usize> = (0..d).filter(|&j| split.owner[j] == w).collect();
+                let mut gathered: Vec<usize> = positions
+                    .iter()
+                    .flat_map(|&j| structure.rows[j].iter().copied())
+                    .filter(|&k| split.owner[k] == 2)
+                    .collect();
+                gathered.sort_unstable();
+                gathered.dedup();
+                let mut own: Vec<DMatrix<f64>> = vec![DMatrix::zeros(0, 0); d];
+                for &j in &positions {
+                    own[j] = std::mem::replace(&mut panels[j], DMatrix::zeros(0, 0));
                 }
+                for &k in &gathered {
+                    own[k] = DMatrix::zeros(panels[k].nrows(), s);
+                }
+                Share {
+                    panels: own,
+                    positions,
+                    gathered,
+                }
+            })
+            .collect();
+        let parallel = structure.flops >= PARALLEL_MIN_FLOPS
+            && shares.iter().all(|sh| !sh.positions.is_empty())
+            && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+        let results = {
+            let (first, second) = shares.split_at_mut(1);
+            let structure = &structure;
+            if parallel {
+                std::thread::scope(|sc| {
+                    let later = sc.spawn(|| second[0].eliminate(structure, scale));
+                    let done = first[0].eliminate(structure, scale);
+                    [done, later.join().expect("factor worker panicked")]
+                })
+            } else {
+                [
+                    first[0].eliminate(structure, scale),
+                    second[0].eliminate(structure, scale),
+                ]
             }
-            inverse_diagonal.push(inverse);
+        };
+        let mut inverse_diagonal: Vec<DMatrix<f64>> = vec![DMatrix::zeros(0, 0); d];
+        let mut negative = 0;
+        for (share, result) in shares.iter_mut().zip(results) {
+            let (inverses, neg) = result?;
+            negative += neg;
+            for (&j, inverse) in share.positions.iter().zip(inverses) {
+                inverse_diagonal[j] = inverse;
+                panels[j] = std::mem::replace(&mut share.panels[j], DMatrix::zeros(0, 0));
+            }
+        }
+        // Both shares' updates, in a fixed order.
+        for share in &shares {
+            for &k in &share.gathered {
+                panels[k] += &share.panels[k];
+            }
+        }
+        let mut update = DMatrix::<f64>::zeros(0, 0);
+        for j in (0..d).filter(|&j| split.owner[j] == 2) {
+            let (inverse, neg) = eliminate(&structure, &mut panels, j, scale, &mut update)?;
+            inverse_diagonal[j] = inverse;
+            negative += neg;
         }
         Some(SparseLdl {
             structure,
@@ -579,6 +764,54 @@ mod tests {
         let u = factor.upper_solve(&(factor.diagonal_solve(&w) * &v));
         let exact_u = a.clone().cholesky().unwrap().solve(&(&c * &v));
         assert!((u - exact_u).norm() < 1e-10);
+    }
+
+    #[test]
+    fn a_body_with_two_arms_is_factored_in_two_shares_that_solve_as_the_dense_factor() {
+        // DOFs 0–1 a spine (parents first), 2–7 one arm on DOF 1, 8–13 the other, as a
+        // skeleton numbers them; a marker's chain couples every DOF with its ancestors.
+        let d = 14;
+        let parent = |i: usize| match i {
+            0 => None,
+            2 | 8 => Some(1),
+            i => Some(i - 1),
+        };
+        let mut pairs = Vec::new();
+        for i in 0..d {
+            let mut a = parent(i);
+            while let Some(p) = a {
+                pairs.push((p, i));
+                a = parent(p);
+            }
+        }
+        let s = 2;
+        let n = d * s;
+        let coupled = |a: usize, b: usize| a == b || pairs.contains(&(a.min(b), a.max(b)));
+        let f = |i: usize, j: usize| ((i * 5 + j * 3) % 7) as f64 / 7.0 - 0.5;
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            if i == j {
+                n as f64
+            } else if coupled(i % d, j % d) {
+                f(i, j) + f(j, i)
+            } else {
+                0.0
+            }
+        });
+        let structure = Structure::new(d, s, &pairs);
+        let split = Split::of(&structure);
+        let positions = |w: u8| (0..d).filter(|&j| split.owner[j] == w).count();
+        assert_eq!((positions(0), positions(1)), (6, 6), "one arm a share");
+        // A share holds whole subtrees: a position's parent is in its share or after.
+        for j in 0..d {
+            if let Some(&p) = structure.rows[j].first() {
+                assert!(split.owner[p] == split.owner[j] || split.owner[p] == 2);
+            }
+        }
+        let factor =
+            SparseLdl::new(BlockSymmetric::from_dense(structure, &a)).expect("positive definite");
+        let b = DVector::from_fn(n, |i, _| (i as f64 * 0.61).cos());
+        let expected = a.clone().cholesky().unwrap().solve(&b);
+        assert!((factor.solve(&b) - &expected).norm() < 1e-10 * expected.norm());
     }
 
     #[test]
