@@ -257,9 +257,9 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     let (source, target) = {
         let app = h.state();
         let p = app.state().solve().prepared().unwrap();
-        let s = p.source.markers.find("RightHand.end").unwrap();
+        let s = p.source().markers.find("RightHand.end").unwrap();
         let names: Vec<&str> = p
-            .target
+            .target()
             .markers
             .markers
             .iter()
@@ -286,7 +286,7 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
         .solve()
         .prepared()
         .unwrap()
-        .target
+        .target()
         .markers
         .markers[target]
         .name
@@ -298,7 +298,7 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
         .solve()
         .prepared()
         .unwrap()
-        .correspondence
+        .correspondence()
         .matches
         .iter()
         .any(|m| m.target_marker == target && m.source_marker == source && m.manual));
@@ -320,7 +320,7 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
             .solve()
             .prepared()
             .unwrap()
-            .target
+            .target()
             .markers
             .find("Head.end")
             .unwrap();
@@ -347,8 +347,12 @@ fn a_manual_pair_and_a_pose_constraint_are_honoured_by_the_re_solve() {
     assert!(app.state().solve().last_solve().unwrap().warm_started);
     let p = app.state().solve().prepared().unwrap();
     let x = app.state().solve().solution().unwrap();
-    let q: Vec<f64> = x.pose(&p.problem.eigenmotion, 20).iter().copied().collect();
-    let got = &from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"];
+    let q: Vec<f64> = x
+        .pose(&p.problem().eigenmotion, 20)
+        .iter()
+        .copied()
+        .collect();
+    let got = &from_body_dofs(p.target(), &q, 20, 1.0, false).joints["Head"];
     for (g, w) in got.iter().zip(&wanted) {
         assert!(
             (g - w).abs() < 3.0,
@@ -377,7 +381,7 @@ fn select_the_head_at_frame_20(h: &mut Harness<'static, App>) -> usize {
         .solve()
         .prepared()
         .unwrap()
-        .target
+        .target()
         .skeleton
         .find("Head")
         .unwrap();
@@ -773,10 +777,10 @@ fn chain_swing(app: &App, chain: &str, like: Option<usize>) -> (usize, Vec<f64>)
     use motion_engine::character::DofKind;
     let solve = app.state().solve();
     let p = solve.prepared().unwrap();
-    let row = p.part_map.iter().find(|r| r.target == chain).unwrap();
+    let row = p.part_map().iter().find(|r| r.target == chain).unwrap();
     let first = row.target_joints.split(" … ").next().unwrap();
-    let joint = p.target.skeleton.find(first).unwrap();
-    let motion = solve.solution().unwrap().motion(&p.problem.eigenmotion);
+    let joint = p.target().skeleton.find(first).unwrap();
+    let motion = solve.solution().unwrap().motion(&p.problem().eigenmotion);
     let spread = |d: usize| {
         let r = motion.row(d);
         let mean = r.mean();
@@ -785,7 +789,7 @@ fn chain_swing(app: &App, chain: &str, like: Option<usize>) -> (usize, Vec<f64>)
     let d = like.unwrap_or_else(|| {
         (0..motion.nrows())
             .filter(
-                |&d| matches!(p.target.dofs[d], DofKind::Rotation { joint: j, .. } if j == joint),
+                |&d| matches!(p.target().dofs[d], DofKind::Rotation { joint: j, .. } if j == joint),
             )
             .max_by(|&a, &b| spread(a).total_cmp(&spread(b)))
             .unwrap()
@@ -817,20 +821,20 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     );
     let source_of = |h: &Harness<'static, App>, id: &str| {
         let p = h.state().state().solve().prepared().unwrap();
-        p.part_map
+        p.part_map()
             .iter()
             .find(|r| r.target == id)
             .and_then(|r| r.source.clone())
     };
     let pairs = |h: &Harness<'static, App>| {
         let p = h.state().state().solve().prepared().unwrap();
-        p.correspondence
+        p.correspondence()
             .matches
             .iter()
             .map(|m| {
                 (
-                    p.target.markers.markers[m.target_marker].name.clone(),
-                    p.source.markers.markers[m.source_marker].name.clone(),
+                    p.target().markers.markers[m.target_marker].name.clone(),
+                    p.source().markers.markers[m.source_marker].name.clone(),
                 )
             })
             .collect::<std::collections::BTreeMap<_, _>>()
@@ -854,7 +858,10 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
     assert_eq!(source_of(&h, "limb0.R"), left);
     assert_eq!(source_of(&h, "limb0.L"), right);
     let p = h.state().state().solve().prepared().unwrap();
-    assert!(p.part_map.iter().any(|r| r.target == "limb0.R" && r.manual));
+    assert!(p
+        .part_map()
+        .iter()
+        .any(|r| r.target == "limb0.R" && r.manual));
     let after = pairs(&h);
     let changed = before
         .iter()
@@ -866,9 +873,9 @@ fn swapping_a_pairs_sides_in_the_part_map_rewrites_the_marker_pairs() {
         use motion_engine::correspondence::structure::Chain;
         let solve = h.state().state().solve();
         let p = solve.prepared().unwrap();
-        let row = p.part_map.iter().find(|r| r.target == chain).unwrap();
+        let row = p.part_map().iter().find(|r| r.target == chain).unwrap();
         let joint = p
-            .target
+            .target()
             .skeleton
             .find(row.target_joints.split(" … ").next().unwrap())
             .unwrap();
@@ -930,11 +937,11 @@ fn the_follows_chooser_assigns_the_unmatched_tail_and_exchanges_two_limbs() {
     let mut h = demo("dog-march");
     let tail_matches = |h: &Harness<'static, App>| {
         let p = h.state().state().solve().prepared().unwrap();
-        p.correspondence
+        p.correspondence()
             .matches
             .iter()
             .filter(|m| {
-                p.target.markers.markers[m.target_marker]
+                p.target().markers.markers[m.target_marker]
                     .name
                     .starts_with("Tail")
             })
@@ -943,7 +950,7 @@ fn the_follows_chooser_assigns_the_unmatched_tail_and_exchanges_two_limbs() {
     let follows = |h: &Harness<'static, App>| {
         let p = h.state().state().solve().prepared().unwrap();
         let row = p
-            .part_map
+            .part_map()
             .iter()
             .find(|r| r.target == "appendage0")
             .unwrap();
@@ -959,7 +966,14 @@ fn the_follows_chooser_assigns_the_unmatched_tail_and_exchanges_two_limbs() {
     let choosers = h
         .get_all_by_role_and_label(Role::ComboBox, "follows")
         .count();
-    let map = h.state().state().solve().prepared().unwrap().part_map.len();
+    let map = h
+        .state()
+        .state()
+        .solve()
+        .prepared()
+        .unwrap()
+        .part_map()
+        .len();
     assert_eq!(choosers, map, "one chooser per chain");
     h.get_all_by_role_and_label(Role::ComboBox, "follows")
         .last()
@@ -985,7 +999,7 @@ fn the_follows_chooser_assigns_the_unmatched_tail_and_exchanges_two_limbs() {
     // front leg followed, and the front leg what the hind leg followed.
     let source_of = |h: &Harness<'static, App>, id: &str| {
         let p = h.state().state().solve().prepared().unwrap();
-        p.part_map
+        p.part_map()
             .iter()
             .find(|r| r.target == id)
             .unwrap()
@@ -1040,7 +1054,7 @@ fn the_follows_chooser_assigns_the_unmatched_tail_and_exchanges_two_limbs() {
 
 fn source_of_app(app: &App, id: &str) -> Option<String> {
     let p = app.state().solve().prepared()?;
-    p.part_map.iter().find(|r| r.target == id)?.source.clone()
+    p.part_map().iter().find(|r| r.target == id)?.source.clone()
 }
 
 /// Under the timeline: B''s feet, body speed and worst joint beside B's, and a mark
@@ -1054,7 +1068,7 @@ fn a_joint_turning_too_fast_is_marked_under_the_timeline_and_the_mark_seeks_to_i
         let app = h.state();
         let curves = &app.state().solve().last_solve().unwrap().curves;
         let p = app.state().solve().prepared().unwrap();
-        assert_eq!(curves.feet.len(), p.locomotion.feet.len());
+        assert_eq!(curves.feet.len(), p.locomotion().feet.len());
         assert!(curves.feet.iter().all(|f| f.contact.iter().any(|&c| c)));
         assert!(curves.worst_joint.is_some());
     }
@@ -1160,7 +1174,7 @@ fn a_target_without_example_motion_solves_on_manual_pairs_alone() {
         .solve()
         .prepared()
         .unwrap()
-        .correspondence
+        .correspondence()
         .matches;
     assert_eq!(matches.len(), pairs);
     assert!(matches.iter().all(|m| m.manual));
@@ -1359,7 +1373,7 @@ fn a_hover_shows_only_the_hovered_markers_pair_lines() {
             .solve()
             .prepared()
             .unwrap()
-            .correspondence
+            .correspondence()
             .matches;
         let target_marker = matches[matches.len() / 2].target_marker;
         let rect = app.ui_state().viewport().rect.unwrap();
@@ -1402,7 +1416,7 @@ fn a_hover_shows_only_the_hovered_markers_pair_lines() {
         .solve()
         .prepared()
         .unwrap()
-        .correspondence
+        .correspondence()
         .matches;
     let own = matches.iter().filter(|x| x.target_marker == m).count();
     assert!(own >= 1);
@@ -1419,7 +1433,7 @@ fn a_hover_shows_only_the_hovered_markers_pair_lines() {
             .solve()
             .prepared()
             .unwrap()
-            .correspondence
+            .correspondence()
             .matches
             .len()
     );
@@ -1475,11 +1489,11 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
             .solve()
             .solution()
             .unwrap()
-            .pose(&p.problem.eigenmotion, 20)
+            .pose(&p.problem().eigenmotion, 20)
             .iter()
             .copied()
             .collect();
-        from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"].clone()
+        from_body_dofs(p.target(), &q, 20, 1.0, false).joints["Head"].clone()
     };
     // Sweep 30° counter-clockwise around the joint on the screen.
     let swept_deg = 30.0f32;
@@ -1553,11 +1567,11 @@ fn a_gizmo_drag_turns_the_joint_by_the_dragged_angle_and_the_re_solve_holds_it()
         .solve()
         .solution()
         .unwrap()
-        .pose(&p.problem.eigenmotion, 20)
+        .pose(&p.problem().eigenmotion, 20)
         .iter()
         .copied()
         .collect();
-    let got = &from_body_dofs(&p.target, &q, 20, 1.0, false).joints["Head"];
+    let got = &from_body_dofs(p.target(), &q, 20, 1.0, false).joints["Head"];
     assert!(
         (got[channel] - held[channel]).abs() < 3.0,
         "Head held at {held:?}, solved {got:?}"

@@ -37,8 +37,8 @@ fn the_cows_foot_controls_follow_its_solved_legs() {
     };
     let o = pipeline::run(&request, |_| ControlFlow::Continue(())).unwrap();
     let p = &o.prepared;
-    let sk = &p.target.skeleton;
-    let followers = &p.followers.list;
+    let sk = &p.target().skeleton;
+    let followers = &p.followers().list;
     assert!(
         followers.len() >= 4,
         "the cow's four foot controls follow its legs: {:?}",
@@ -55,8 +55,8 @@ fn the_cows_foot_controls_follow_its_solved_legs() {
         );
     }
     for f in followers {
-        assert!(!sk.is_descendant(f.joint, p.target.body_root));
-        assert!(sk.is_descendant(f.leader, p.target.body_root));
+        assert!(!sk.is_descendant(f.joint, p.target().body_root));
+        assert!(sk.is_descendant(f.leader, p.target().body_root));
         // In B' the control keeps its place at its leader, and so moves with the legs.
         let relative: Vec<_> = (0..o.clip.frame_count())
             .map(|t| {

@@ -137,7 +137,7 @@ fn every_case_transfers() {
             &outcome.prepared,
             &outcome.result,
             &outcome.clip,
-            outcome.prepared.timings,
+            outcome.prepared.timings(),
         );
         check_common(case, &request, &outcome.clip, &r);
         match case {
@@ -233,7 +233,7 @@ fn demo_all_writes_every_file() {
 fn head_sway(outcome: &TransferOutcome) -> (f64, f64) {
     let p = &outcome.prepared;
     let tip = p
-        .target
+        .target()
         .markers
         .find("Head.end")
         .expect("the dog has a head tip");
@@ -242,10 +242,10 @@ fn head_sway(outcome: &TransferOutcome) -> (f64, f64) {
         let mean = row.mean();
         (row.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / row.len() as f64).sqrt()
     };
-    let result = p.target.analyze(&outcome.clip).expect("B' analyses");
+    let result = p.target().analyze(&outcome.clip).expect("B' analyses");
     (
         side_rms(&result),
-        side_rms(p.target_analysis.as_ref().unwrap()),
+        side_rms(p.target_analysis().as_ref().unwrap()),
     )
 }
 

@@ -25,7 +25,7 @@ fn transfer(dir: &Path, style: &str, target: Clip, settings: PipelineSettings) -
 }
 
 fn report_of(o: &TransferOutcome) -> TransferReport {
-    report::build(&o.prepared, &o.result, &o.clip, o.prepared.timings)
+    report::build(&o.prepared, &o.result, &o.clip, o.prepared.timings())
 }
 
 fn value(m: &motion_engine::locomotion::gait::Measure, what: &str) -> f64 {
@@ -69,7 +69,7 @@ fn human_to_dog_travels_at_the_analogy_speed_and_cadence_with_planted_paws() {
         // It really travels: the root covers speed × duration.
         let h = o.prepared.target_scale();
         let expected = value(&l.result.speed_h_per_sec, "speed") * h * o.clip.duration_secs();
-        let travelled = root_travel(&o.clip, o.prepared.target.body_root);
+        let travelled = root_travel(&o.clip, o.prepared.target().body_root);
         assert!(
             travelled > 0.8 * expected && expected > 0.0,
             "{style}: the dog covers {travelled:.1} of {expected:.1} units"
@@ -150,7 +150,7 @@ fn an_in_place_source_gives_an_in_place_target() {
     assert!(l.source_new.in_place, "A' is measured as in place");
     assert!(l.in_place, "B' is planned in place");
     let h = o.prepared.target_scale();
-    let travelled = root_travel(&o.clip, o.prepared.target.body_root);
+    let travelled = root_travel(&o.clip, o.prepared.target().body_root);
     assert!(travelled < 0.05 * h, "B' drifts {travelled:.2} units");
     // In place, the stance feet sweep over a treadmill at the analogy's speed.
     let sweep = value(&l.result.stance_sweep_h_per_sec, "stance sweep");
@@ -241,7 +241,7 @@ fn an_in_place_game_loop_gives_an_in_place_b_prime_unless_root_motion_is_asked()
         let b = l.target.as_ref().expect("B's gait");
         assert!(b.in_place, "the Mixamo walk is an in-place loop");
         let h = o.prepared.target_scale();
-        let span = root_span(&o.clip, o.prepared.target.body_root) / h;
+        let span = root_span(&o.clip, o.prepared.target().body_root) / h;
         let speed = value(&l.speed_ratio, "speed ratio");
         let target = value(&l.speed_ratio_target, "speed ratio target");
         assert!(

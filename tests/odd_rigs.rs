@@ -74,8 +74,8 @@ fn transfer(
                 return Err("B' has non-finite joint positions".into());
             }
             Ok(Outcome::Solved {
-                dofs: outcome.prepared.target.dof_count(),
-                components: outcome.prepared.problem.components(),
+                dofs: outcome.prepared.target().dof_count(),
+                components: outcome.prepared.problem().components(),
             })
         }
         Ok(Err(e)) => {
@@ -470,7 +470,7 @@ fn the_solver_survives_more_components_than_dofs() {
             constraints: Vec::new(),
             settings: s,
         };
-        let mut problem = pipeline::prepare(&request).unwrap().problem;
+        let mut problem = pipeline::prepare(&request).unwrap().problem().clone();
         let (d, k) = (problem.dofs(), problem.eigenmotion.ncols());
         let l = problem.components();
         assert!(l <= d, "the pipeline caps L = {l} by d = {d}");

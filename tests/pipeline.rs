@@ -275,8 +275,8 @@ fn pose_constraint_holds_the_requested_joint_rotations() {
             let with = rotation_distance(want, held.clip.poses[HELD_FRAME].rotations[j]);
             let without = rotation_distance(want, free.clip.poses[HELD_FRAME].rotations[j]);
             // The solve's own pose at that frame, before synthesis post-processes it.
-            let q = held.result.solution.pose(&held.prepared.problem.eigenmotion, HELD_FRAME);
-            let solved = rotation_distance(want, held.prepared.target.joint_rotation(q.as_slice(), j));
+            let q = held.result.solution.pose(&held.prepared.problem().eigenmotion, HELD_FRAME);
+            let solved = rotation_distance(want, held.prepared.target().joint_rotation(q.as_slice(), j));
             eprintln!(
                 "{joint}: {with:.4} rad from the request in Q_B' ({solved:.4} in the solution), {without:.4} rad without the constraint"
             );
@@ -353,7 +353,7 @@ fn warm_start_converges_in_fewer_iterations() {
     let prepared = &base().outcome.prepared;
     let cold = &base().outcome.result;
     assert_converged("cold", cold);
-    let warm = transfer::solve_from(&prepared.problem, cold.solution.clone(), |_| {
+    let warm = transfer::solve_from(prepared.problem(), cold.solution.clone(), |_| {
         ControlFlow::Continue(())
     });
     eprintln!(
@@ -520,7 +520,7 @@ fn constraint_frame_out_of_range_is_an_error_and_nothing_is_nan() {
         &outcome.prepared,
         r,
         &outcome.clip,
-        outcome.prepared.timings,
+        outcome.prepared.timings(),
     );
     let json = serde_json::to_string(&built).unwrap();
     // serde_json writes a non-finite f64 as null.

@@ -26,7 +26,7 @@ fn dog_transfer() -> Option<TransferOutcome> {
 }
 
 fn quality_of(o: &TransferOutcome, clip: &Clip) -> Quality {
-    report::build(&o.prepared, &o.result, clip, o.prepared.timings).quality
+    report::build(&o.prepared, &o.result, clip, o.prepared.timings()).quality
 }
 
 fn judged<'a>(q: &'a Quality, measure: &str) -> &'a motion_engine::quality::QualityCheck {
@@ -67,7 +67,7 @@ fn every_measure_is_judged_and_a_wrong_result_is_flagged() {
     assert_eq!(off, q.warnings.len());
 
     // Collapsed: the body root sunk to a third of its height.
-    let root = o.prepared.target.body_root;
+    let root = o.prepared.target().body_root;
     let mut collapsed = o.clip.clone();
     for pose in &mut collapsed.poses {
         pose.translations[root].y /= 3.0;

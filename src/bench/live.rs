@@ -125,9 +125,9 @@ fn edited(
 /// Candidate pair edits: B's matched markers, each re-pointed to the next marker of A.
 fn pair_edits(t: &Transfer) -> Vec<ManualPair> {
     let p = t.prepared();
-    let a = &p.source.markers.markers;
-    let b = &p.target.markers.markers;
-    p.correspondence
+    let a = &p.source().markers.markers;
+    let b = &p.target().markers.markers;
+    p.correspondence()
         .matches
         .iter()
         .step_by(3)
@@ -149,11 +149,11 @@ fn with_head_key(
 ) -> Result<TransferRequest> {
     let p = t.prepared();
     let q: Vec<f64> = solution
-        .pose(&p.problem.eigenmotion, FRAME)
+        .pose(&p.problem().eigenmotion, FRAME)
         .iter()
         .copied()
         .collect();
-    let pose = motion_engine::constraints::from_body_dofs(&p.target, &q, FRAME, 1.0, false);
+    let pose = motion_engine::constraints::from_body_dofs(p.target(), &q, FRAME, 1.0, false);
     let angles = pose
         .joints
         .get(JOINT)

@@ -112,7 +112,7 @@ fn time_transfer(request: &TransferRequest, export: Option<&Path>) -> Result<(St
     let started = Instant::now();
     let prepared = pipeline::prepare(request)?;
     let solve_start = Instant::now();
-    let result = transfer::solve(&prepared.problem, |_| ControlFlow::Continue(()));
+    let result = transfer::solve(prepared.problem(), |_| ControlFlow::Continue(()));
     let solve = solve_start.elapsed().as_secs_f64();
     let synthesis_start = Instant::now();
     let clip = pipeline::synthesize(&prepared, &result.solution);
@@ -123,7 +123,7 @@ fn time_transfer(request: &TransferRequest, export: Option<&Path>) -> Result<(St
     }
     let stages = Stages {
         import: 0.0,
-        prepare: prepared.timings.pca + prepared.timings.correspondence,
+        prepare: prepared.timings().pca + prepared.timings().correspondence,
         solve,
         synthesize,
         export: export_start.elapsed().as_secs_f64(),
@@ -132,9 +132,9 @@ fn time_transfer(request: &TransferRequest, export: Option<&Path>) -> Result<(St
     let facts = SolveFacts {
         iterations: result.iterations,
         converged: result.converged,
-        unknowns: prepared.problem.unknowns(),
-        solved_unknowns: transfer::held::solved_unknowns(&prepared.problem),
-        residuals: prepared.problem.residual_count(),
+        unknowns: prepared.problem().unknowns(),
+        solved_unknowns: transfer::held::solved_unknowns(prepared.problem()),
+        residuals: prepared.problem().residual_count(),
         objective: result.terms.total,
     };
     Ok((stages, facts))
@@ -454,7 +454,9 @@ fn ui_frames() -> Result<UiFrames> {
     );
     // The command line's solve of the same problem, interleaved with the app's.
     let cli_problem =
-        motion_engine::pipeline::prepare(&motion_engine::demo::case_request("dog-march")?)?.problem;
+        motion_engine::pipeline::prepare(&motion_engine::demo::case_request("dog-march")?)?
+            .problem()
+            .clone();
     let mut cli_solves: Vec<f64> = Vec::new();
     let frame = std::time::Duration::from_secs_f64(1.0 / 60.0);
     let mut time = 0.0;

@@ -167,14 +167,14 @@ fn run_case(
         let started = Instant::now();
         let prepared = pipeline::prepare(request)?;
         let t0 = Instant::now();
-        let result = transfer::solve(&prepared.problem, |_| ControlFlow::Continue(()));
+        let result = transfer::solve(prepared.problem(), |_| ControlFlow::Continue(()));
         solves.push(t0.elapsed().as_secs_f64());
         let _clip = pipeline::synthesize(&prepared, &result.solution);
         totals.push(started.elapsed().as_secs_f64());
         last = Some((prepared, result));
     }
     let (prepared, result) = last.expect("at least one repeat");
-    let p = &prepared.problem;
+    let p = prepared.problem();
     let spread = |v: &[f64]| {
         (
             v.iter().copied().fold(f64::INFINITY, f64::min),

@@ -564,7 +564,7 @@ pub fn transfer_against_truth(
             .ratio(&gait_truth.speed_h_per_sec, "speed(B')/speed(truth)"),
         iterations: outcome.result.iterations,
         converged: outcome.result.converged,
-        solve_secs: outcome.prepared.timings.solve,
+        solve_secs: outcome.prepared.timings().solve,
     })
 }
 
@@ -623,7 +623,7 @@ pub fn locomotion_row(
         &outcome.prepared,
         &outcome.result,
         &outcome.clip,
-        outcome.prepared.timings,
+        outcome.prepared.timings(),
     );
     let l = r.locomotion;
     let b = l

@@ -46,16 +46,20 @@ impl BodyParts {
             let s = BodyStructure::new(c, markers);
             joint_parts(&c.skeleton, &c.markers, &s.marker_parts)
         };
-        let target = match &p.target_analysis {
-            Some(b) => parts(&p.target, &b.markers),
+        let target = match &p.target_analysis() {
+            Some(b) => parts(p.target(), &b.markers),
             None => standing_markers(p)
-                .map(|m| parts(&p.target, &m))
+                .map(|m| parts(p.target(), &m))
                 .unwrap_or_default(),
         };
-        let source = BodyStructure::new(&p.source, &p.source_analysis.markers);
+        let source = BodyStructure::new(p.source(), &p.source_analysis().markers);
         BodyParts {
-            source: joint_parts(&p.source.skeleton, &p.source.markers, &source.marker_parts),
-            source_chains: motion_engine::correspondence::parts::chain_ids(&p.source, &source),
+            source: joint_parts(
+                &p.source().skeleton,
+                &p.source().markers,
+                &source.marker_parts,
+            ),
+            source_chains: motion_engine::correspondence::parts::chain_ids(p.source(), &source),
             target: target
                 .into_iter()
                 .map(|part| part.map(|part| followed_part(p, part)))
@@ -70,7 +74,7 @@ impl BodyParts {
 fn followed_part(p: &Prepared, part: Part) -> Part {
     let unassigned = Part::Appendage { index: 0, s: 0.0 };
     let chain = Chain::of(part);
-    let Some(row) = p.part_map.iter().find(|r| r.target == chain.id()) else {
+    let Some(row) = p.part_map().iter().find(|r| r.target == chain.id()) else {
         return part;
     };
     match row.source.as_deref().and_then(Chain::parse) {
@@ -92,10 +96,10 @@ pub fn chain_part(chain: Chain) -> Part {
 /// analysis needs): a target without example motion (the spider) still has body
 /// parts, which come from the rest pose first.
 fn standing_markers(p: &Prepared) -> Option<nalgebra::DMatrix<f64>> {
-    let mut clip = p.target_clip.clone();
+    let mut clip = p.target_clip().clone();
     let first = clip.poses.first()?.clone();
     clip.poses = vec![first.clone(), first];
-    p.target.analyze(&clip).ok().map(|a| a.markers)
+    p.target().analyze(&clip).ok().map(|a| a.markers)
 }
 
 fn series(name: &str, pca: &Pca, rows: Option<&nalgebra::DMatrix<f64>>, fps: f64) -> EigenSeries {
@@ -115,14 +119,14 @@ impl EigenView {
     /// The view of `p`, prepared with the correspondence `settings` (whose aligned mode
     /// fits with the same component count).
     pub fn new(p: &Prepared, settings: &CorrespondenceSettings) -> EigenView {
-        let a = &p.source_analysis;
+        let a = p.source_analysis();
         let pa = Pca::new(&a.markers);
-        let pn = Pca::new(&p.source_new_analysis.markers);
+        let pn = Pca::new(&p.source_new_analysis().markers);
         let mut out = vec![
             series("A", &pa, None, a.fps),
-            series("A'", &pn, None, p.source_new_analysis.fps),
+            series("A'", &pn, None, p.source_new_analysis().fps),
         ];
-        if let Some(b) = &p.target_analysis {
+        if let Some(b) = &p.target_analysis() {
             let pb = Pca::new(&b.markers);
             out.push(series("B", &pb, None, b.fps));
             if settings.mode == CorrespondenceMode::Aligned {
@@ -132,8 +136,8 @@ impl EigenView {
                     fps,
                 };
                 let al = alignment(
-                    &side(&p.source, &a.markers, a.fps),
-                    &side(&p.target, &b.markers, b.fps),
+                    &side(p.source(), &a.markers, a.fps),
+                    &side(p.target(), &b.markers, b.fps),
                     settings,
                 );
                 if let Some(al) = al {
@@ -144,7 +148,7 @@ impl EigenView {
         }
         EigenView {
             series: out,
-            components: p.problem.components(),
+            components: p.problem().components(),
             body_parts: BodyParts::new(p),
         }
     }
@@ -185,7 +189,7 @@ mod tests {
         assert!(!request.target_has_example);
         let prepared = motion_engine::pipeline::prepare(&request).expect("prepared");
         let parts = BodyParts::new(&prepared);
-        assert_eq!(parts.target.len(), prepared.target.skeleton.len());
+        assert_eq!(parts.target.len(), prepared.target().skeleton.len());
         let limbs: std::collections::BTreeSet<(usize, i8)> = parts
             .target
             .iter()

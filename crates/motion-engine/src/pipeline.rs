@@ -234,47 +234,106 @@ pub struct Timings {
 #[derive(Clone, Debug)]
 pub struct Prepared {
     /// A, built from Q_A.
-    pub source: Character,
+    pub(crate) source: Character,
     /// B, built from its clip (with or without example motion).
-    pub target: Character,
+    pub(crate) target: Character,
     /// Q_A resampled and analysed (markers, DOFs, body scale h_A).
-    pub source_analysis: ClipAnalysis,
+    pub(crate) source_analysis: ClipAnalysis,
     /// Q_A' as B' is timed (`locomotion::retime`): its poses and markers at B''s
     /// frames.
-    pub source_new_analysis: ClipAnalysis,
+    pub(crate) source_new_analysis: ClipAnalysis,
     /// Q_B analysed, when B has an example motion.
-    pub target_analysis: Option<ClipAnalysis>,
-    /// DOF-space eigen analysis of Q_A', truncated to L.
-    pub source_new_dof_pca: Pca,
+    pub(crate) target_analysis: Option<ClipAnalysis>,
     /// Which marker of B follows which of A, with sign and gain.
-    pub correspondence: Correspondence,
+    pub(crate) correspondence: Correspondence,
     /// The body-part map with its confidence (structural mode; empty otherwise).
-    pub part_map: Vec<crate::correspondence::parts::PartPairing>,
+    pub(crate) part_map: Vec<crate::correspondence::parts::PartPairing>,
     /// The solver's problem: tracked markers, eigenmotion n_A'(t), weights.
-    pub problem: TransferProblem,
+    pub(crate) problem: TransferProblem,
     /// B's clip as given (skeleton, rest pose, mesh), from which Q_B' is built.
-    pub target_clip: Clip,
+    pub(crate) target_clip: Clip,
     /// Q_A''s clip name (names the exported animation).
-    pub source_new_name: String,
+    pub(crate) source_new_name: String,
     /// The correspondence mode's name, for the report.
-    pub correspondence_mode: &'static str,
+    pub(crate) correspondence_mode: &'static str,
     /// Whether B''s contact feet are pinned to the floor after the solve.
-    pub foot_planting: bool,
+    pub(crate) foot_planting: bool,
     /// When B' steps and where it goes.
-    pub locomotion: LocomotionPlan,
+    pub(crate) locomotion: LocomotionPlan,
     /// B's joint ranges (when B has an example): reported against, and held to when
     /// `apply_limits`.
-    pub limits: Option<JointLimits>,
+    pub(crate) limits: Option<JointLimits>,
     /// Whether B' is held within `limits`.
-    pub apply_limits: bool,
+    pub(crate) apply_limits: bool,
     /// Joints outside B's body that follow a body joint in B's example (IK targets,
     /// foot controls); B' keeps them with their leaders.
-    pub followers: Followers,
+    pub(crate) followers: Followers,
     /// Wall time of the stages so far.
-    pub timings: Timings,
+    pub(crate) timings: Timings,
 }
 
 impl Prepared {
+    /// A, built from Q_A.
+    pub fn source(&self) -> &Character {
+        &self.source
+    }
+
+    /// B, built from its clip (with or without example motion).
+    pub fn target(&self) -> &Character {
+        &self.target
+    }
+
+    /// Q_A resampled and analysed (markers, DOFs, body scale h_A).
+    pub fn source_analysis(&self) -> &ClipAnalysis {
+        &self.source_analysis
+    }
+
+    /// Q_A' as B' is timed: its poses and markers at B''s frames.
+    pub fn source_new_analysis(&self) -> &ClipAnalysis {
+        &self.source_new_analysis
+    }
+
+    /// Q_B analysed, when B has an example motion.
+    pub fn target_analysis(&self) -> Option<&ClipAnalysis> {
+        self.target_analysis.as_ref()
+    }
+
+    /// Which marker of B follows which of A, with sign and gain.
+    pub fn correspondence(&self) -> &Correspondence {
+        &self.correspondence
+    }
+
+    /// The body-part map with its confidence (structural mode; empty otherwise).
+    pub fn part_map(&self) -> &[crate::correspondence::parts::PartPairing] {
+        &self.part_map
+    }
+
+    /// The solver's problem: tracked markers, eigenmotion n_A'(t), weights.
+    pub fn problem(&self) -> &TransferProblem {
+        &self.problem
+    }
+
+    /// B's clip as given (skeleton, rest pose, mesh), from which Q_B' is built.
+    pub fn target_clip(&self) -> &Clip {
+        &self.target_clip
+    }
+
+    /// When B' steps and where it goes.
+    pub fn locomotion(&self) -> &LocomotionPlan {
+        &self.locomotion
+    }
+
+    /// Joints outside B's body that follow a body joint in B's example (IK targets,
+    /// foot controls).
+    pub fn followers(&self) -> &Followers {
+        &self.followers
+    }
+
+    /// Wall time of the stages so far.
+    pub fn timings(&self) -> Timings {
+        self.timings
+    }
+
     /// Body scale h_B of the target.
     pub fn target_scale(&self) -> f64 {
         self.target_analysis
@@ -598,7 +657,6 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         source_analysis,
         source_new_analysis,
         target_analysis,
-        source_new_dof_pca,
         part_map,
         correspondence,
         problem,

@@ -415,8 +415,8 @@ pub fn figure_order(show_examples: bool) -> Vec<Figure> {
 /// Markers and body root of a figure, from the prepared problem.
 pub fn figure_markers(prepared: Option<&Prepared>, figure: Figure) -> (Option<&MarkerSet>, usize) {
     match prepared {
-        Some(p) if figure.is_source() => (Some(&p.source.markers), p.source.body_root),
-        Some(p) => (Some(&p.target.markers), p.target.body_root),
+        Some(p) if figure.is_source() => (Some(&p.source().markers), p.source().body_root),
+        Some(p) => (Some(&p.target().markers), p.target().body_root),
         None => (None, 0),
     }
 }
@@ -432,11 +432,11 @@ pub fn constraint_preview(state: &super::AppState) -> Option<Clip> {
         return None;
     }
     let p = state.solve().prepared()?;
-    let mean = p.problem.mean_pose_b.as_slice();
+    let mean = p.problem().mean_pose_b.as_slice();
     let dofs = motion_engine::constraints::to_dof_constraints(
         std::slice::from_ref(c),
-        &p.target,
-        p.problem.frames(),
+        p.target(),
+        p.problem().frames(),
         mean,
     )
     .ok()?;
@@ -448,11 +448,11 @@ pub fn constraint_preview(state: &super::AppState) -> Option<Clip> {
     }
     let mut pose = clip.poses[c.frame].clone();
     for name in c.joints.keys() {
-        let Some(j) = p.target.skeleton.find(name) else {
+        let Some(j) = p.target().skeleton.find(name) else {
             continue;
         };
-        if j != p.target.body_root && j < pose.rotations.len() {
-            pose.rotations[j] = p.target.joint_rotation(&q, j);
+        if j != p.target().body_root && j < pose.rotations.len() {
+            pose.rotations[j] = p.target().joint_rotation(&q, j);
         }
     }
     Some(Clip {

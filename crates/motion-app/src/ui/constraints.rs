@@ -12,13 +12,13 @@ fn current_body_dofs(state: &AppState, frame: usize) -> Option<Vec<f64>> {
     let p = state.solve().prepared()?;
     let q = match state.solve().solution() {
         Some(x)
-            if x.mean_pose.len() == p.problem.dofs()
-                && x.coordinations.ncols() == p.problem.components() =>
+            if x.mean_pose.len() == p.problem().dofs()
+                && x.coordinations.ncols() == p.problem().components() =>
         {
-            let f = frame.min(p.problem.frames().saturating_sub(1));
-            x.pose(&p.problem.eigenmotion, f)
+            let f = frame.min(p.problem().frames().saturating_sub(1));
+            x.pose(&p.problem().eigenmotion, f)
         }
-        _ => p.problem.mean_pose_b.clone(),
+        _ => p.problem().mean_pose_b.clone(),
     };
     Some(q.iter().copied().collect())
 }
@@ -32,7 +32,7 @@ pub(super) fn current_constraint(
 ) -> Option<PoseConstraint> {
     let p = state.solve().prepared()?;
     let q = current_body_dofs(state, frame)?;
-    let mut c = from_body_dofs(&p.target, &q, frame, 1.0, only.is_none());
+    let mut c = from_body_dofs(p.target(), &q, frame, 1.0, only.is_none());
     if let Some(j) = only {
         c.joints.retain(|name, _| name == j);
     }
@@ -42,10 +42,10 @@ pub(super) fn current_constraint(
 /// Whether B's joint `name` has rotation DOFs a constraint can hold.
 fn has_dofs(state: &AppState, name: &str) -> bool {
     state.solve().prepared().is_some_and(|p| {
-        p.target
+        p.target()
             .skeleton
             .find(name)
-            .is_some_and(|j| p.target.rotation_dof(j).is_some())
+            .is_some_and(|j| p.target().rotation_dof(j).is_some())
     })
 }
 
@@ -65,10 +65,10 @@ fn selected_joint(state: &AppState) -> Option<String> {
     let p = state.solve().prepared()?;
     match state.selection().pick() {
         Some(s) if s.figure == Figure::Result || s.figure == Figure::Target => match s.kind {
-            PickKind::Joint(j) => p.target.skeleton.joints.get(j).map(|j| j.name.clone()),
+            PickKind::Joint(j) => p.target().skeleton.joints.get(j).map(|j| j.name.clone()),
             PickKind::Marker(m) => {
-                let j = p.target.markers.markers.get(m)?.joint;
-                p.target.skeleton.joints.get(j).map(|j| j.name.clone())
+                let j = p.target().markers.markers.get(m)?.joint;
+                p.target().skeleton.joints.get(j).map(|j| j.name.clone())
             }
         },
         _ => None,

@@ -49,7 +49,7 @@ fn part_map_ui(
     overrides: &[PartOverride],
     out: &mut Vec<Command>,
 ) {
-    let map: &[PartPairing] = &p.part_map;
+    let map: &[PartPairing] = p.part_map();
     egui::CollapsingHeader::new("Body-part map")
         .default_open(true)
         .show(ui, |ui| {
@@ -200,7 +200,7 @@ fn follows_ui(
                 // Two limbs exchanged in one click: the chain that follows `id` now
                 // takes what this one followed.
                 let others = p
-                    .part_map
+                    .part_map()
                     .iter()
                     .filter(|r| r.target != row.target && r.source.as_deref() == Some(id.as_str()));
                 for other in others.filter(|_| !selected) {
@@ -323,9 +323,9 @@ pub fn correspondence_ui(
         .map_or(&[][..], |e| e.body_parts.source_chains.as_slice());
     part_map_ui(ui, p, source_chains, &settings.part_map, out);
     ui.separator();
-    let name_t = |m: &Match| p.target.markers.markers[m.target_marker].name.clone();
-    let name_s = |m: &Match| p.source.markers.markers[m.source_marker].name.clone();
-    let mut rows: Vec<&Match> = p.correspondence.matches.iter().collect();
+    let name_t = |m: &Match| p.target().markers.markers[m.target_marker].name.clone();
+    let name_s = |m: &Match| p.source().markers.markers[m.source_marker].name.clone();
+    let mut rows: Vec<&Match> = p.correspondence().matches.iter().collect();
     match ui_state.pair_sort {
         PairSort::Target => rows.sort_by_key(|m| name_t(m)),
         PairSort::Source => rows.sort_by_key(|m| name_s(m)),

@@ -102,10 +102,10 @@ pub fn gizmo(
         Pick {
             figure: Figure::Result,
             kind: PickKind::Marker(m),
-        } => p.target.markers.markers.get(m)?.joint,
+        } => p.target().markers.markers.get(m)?.joint,
         _ => return None,
     };
-    p.target.rotation_dof(j)?;
+    p.target().rotation_dof(j)?;
     let position = pickables
         .iter()
         .find(|q| {
@@ -121,7 +121,7 @@ pub fn gizmo(
     let frame = frame_at(shown, state.playback().time_secs());
     let world = shown.world_transforms(frame);
     let rotation = world.get(j)?.rotation.as_quat();
-    let exact = channel_axes_world(&p.target, shown, &world, j, frame);
+    let exact = channel_axes_world(p.target(), shown, &world, j, frame);
     let size = Vec2::new(rect.width(), rect.height());
     let to_screen = |q: Vec3| {
         camera

@@ -46,7 +46,7 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             );
             ui.horizontal(|ui| {
                 let mut auto = s.components.is_none();
-                let shown = solve.prepared().map_or(4, |p| p.problem.components());
+                let shown = solve.prepared().map_or(4, |p| p.problem().components());
                 if ui.checkbox(&mut auto, "auto").changed() {
                     let v = (!auto).then_some(shown);
                     out.push(Command::edit("components", move |d| {
@@ -234,11 +234,11 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
     if let Some(p) = solve.prepared() {
         ui.small(format!(
             "{} DOFs × (L = {} + 1) unknowns: {} · {} tracked markers · {} constraints",
-            p.problem.dofs(),
-            p.problem.components(),
-            p.problem.unknowns(),
-            p.problem.tracked.len(),
-            p.problem.constraints.len()
+            p.problem().dofs(),
+            p.problem().components(),
+            p.problem().unknowns(),
+            p.problem().tracked.len(),
+            p.problem().constraints.len()
         ));
     }
     if let Some(r) = solve.last_solve() {

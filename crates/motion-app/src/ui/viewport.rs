@@ -115,8 +115,8 @@ fn pair_click(state: &AppState, pick: Pick, out: &mut Vec<Command>) {
         return;
     };
     let pair = ManualPair {
-        target: p.target.markers.markers[i].name.clone(),
-        source: p.source.markers.markers[j].name.clone(),
+        target: p.target().markers.markers[i].name.clone(),
+        source: p.source().markers.markers[j].name.clone(),
         sign: None,
         gain: None,
     };
@@ -344,7 +344,7 @@ fn prepare_pane<'a>(
     let selection = state.selection();
     let input = SceneInput {
         figures,
-        correspondence: state.solve().prepared().map(|p| &p.correspondence),
+        correspondence: state.solve().prepared().map(|p| p.correspondence()),
         show_markers: view.show_markers || selection.is_pairing(),
         show_bones: view.show_bones,
         show_pair_lines: view.show_pair_lines,
