@@ -1126,17 +1126,22 @@ fn a_joint_turning_too_fast_is_marked_under_the_timeline_and_the_mark_seeks_to_i
     assert_eq!(frame, expected, "the click went to frame {frame}");
 }
 
-/// Stop cancels a running solve within an iteration and keeps the last iterate.
-#[test]
-fn stop_cancels_a_running_solve() {
+/// dog-sneaky on the iterative solver, with its stiff pose constraint: a solve of many
+/// seconds (the direct one converges dog-march in a fifth of a second, even with the
+/// reference regulariser, which is faster than a test can press Stop or Cancel).
+fn slow_solving_demo() -> Harness<'static, App> {
     let mut h = demo("dog-sneaky");
-    // The iterative solver on a stiff pose constraint: a solve of many seconds (the
-    // direct one converges dog-march in a fifth of a second, even with the reference
-    // regulariser, which is faster than the test can press Stop).
     h.state_mut().apply(Command::edit("linear solver", |d| {
         d.settings.transfer.linear_solver = motion_engine::transfer::LinearSolver::Iterative
     }));
     step_until(&mut h, "the re-analysis", idle);
+    h
+}
+
+/// Stop cancels a running solve within an iteration and keeps the last iterate.
+#[test]
+fn stop_cancels_a_running_solve() {
+    let mut h = slow_solving_demo();
     h.get_by_label("Run").click();
     h.step();
     step_until(&mut h, "a few iterates", |a| {
@@ -1867,5 +1872,171 @@ fn the_split_view_shows_a_prime_and_b_prime_each_in_its_own_pane() {
     assert_eq!(
         Session::load(&path).unwrap().view.panes,
         PaneLayout::SideBySide
+    );
+}
+
+fn batch_rows(app: &App) -> Vec<motion_app::state::batch::BatchRow> {
+    app.state()
+        .batch()
+        .run()
+        .map(|r| r.rows())
+        .unwrap_or_default()
+}
+
+fn batch_done(app: &App) -> bool {
+    !app.state().batch().is_running() && app.state().batch().run().is_some()
+}
+
+/// File → Batch… runs the demo's setup over two clips and a broken file: both B' are
+/// written, the broken file is a failed row with its cause, a click on a header sorts
+/// the table, and Open takes a row's clip as A'.
+#[test]
+fn file_batch_runs_the_setup_over_clips_sorts_its_table_and_opens_a_row() {
+    use egui_kittest::kittest::NodeT as _;
+    use motion_app::state::batch::RowStatus;
+    let mut h = demo("dog-march");
+    h.get_by_label("File").click();
+    h.run();
+    h.get_by_label("Batch…").click();
+    h.run();
+    assert!(h.state().state().batch().is_open(), "the window opens");
+    let dir = tempfile::tempdir().unwrap();
+    let clips = dir.path().join("clips");
+    std::fs::create_dir_all(clips.join("more")).unwrap();
+    std::fs::copy(asset("human_sneaky.bvh"), clips.join("sneaky.bvh")).unwrap();
+    std::fs::copy(asset("human_walk.bvh"), clips.join("more/walk.bvh")).unwrap();
+    std::fs::write(clips.join("broken.bvh"), b"HIERARCHY\nROOT oops {").unwrap();
+    std::fs::write(clips.join("notes.txt"), b"not a clip").unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // The file dialogs are the desktop's: the commands they send.
+    h.state_mut().apply(Command::BatchAdd(vec![clips.clone()]));
+    h.state_mut().apply(Command::BatchOutDir(out.clone()));
+    h.step();
+    assert_eq!(
+        h.state().state().batch().clips().len(),
+        3,
+        "the folder's clips, searched recursively, and nothing else"
+    );
+    h.get_by_label("Run batch").click();
+    h.step();
+    step_until(&mut h, "the batch to finish", batch_done);
+    let rows = batch_rows(h.state());
+    assert_eq!(rows.len(), 3);
+    let mut written: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    assert_eq!(written, ["sneaky__dog_walk.glb", "walk__dog_walk.glb"]);
+    for r in &rows {
+        let name = r.clip.file_name().unwrap().to_string_lossy().into_owned();
+        if name == "broken.bvh" {
+            let RowStatus::Failed(cause) = &r.status else {
+                panic!("the broken file fails: {:?}", r.status);
+            };
+            assert!(
+                cause.contains("broken.bvh"),
+                "the cause names the file: {cause}"
+            );
+            assert!(r.output.is_none());
+        } else {
+            assert_eq!(r.status, RowStatus::Done, "{name}");
+            let s = r.summary.as_ref().expect("a summary");
+            assert!(s.converged && s.iterations > 0, "{name}: {s:?}");
+            assert!(
+                s.cadence_ratio.is_some() && s.speed_ratio.is_some(),
+                "{name}"
+            );
+            assert!(r.output.as_ref().is_some_and(|o| o.is_file()));
+        }
+    }
+    // Sorted by status, the failure comes first; clicked again, last.
+    let failed_above_ok = |h: &Harness<'static, App>| {
+        let failed = h.get_by_label("failed").rect().top();
+        let others = h
+            .query_all_by_label("ok")
+            .chain(h.query_all_by_label("warnings"))
+            .map(|n| n.rect().top())
+            .collect::<Vec<_>>();
+        assert_eq!(others.len(), 2);
+        others.iter().all(|&y| failed < y)
+    };
+    h.get_by_label("Status").click();
+    h.step();
+    assert!(
+        failed_above_ok(&h),
+        "status ascending puts the failure first"
+    );
+    h.get_by_label_contains("Status").click();
+    h.step();
+    assert!(!failed_above_ok(&h), "again: reversed");
+    // Open the top row that has a result: it becomes A'.
+    fn top_open<'h>(h: &'h Harness<'static, App>) -> egui_kittest::Node<'h> {
+        h.query_all_by_label("Open")
+            .filter(|n| !n.accesskit_node().is_disabled())
+            .min_by(|a, b| a.rect().top().total_cmp(&b.rect().top()))
+            .expect("an Open button")
+    }
+    top_open(&h).scroll_to_me();
+    h.run();
+    top_open(&h).click();
+    h.step();
+    step_until(&mut h, "the clip to load as A'", |a| {
+        idle(a)
+            && a.state().project().slot(Slot::SourceNew).is_some_and(|l| {
+                matches!(&l.source.origin, ClipOrigin::File { path } if path.starts_with(&clips))
+            })
+    });
+    assert_named(&h);
+}
+
+/// Cancel in File → Batch… stops the job under way and starts no more: every row after
+/// says cancelled, and the folder holds only complete B'.
+#[test]
+fn cancelling_a_batch_leaves_only_complete_outputs() {
+    use motion_app::state::batch::RowStatus;
+    let mut h = slow_solving_demo();
+    let dir = tempfile::tempdir().unwrap();
+    let clips: Vec<PathBuf> = ["human_sneaky.bvh", "human_walk.bvh", "human_march.bvh"]
+        .iter()
+        .map(|n| asset(n))
+        .collect();
+    h.state_mut().apply(Command::ShowBatch(true));
+    h.state_mut().apply(Command::BatchAdd(clips));
+    h.state_mut()
+        .apply(Command::BatchOutDir(dir.path().to_path_buf()));
+    h.run();
+    h.get_by_label("Run batch").click();
+    h.step();
+    assert!(h.state().state().batch().is_running());
+    h.get_by_label("Cancel").click();
+    let pressed = Instant::now();
+    h.step();
+    step_until(&mut h, "the batch to stop", batch_done);
+    assert!(
+        pressed.elapsed() < Duration::from_secs(10),
+        "stopped in {:?}",
+        pressed.elapsed()
+    );
+    let rows = batch_rows(h.state());
+    assert_eq!(rows.len(), 3, "a row for every clip");
+    assert_eq!(
+        rows[2].status,
+        RowStatus::Cancelled,
+        "none started after the cancel"
+    );
+    let listed: Vec<PathBuf> = rows.iter().filter_map(|r| r.output.clone()).collect();
+    for entry in std::fs::read_dir(dir.path()).unwrap() {
+        let path = entry.unwrap().path();
+        assert!(
+            listed.contains(&path),
+            "only complete outputs: {}",
+            path.display()
+        );
+    }
+    assert!(
+        h.query_all_by_label_contains("cancelled").count() >= 2,
+        "the bar and the rows say so"
     );
 }

@@ -19,19 +19,17 @@ use motion_engine::correspondence::ManualPair;
 use motion_engine::export::gltf::onto::{default_name_for, OntoOptions};
 use motion_engine::export::{self, is_gltf};
 use motion_engine::import::{import_clip, ImportOptions};
-use motion_engine::job::Transfer;
+use motion_engine::job::{self, safe_stem, JobFailure, JobSummary, Transfer};
 use motion_engine::pipeline::{PipelineSettings, TransferRequest};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
-use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// The clip formats a folder of A' clips is searched for.
-const CLIP_EXTENSIONS: [&str; 4] = ["bvh", "glb", "gltf", "fbx"];
 
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("work").required(true).args(["source", "session", "merge"])))]
@@ -307,26 +305,6 @@ fn file_hash(path: &Path) -> Fnv {
     }
 }
 
-/// A file-name stem made of letters, digits, `-`, `_` and `.` only.
-fn safe_stem(s: &str) -> String {
-    let stem: String = s
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    let stem = stem.trim_matches('.').to_string();
-    if stem.is_empty() {
-        "clip".into()
-    } else {
-        stem
-    }
-}
-
 /// A manifest's output name, which must stay in the output folder: a plain file name
 /// (no folder, no `..`), its extension dropped.
 fn output_stem(name: &str) -> Result<String, String> {
@@ -348,36 +326,7 @@ fn output_stem(name: &str) -> Result<String, String> {
 /// The A' clips of the inputs: files as given, folders searched recursively, in
 /// sorted order.
 fn clip_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
-        let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .collect();
-        entries.sort();
-        for p in entries {
-            if p.is_dir() {
-                walk(&p, out)?;
-            } else if p
-                .extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| CLIP_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-            {
-                out.push(p);
-            }
-        }
-        Ok(())
-    }
-    let mut files = Vec::new();
-    for input in inputs {
-        if input.is_dir() {
-            walk(input, &mut files)
-                .with_context(|| format!("reading folder {}", input.display()))?;
-        } else if input.exists() {
-            files.push(input.clone());
-        } else {
-            bail!("A' clip {}: no such file or folder", input.display());
-        }
-    }
-    Ok(files)
+    Ok(job::clip_files(inputs)?)
 }
 
 fn manifest_items(path: &Path) -> Result<Vec<ClipItem>> {
@@ -985,26 +934,15 @@ fn run_one(shared: &Shared, job: &JobSpec, source_new: Result<Arc<Clip>, String>
         constraints: shared.constraints.clone(),
         settings: shared.settings.clone(),
     };
-    let transfer = match Transfer::prepare(&request) {
-        Ok(t) => t,
-        Err(e) => return fail(e.to_string()),
-    };
-    let solved = transfer.solve(None, |_| {
-        if shared.cancelled.load(Ordering::SeqCst) {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
+    let (transfer, solved) = match Transfer::run(&request, shared.cancelled) {
+        Ok(done) => done,
+        Err(JobFailure::Cancelled) => {
+            return JobRecord {
+                status: "cancelled".into(),
+                ..fail("cancelled (Ctrl-C) before it finished: nothing written".into())
+            }
         }
-    });
-    if shared.cancelled.load(Ordering::SeqCst) {
-        return JobRecord {
-            status: "cancelled".into(),
-            ..fail("cancelled (Ctrl-C) before it finished: nothing written".into())
-        };
-    }
-    let solved = match solved {
-        Ok(s) => s,
-        Err(e) => return fail(e.to_string()),
+        Err(JobFailure::Failed(e)) => return fail(e),
     };
     let onto = if is_gltf(&target.path) && !shared.args.bvh {
         match default_name_for(&target.path, target.animation.as_deref(), &source_new.name) {
@@ -1022,26 +960,19 @@ fn run_one(shared: &Shared, job: &JobSpec, source_new: Result<Arc<Clip>, String>
     if let Err(e) = export::write_clip_onto(&job.output, &solved.clip, onto.as_ref()) {
         return fail(format!("writing {}: {e}", job.output.display()));
     }
-    let r = transfer.report(&solved);
-    let l = &r.locomotion;
-    let height = r
-        .quality
-        .checks
-        .iter()
-        .find(|c| c.measure == "height")
-        .and_then(|c| c.value);
+    let r = JobSummary::of(&transfer.report(&solved));
     JobRecord {
         status: "ok".into(),
         iterations: Some(r.iterations),
         converged: Some(r.converged),
         secs: started.elapsed().as_secs_f64(),
-        cadence_ratio: l.cadence_ratio.value,
-        cadence_target: l.cadence_ratio_target.value,
-        speed_ratio: l.speed_ratio.value,
-        speed_target: l.speed_ratio_target.value,
-        skate_h_per_sec: r.foot_skate_h_per_sec.mean,
-        height_ratio: height,
-        warnings: r.quality.warnings.clone(),
+        cadence_ratio: r.cadence_ratio,
+        cadence_target: r.cadence_target,
+        speed_ratio: r.speed_ratio,
+        speed_target: r.speed_target,
+        skate_h_per_sec: r.skate_h_per_sec,
+        height_ratio: r.height_ratio,
+        warnings: r.warnings,
         ..base_record(shared, job)
     }
 }

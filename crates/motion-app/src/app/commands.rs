@@ -71,6 +71,26 @@ impl App {
                     self.document_changed();
                 }
             }
+            Command::ShowBatch(open) => self.state.batch_mut().set_open(open),
+            Command::BatchAdd(paths) => match self.state.batch_mut().add(&paths) {
+                Ok(n) => self.info(format!("Batch: {n} clip(s) added")),
+                Err(e) => self.error(format!("Batch: {e}")),
+            },
+            Command::BatchRemove(i) => self.state.batch_mut().remove(i),
+            Command::BatchClear => self.state.batch_mut().clear(),
+            Command::BatchOutDir(dir) => self.state.batch_mut().set_out_dir(dir),
+            Command::BatchRun => match self.state.batch_plan() {
+                Ok(plan) => {
+                    let n = plan.clips.len();
+                    self.state.batch_mut().start(plan);
+                    self.info(format!("Batch: running the setup over {n} clip(s)…"));
+                }
+                Err(e) => self.error(format!("Batch: {e}")),
+            },
+            Command::BatchCancel => {
+                self.state.batch().cancel();
+                self.info("Batch: cancelling; the job under way stops within an iteration");
+            }
             Command::Solve => self.start_solve(),
             Command::Stop => {
                 if self.state.solve_mut().stop() {

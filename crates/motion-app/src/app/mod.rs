@@ -250,6 +250,9 @@ impl App {
             self.start_worker_quietly(live, live);
         }
         self.poll_worker();
+        if let Some(message) = self.state.batch_mut().poll() {
+            self.info(message);
+        }
         if self.state.solve().wants_solve_when_ready()
             && self.state.project().slots_full()
             && !self.state.jobs().is_loading()

@@ -80,6 +80,19 @@ pub enum Command {
     ClearStatus,
     RestoreRecovery,
     DiscardRecovery,
+    /// File → Batch…: show or hide its window.
+    ShowBatch(bool),
+    /// Clip files, and folders searched for them, added to the batch.
+    BatchAdd(Vec<PathBuf>),
+    /// The batch's i-th clip taken out.
+    BatchRemove(usize),
+    BatchClear,
+    /// The folder the batch writes B' into.
+    BatchOutDir(PathBuf),
+    /// Run the current setup over the batch's clips.
+    BatchRun,
+    /// Stop the batch: the job under way within one iteration, no more after it.
+    BatchCancel,
 }
 
 impl Command {

@@ -8,6 +8,7 @@
 //! Depends on `worker`, `analysis` and `render` (the camera, the scene's vertex lists);
 //! never on `ui` or `app`, so the panels can depend on it.
 
+pub mod batch;
 pub mod commands;
 pub mod jobs;
 pub mod layout;
@@ -21,6 +22,7 @@ pub mod session;
 pub mod solve;
 pub mod status;
 
+use batch::{Batch, BatchOnto, BatchPlan};
 pub use commands::{Command, ExportSettings};
 use jobs::Jobs;
 use motion_engine::clip::Clip;
@@ -52,6 +54,7 @@ pub struct AppState {
     recovery: Option<Recovery>,
     export_settings: ExportSettings,
     recent: recent::Recent,
+    batch: Batch,
 }
 
 impl AppState {
@@ -67,6 +70,7 @@ impl AppState {
             recent: recent::Recent::load(recent_store),
             project: Project::new(autosave),
             jobs: Jobs::new(wake.clone()),
+            batch: Batch::new(wake.clone()),
             solve: SolveState::new(wake, solve_when_ready),
             playback: Playback::default(),
             selection: Selection::default(),
@@ -112,6 +116,15 @@ impl AppState {
     /// File → Open Recent's list.
     pub fn recent(&self) -> &recent::Recent {
         &self.recent
+    }
+
+    /// File → Batch…: its clips, folder and run.
+    pub fn batch(&self) -> &Batch {
+        &self.batch
+    }
+
+    pub(crate) fn batch_mut(&mut self) -> &mut Batch {
+        &mut self.batch
     }
 
     pub(crate) fn recent_mut(&mut self) -> &mut recent::Recent {
@@ -160,7 +173,7 @@ impl AppState {
 
     /// Work is under way off the UI thread (the UI keeps repainting).
     pub fn is_busy(&self) -> bool {
-        self.jobs.is_busy() || self.solve.is_busy()
+        self.jobs.is_busy() || self.solve.is_busy() || self.batch.is_running()
     }
 
     /// The common frame rate of the transfer (frames of A', B' and constraints).
@@ -202,6 +215,68 @@ impl AppState {
         })
     }
 
+    /// Why File → Batch… cannot run now, or `None` when it can (cheap: the window asks
+    /// every frame).
+    pub fn batch_blocker(&self) -> Option<String> {
+        if self.batch.is_running() {
+            Some("A batch is running.".into())
+        } else if !self.project.slots_full() {
+            Some("Load A, A' and B first: the batch runs their setup.".into())
+        } else if self.batch.clips().is_empty() {
+            Some("Add the A' clips to run.".into())
+        } else if self.batch.out_dir().is_none() {
+            Some("Choose the folder B' goes to.".into())
+        } else {
+            None
+        }
+    }
+
+    /// What File → Batch… runs: the current setup (A, B, pairs, constraints,
+    /// settings) over its clips, each B' into its folder, onto B's file as File →
+    /// Export would write it.
+    pub fn batch_plan(&self) -> Result<BatchPlan, String> {
+        if let Some(why) = self.batch_blocker() {
+            return Err(why);
+        }
+        let request = self.request()?;
+        let b = self
+            .project
+            .slot(Slot::Target)
+            .ok_or("Load B first.".to_string())?;
+        let stem = match &b.source.origin {
+            ClipOrigin::File { path } => path
+                .file_stem()
+                .map_or(b.clip.name.clone(), |s| s.to_string_lossy().into_owned()),
+            _ => b.clip.name.clone(),
+        };
+        let onto = self.export_onto_options().map(|(options, z_up)| BatchOnto {
+            options,
+            z_up,
+            b_animation: self.target_animation(),
+        });
+        Ok(BatchPlan {
+            request,
+            clips: self.batch.clips().to_vec(),
+            out_dir: self
+                .batch
+                .out_dir()
+                .map(Path::to_path_buf)
+                .unwrap_or_default(),
+            target_stem: motion_engine::job::safe_stem(&stem),
+            onto,
+        })
+    }
+
+    /// The animation of B's file the transfer reads (chosen, or the first that moves).
+    fn target_animation(&self) -> Option<String> {
+        let b = self.project.slot(Slot::Target)?;
+        b.source
+            .animation
+            .clone()
+            .or_else(|| b.animation_name().map(str::to_string))
+            .or_else(|| b.animations.first().cloned())
+    }
+
     /// B's file, when B came from a glTF file (an export can go onto it).
     pub fn target_gltf(&self) -> Option<&Path> {
         let b = self.project.slot(Slot::Target)?;
@@ -220,12 +295,7 @@ impl AppState {
         }
         let path = self.target_gltf()?;
         let b = self.project.slot(Slot::Target)?;
-        let b_animation = b
-            .source
-            .animation
-            .clone()
-            .or_else(|| b.animation_name().map(str::to_string))
-            .or_else(|| b.animations.first().cloned());
+        let b_animation = self.target_animation();
         let a2 = self
             .project
             .slot(Slot::SourceNew)

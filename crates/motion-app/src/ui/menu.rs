@@ -88,6 +88,13 @@ pub fn menu_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
                 }
             }
             export_options(ui, state, out);
+            if ui
+                .button("Batch…")
+                .on_hover_text("Run the current setup over many A' clips, each B' into a folder")
+                .clicked()
+            {
+                out.push(Command::ShowBatch(true));
+            }
             ui.separator();
             if ui.button("Load pairs…").clicked() {
                 if let Some(p) = json_dialog("Load pairs").pick_file() {

@@ -5,6 +5,7 @@
 //! sort order of a table, a gizmo drag under way) and what was laid out last frame.
 //! Depends on `state` and `render`, never on `app`.
 
+mod batch;
 mod constraints;
 mod correspondence;
 mod curves;
@@ -37,6 +38,8 @@ pub struct UiState {
     viewport: ViewportState,
     /// The rotation gizmo's ring being dragged.
     gizmo_drag: Option<gizmo::GizmoDrag>,
+    /// How File → Batch…'s summary table is sorted.
+    batch_sort: batch::BatchSort,
 }
 
 impl UiState {
@@ -88,6 +91,7 @@ pub fn app_ui(ui: &mut Ui, state: &AppState, ui_state: &mut UiState, out: &mut V
         .frame(egui::Frame::NONE)
         .show(ui, |ui| layout::dock_ui(ui, state, ui_state, out));
     recovery_ui(ui, state, out);
+    batch::batch_ui(ui, state, &mut ui_state.batch_sort, out);
     handle_drops(ui, ui_state, out);
 }
 
@@ -190,6 +194,9 @@ fn status_ui(ui: &mut Ui, state: &AppState) {
                 "Opening the demo case…".to_owned()
             } else if jobs.is_exporting() {
                 "Exporting…".to_owned()
+            } else if let Some(run) = state.batch().run().filter(|r| r.is_running()) {
+                let (done, failed) = run.counts();
+                format!("Batch: {done} of {} done, {failed} failed…", run.total())
             } else {
                 "Analysing…".to_owned()
             };
