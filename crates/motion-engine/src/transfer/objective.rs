@@ -493,11 +493,15 @@ impl SymmetricSink for BlockSymmetric {
     fn add_marker_gram(&mut self, _d: usize, dofs: &[usize], gbar: &[f64], w: f64) {
         let nd = dofs.len();
         let s = gbar.len() / (3 * nd.max(1));
-        // Column a of G_m (3 × (L+1), DOF dofs[m]'s columns of ḡ).
-        let column = |m: usize, a: usize| {
-            let at = 3 * (a * nd + m);
-            DVec3::new(gbar[at], gbar[at + 1], gbar[at + 2])
-        };
+        // G_m's columns (3 × (L+1), DOF dofs[m]'s columns of ḡ), once per marker.
+        let columns: Vec<DVec3> = (0..nd)
+            .flat_map(|m| {
+                (0..s).map(move |a| {
+                    let at = 3 * (a * nd + m);
+                    DVec3::new(gbar[at], gbar[at + 1], gbar[at + 2])
+                })
+            })
+            .collect();
         for m in 0..nd {
             for n in m..nd {
                 // The block's rows belong to one of the two DOFs: G_rowsᵀ G_columns.
@@ -509,10 +513,10 @@ impl SymmetricSink for BlockSymmetric {
                 // One DOF twice in a chain: both orders land in its diagonal block.
                 let twice = m != n && dofs[m] == dofs[n];
                 let mut block = self.dof_block(dofs[m], dofs[n]);
-                for b in 0..s {
-                    let gc = column(c, b);
-                    for a in 0..s {
-                        let v = w * column(r, a).dot(gc);
+                let (gr, gc) = (&columns[r * s..(r + 1) * s], &columns[c * s..(c + 1) * s]);
+                for (b, gcb) in gc.iter().enumerate() {
+                    for (a, gra) in gr.iter().enumerate() {
+                        let v = w * gra.dot(*gcb);
                         block[(a, b)] += v;
                         if twice {
                             block[(b, a)] += v;
