@@ -382,3 +382,113 @@ fn a_session_saved_by_the_app_is_the_setup() {
     assert_ne!(o.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&o.stderr).contains("settings come from the session"));
 }
+
+/// `--target-range` once per `--target` reads each B's own part: each job's B' is the
+/// one a batch onto that B alone, with that part, writes. Another count is an error.
+#[test]
+fn a_target_range_per_target_reads_each_bs_own_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = asset("human_walk.bvh");
+    let a_new = asset("human_march.bvh");
+    // One B under two names, so that only the part read tells the jobs apart.
+    let (b1, b2) = (dir.path().join("dog_a.bvh"), dir.path().join("dog_b.bvh"));
+    for b in [&b1, &b2] {
+        std::fs::copy(asset("dog_walk.bvh"), b).unwrap();
+    }
+    let [a, a_new, b1, b2] = [&a, &a_new, &b1, &b2].map(|p| p.to_str().unwrap());
+    let both = batch(
+        dir.path(),
+        &[
+            "--source",
+            a,
+            "--target",
+            b1,
+            "--target",
+            b2,
+            "--target-range",
+            "0:3",
+            "--target-range",
+            "0.5:4",
+            "--out-dir",
+            "both",
+            "--quiet",
+            a_new,
+        ],
+    );
+    assert_eq!(both.status.code(), Some(0));
+    for (b, range, name) in [(b1, "0:3", "dog_a"), (b2, "0.5:4", "dog_b")] {
+        let alone = format!("alone_{name}");
+        let o = batch(
+            dir.path(),
+            &[
+                "--source",
+                a,
+                "--target",
+                b,
+                "--target-range",
+                range,
+                "--out-dir",
+                &alone,
+                "--quiet",
+                a_new,
+            ],
+        );
+        assert_eq!(o.status.code(), Some(0));
+        let file = format!("human_march__{name}.glb");
+        let together = std::fs::read(dir.path().join("both").join(&file)).unwrap();
+        let separate = std::fs::read(dir.path().join(&alone).join(&file)).unwrap();
+        assert!(
+            together == separate,
+            "{file}: the per-target range applies to its B"
+        );
+    }
+    // B under the second name with the first part is another B': each range reached
+    // its own B.
+    let o = batch(
+        dir.path(),
+        &[
+            "--source",
+            a,
+            "--target",
+            b2,
+            "--target-range",
+            "0:3",
+            "--out-dir",
+            "b03",
+            "--quiet",
+            a_new,
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0));
+    let file = "human_march__dog_b.glb";
+    assert!(
+        std::fs::read(dir.path().join("both").join(file)).unwrap()
+            != std::fs::read(dir.path().join("b03").join(file)).unwrap()
+    );
+    let o = batch(
+        dir.path(),
+        &[
+            "--source",
+            a,
+            "--target",
+            b1,
+            "--target",
+            b2,
+            "--target",
+            b1,
+            "--target-range",
+            "0:3",
+            "--target-range",
+            "0:4",
+            "--out-dir",
+            "bad",
+            a_new,
+        ],
+    );
+    assert_ne!(o.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--target-range is given 2 times for 3 --target"),
+        "{err}"
+    );
+}

@@ -44,15 +44,17 @@ pub struct BatchArgs {
     /// The animation of A to read (glTF/FBX), by name or index.
     #[arg(long, value_name = "N", help_heading = "Clips")]
     source_animation: Option<String>,
-    /// The animation of every B to read (glTF/FBX), by name or index.
+    /// The animation of B to read (glTF/FBX), by name or index: once for every B, or
+    /// once per --target, in their order.
     #[arg(long, value_name = "N", help_heading = "Clips")]
-    target_animation: Option<String>,
+    target_animation: Vec<String>,
     /// Use only this part of A, in seconds.
     #[arg(long, value_name = "S:E", value_parser = time_range, help_heading = "Clips")]
     source_range: Option<(f64, f64)>,
-    /// Use only this part of every B, in seconds.
+    /// Use only this part of B, in seconds: once for every B, or once per --target, in
+    /// their order.
     #[arg(long, value_name = "S:E", value_parser = time_range, help_heading = "Clips")]
-    target_range: Option<(f64, f64)>,
+    target_range: Vec<(f64, f64)>,
     /// Metres per file unit for every clip, overriding the format's.
     #[arg(long, value_name = "M", value_parser = positive, help_heading = "Clips")]
     units_m: Option<f64>,
@@ -545,20 +547,24 @@ impl Setup {
             }
             let mut settings = a.settings.resolve();
             a.settings.correspondence.read_part_map(&mut settings)?;
-            let clip = |flag, path: &PathBuf, animation: &Option<String>| SetupClip {
+            let n = a.targets.len();
+            let animations = per_target("--target-animation", &a.target_animation, n)?;
+            let ranges = per_target("--target-range", &a.target_range, n)?;
+            let clip = |flag, path: &PathBuf, animation: &Option<String>, range| SetupClip {
                 flag,
                 path: path.clone(),
                 animation: animation.clone(),
                 units_m: a.units_m,
                 z_up: false,
-                range: None,
+                range,
             };
             return Ok(Setup {
-                source: clip("--source", &source, &a.source_animation),
+                source: clip("--source", &source, &a.source_animation, None),
                 targets: a
                     .targets
                     .iter()
-                    .map(|t| clip("--target", t, &a.target_animation))
+                    .zip(animations.iter().zip(&ranges))
+                    .map(|(t, (animation, range))| clip("--target", t, animation, *range))
                     .collect(),
                 pairs: match &a.pairs {
                     Some(p) => read_json("--pairs", p)?,
@@ -604,14 +610,32 @@ impl Setup {
             })
         };
         let d = &session.document;
+        let mut target = clip(2, "the session's B", "target (B)")?;
+        // The session has one B: a --target-range given once replaces its part.
+        if let Some(range) = per_target("--target-range", &a.target_range, 1)?[0] {
+            target.range = Some(range);
+        }
         Ok(Setup {
             source: clip(0, "the session's A", "source example (A)")?,
-            targets: vec![clip(2, "the session's B", "target (B)")?],
+            targets: vec![target],
             pairs: d.pairs.clone(),
             constraints: d.constraints.clone(),
             settings: d.settings.clone(),
             target_has_example: d.target_has_example,
         })
+    }
+}
+
+/// A per-target flag's values for `n` targets: none, one for every target, or one per
+/// target in their order; any other count is an error saying so.
+fn per_target<T: Clone>(flag: &str, values: &[T], n: usize) -> Result<Vec<Option<T>>> {
+    match values.len() {
+        0 => Ok(vec![None; n]),
+        1 => Ok(vec![Some(values[0].clone()); n]),
+        k if k == n => Ok(values.iter().cloned().map(Some).collect()),
+        k => bail!(
+            "{flag} is given {k} times for {n} --target: give it once (for every B) or once per --target, in their order"
+        ),
     }
 }
 
@@ -661,7 +685,7 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
                     flag: t.flag,
                     path: &t.path,
                     animation: t.animation.as_ref(),
-                    range: a.target_range.or(t.range),
+                    range: t.range,
                     must_move: setup.target_has_example,
                     z_up: t.z_up,
                 },
