@@ -800,6 +800,9 @@ pub fn run(a: &BatchArgs) -> Result<i32> {
         .map(|j| j as usize)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .min(jobs.len().max(1));
+    // The cores the jobs leave to each solve's own threads (none when they fill them).
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    motion_engine::transfer::set_solve_threads(Some((cores / workers).max(1)));
     let progress = BatchProgress::new(jobs.len(), a.quiet);
     let records: Mutex<Vec<JobRecord>> = Mutex::new(Vec::new());
     // Jobs grouped by A' item, so that each A' is read once for all its B.

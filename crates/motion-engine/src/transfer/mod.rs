@@ -14,6 +14,44 @@ pub use problem::{
 };
 pub use solver::{initial_guess, solve, solve_from, Iterate, SolveResult, StopReason};
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Threads one solve may use; 0 for the machine's cores.
+static SOLVE_THREADS: AtomicUsize = AtomicUsize::new(0);
+
+/// How many threads each solve may use from now on, in this process (`None`: the
+/// machine's cores, the default). A batch running as many jobs as there are cores
+/// sets 1: the jobs already fill the cores, and a solve's own threads would only
+/// contend with them. Where a solve splits its work is fixed by the problem, never by
+/// this, so the numbers are the same at any setting.
+pub fn set_solve_threads(threads: Option<usize>) {
+    SOLVE_THREADS.store(threads.map_or(0, |n| n.max(1)), Ordering::SeqCst);
+}
+
+/// Threads a solve may use now.
+pub(crate) fn solve_threads() -> usize {
+    match SOLVE_THREADS.load(Ordering::SeqCst) {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+}
+
+/// Runs `a` and `b`, side by side when a solve may use two threads, else one after the
+/// other: two halves of a solve's work that share nothing.
+pub(crate) fn join<A: Send, B: Send>(
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    if solve_threads() < 2 {
+        return (a(), b());
+    }
+    std::thread::scope(|s| {
+        let later = s.spawn(b);
+        let first = a();
+        (first, later.join().expect("solve worker panicked"))
+    })
+}
+
 /// The demo human-to-dog problem the transfer's unit tests share.
 #[cfg(test)]
 pub(crate) mod test_support {

@@ -111,26 +111,22 @@ fn frames_in(
     out: &mut Vec<FrameData>,
 ) {
     out.resize_with(range.len(), FrameData::default);
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .clamp(1, 2);
     let fill = |frames: &mut [FrameData], first: usize| {
         let mut fk = FrameKinematics::default();
         for (i, f) in frames.iter_mut().enumerate() {
             fill_frame(problem, x, first + i, with_jacobian, &mut fk, f);
         }
     };
-    if workers == 1 || range.len() < 64 {
+    if range.len() < 64 {
         fill(out, range.start);
         return;
     }
     let half = range.len() / 2;
     let (first, second) = out.split_at_mut(half);
-    std::thread::scope(|s| {
-        let later = s.spawn(|| fill(second, range.start + half));
-        fill(first, range.start);
-        later.join().expect("frame worker panicked");
-    });
+    super::join(
+        || fill(first, range.start),
+        || fill(second, range.start + half),
+    );
 }
 
 fn means(problem: &TransferProblem, frames: &[FrameData]) -> Vec<DVec3> {
@@ -730,8 +726,12 @@ fn assemble<H: SymmetricSink + Clone>(
         let (h_first, h_second) = h_frames.as_mut_slice().split_at_mut((sm - s0) * rows);
         let (lin_first, lin_second) = lin_frames.as_mut_slice().split_at_mut((mid - c0) * lin);
         let chunk = (frames.as_slice(), c0);
-        std::thread::scope(|s| {
-            let later = s.spawn(|| {
+        super::join(
+            || {
+                let range = (c0..mid, stride);
+                accumulate_frames(problem, chunk, range, shared, newton, (h_first, lin_first))
+            },
+            || {
                 let range = (mid..c1, stride);
                 accumulate_frames(
                     problem,
@@ -741,11 +741,8 @@ fn assemble<H: SymmetricSink + Clone>(
                     newton,
                     (h_second, lin_second),
                 )
-            });
-            let range = (c0..mid, stride);
-            accumulate_frames(problem, chunk, range, shared, newton, (h_first, lin_first));
-            later.join().expect("accumulation worker panicked");
-        });
+            },
+        );
         // Σ_t ñ(t)ᵀ ⊗ [b_t; J(t)]: the columns (0, a) of the coefficients are ñ_a(t).
         lin_sums.gemm(1.0, &lin_frames, &coeff.view((c0, 0), (c1 - c0, l1)), 1.0);
         parallel_product_add(&mut h_blocks, &h_frames, &h_coeff.rows(s0, s1 - s0));
@@ -838,17 +835,16 @@ fn parallel_product_add(
     b: &nalgebra::DMatrixView<'_, f64>,
 ) {
     let cols = b.ncols();
-    if cols < 8 || std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+    if cols < 8 || super::solve_threads() < 2 {
         out.gemm(1.0, a, b, 1.0);
         return;
     }
     let mid = cols / 2;
     let (mut left, mut right) = out.columns_range_pair_mut(0..mid, mid..);
-    std::thread::scope(|s| {
-        let h = s.spawn(|| right.gemm(1.0, a, &b.columns(mid, cols - mid), 1.0));
-        left.gemm(1.0, a, &b.columns(0, mid), 1.0);
-        h.join().expect("product worker panicked");
-    });
+    super::join(
+        || left.gemm(1.0, a, &b.columns(0, mid), 1.0),
+        || right.gemm(1.0, a, &b.columns(mid, cols - mid), 1.0),
+    );
 }
 
 /// The centring correction −K Σ w ḡᵀḡ and the mean-shift term's w_ms K Σ w ḡᵀḡ, with

@@ -130,21 +130,17 @@ pub fn model_with(
         pre_stride,
         pre_weight: k as f64 / k.div_ceil(pre_stride).max(1) as f64,
     };
-    let workers = if k >= 64 { 2 } else { 1 };
-    let chunk = k.div_ceil(workers);
-    let parts: Vec<Partial> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..workers)
-            .map(|w| {
-                let range = w * chunk..((w + 1) * chunk).min(k);
-                let mu = &mu;
-                s.spawn(move || accumulate(problem, x, range, sampling, mu, newton))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("model worker panicked"))
-            .collect()
-    });
+    let parts: Vec<Partial> = if k >= 64 {
+        let mid = k.div_ceil(2);
+        let mu = &mu;
+        let (a, b) = super::join(
+            || accumulate(problem, x, 0..mid, sampling, mu, newton),
+            || accumulate(problem, x, mid..k, sampling, mu, newton),
+        );
+        vec![a, b]
+    } else {
+        vec![accumulate(problem, x, 0..k, sampling, &mu, newton)]
+    };
     let mut gradient = DVector::<f64>::zeros(p);
     let mut frames = HessianFrames::default();
     let mut blocks = vec![DMatrix::<f64>::zeros(d, d); l1];
@@ -535,13 +531,7 @@ impl OperatorModel {
         };
         let mut out = if count >= 64 && d * l1 * count > 200_000 {
             let mid = count / 2;
-            let (a, b) = std::thread::scope(|s| {
-                let later = s.spawn(|| work(mid..count));
-                (
-                    work(0..mid),
-                    later.join().expect("operator worker panicked"),
-                )
-            });
+            let (a, b) = super::join(|| work(0..mid), || work(mid..count));
             DVector::from_iterator(d * l1, a.iter().zip(&b).map(|(x, y)| x + y))
         } else {
             DVector::from_vec(work(0..count))

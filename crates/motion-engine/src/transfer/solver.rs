@@ -999,6 +999,24 @@ mod solve_tests {
     }
 
     #[test]
+    fn a_solve_gives_the_same_numbers_on_one_thread_as_on_two() {
+        // Where a solve splits its work is the problem's, never the threads': a batch
+        // that gives each solve one thread writes the same B' as a lone transfer.
+        for linear in [LinearSolver::Direct, LinearSolver::Iterative] {
+            let p = problem(130, linear);
+            let solve = |threads| {
+                crate::transfer::set_solve_threads(Some(threads));
+                let r = solve(&p, |_| ControlFlow::Continue(()));
+                crate::transfer::set_solve_threads(None);
+                r
+            };
+            let (one, two) = (solve(1), solve(2));
+            assert_eq!(one.iterations, two.iterations, "{linear:?}");
+            assert_eq!(one.solution.to_vector(), two.solution.to_vector(), "{linear:?}");
+        }
+    }
+
+    #[test]
     fn the_iterative_and_the_direct_solve_reach_the_same_minimum() {
         let direct = solve(&problem(120, LinearSolver::Direct), |_| {
             ControlFlow::Continue(())

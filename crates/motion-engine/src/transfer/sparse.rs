@@ -584,17 +584,16 @@ impl SparseLdl {
             })
             .collect();
         let parallel = structure.flops >= PARALLEL_MIN_FLOPS
-            && shares.iter().all(|sh| !sh.positions.is_empty())
-            && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+            && shares.iter().all(|sh| !sh.positions.is_empty());
         let results = {
             let (first, second) = shares.split_at_mut(1);
             let structure = &structure;
             if parallel {
-                std::thread::scope(|sc| {
-                    let later = sc.spawn(|| second[0].eliminate(structure, scale));
-                    let done = first[0].eliminate(structure, scale);
-                    [done, later.join().expect("factor worker panicked")]
-                })
+                let (a, b) = super::join(
+                    || first[0].eliminate(structure, scale),
+                    || second[0].eliminate(structure, scale),
+                );
+                [a, b]
             } else {
                 [
                     first[0].eliminate(structure, scale),
