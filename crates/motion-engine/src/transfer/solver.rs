@@ -1012,7 +1012,11 @@ mod solve_tests {
             };
             let (one, two) = (solve(1), solve(2));
             assert_eq!(one.iterations, two.iterations, "{linear:?}");
-            assert_eq!(one.solution.to_vector(), two.solution.to_vector(), "{linear:?}");
+            assert_eq!(
+                one.solution.to_vector(),
+                two.solution.to_vector(),
+                "{linear:?}"
+            );
         }
     }
 
