@@ -1929,6 +1929,11 @@ fn file_batch_runs_the_setup_over_clips_sorts_its_table_and_opens_a_row() {
         .collect();
     written.sort();
     assert_eq!(written, ["sneaky__dog_walk.glb", "walk__dog_walk.glb"]);
+    assert!(
+        h.query_by_label_contains("2 B' file(s) of these names are in the folder already")
+            .is_some(),
+        "the window says what a second run would replace"
+    );
     for r in &rows {
         let name = r.clip.file_name().unwrap().to_string_lossy().into_owned();
         if name == "broken.bvh" {

@@ -301,25 +301,36 @@ impl Drop for BatchRun {
     }
 }
 
+/// The file each clip's B' is written to in `out_dir`: `<clip>__<B>.glb`, with `_2`,
+/// `_3`… where clips share a stem.
+pub fn output_paths(clips: &[PathBuf], target_stem: &str, out_dir: &Path) -> Vec<PathBuf> {
+    let mut names = std::collections::HashMap::new();
+    clips
+        .iter()
+        .map(|clip| {
+            let stem = job::safe_stem(
+                &clip
+                    .file_stem()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or_default(),
+            );
+            let mut name = format!("{stem}__{target_stem}");
+            let count = names.entry(name.clone()).or_insert(0);
+            *count += 1;
+            if *count > 1 {
+                name = format!("{name}_{count}");
+            }
+            out_dir.join(format!("{name}.glb"))
+        })
+        .collect()
+}
+
 /// The batch thread: every clip in order, one row each (the ones a cancel kept from
 /// starting say so).
 fn run(plan: &BatchPlan, rows: &Mutex<Vec<BatchRow>>, cancel: &AtomicBool, wake: &Wake) {
-    let mut names = std::collections::HashMap::new();
-    for clip in &plan.clips {
+    let outputs = output_paths(&plan.clips, &plan.target_stem, &plan.out_dir);
+    for (clip, output) in plan.clips.iter().zip(outputs) {
         let started = Instant::now();
-        let stem = job::safe_stem(
-            &clip
-                .file_stem()
-                .map(|s| s.to_string_lossy())
-                .unwrap_or_default(),
-        );
-        let mut name = format!("{stem}__{}", plan.target_stem);
-        let count = names.entry(name.clone()).or_insert(0);
-        *count += 1;
-        if *count > 1 {
-            name = format!("{name}_{count}");
-        }
-        let output = plan.out_dir.join(format!("{name}.glb"));
         let row = if cancel.load(Ordering::SeqCst) {
             cancelled_row(clip)
         } else {

@@ -239,16 +239,9 @@ impl AppState {
             return Err(why);
         }
         let request = self.request()?;
-        let b = self
-            .project
-            .slot(Slot::Target)
+        let target_stem = self
+            .batch_target_stem()
             .ok_or("Load B first.".to_string())?;
-        let stem = match &b.source.origin {
-            ClipOrigin::File { path } => path
-                .file_stem()
-                .map_or(b.clip.name.clone(), |s| s.to_string_lossy().into_owned()),
-            _ => b.clip.name.clone(),
-        };
         let onto = self.export_onto_options().map(|(options, z_up)| BatchOnto {
             options,
             z_up,
@@ -262,9 +255,33 @@ impl AppState {
                 .out_dir()
                 .map(Path::to_path_buf)
                 .unwrap_or_default(),
-            target_stem: motion_engine::job::safe_stem(&stem),
+            target_stem,
             onto,
         })
+    }
+
+    /// B's file stem as the batch's output names end (`<clip>__<B>.glb`).
+    fn batch_target_stem(&self) -> Option<String> {
+        let b = self.project.slot(Slot::Target)?;
+        let stem = match &b.source.origin {
+            ClipOrigin::File { path } => path
+                .file_stem()
+                .map_or(b.clip.name.clone(), |s| s.to_string_lossy().into_owned()),
+            _ => b.clip.name.clone(),
+        };
+        Some(motion_engine::job::safe_stem(&stem))
+    }
+
+    /// How many of the files File → Batch… would write are in its folder already (a
+    /// run replaces them; the window says so before it starts).
+    pub fn batch_replaces(&self) -> usize {
+        let (Some(dir), Some(stem)) = (self.batch.out_dir(), self.batch_target_stem()) else {
+            return 0;
+        };
+        batch::output_paths(self.batch.clips(), &stem, dir)
+            .iter()
+            .filter(|p| p.exists())
+            .count()
     }
 
     /// The animation of B's file the transfer reads (chosen, or the first that moves).

@@ -262,6 +262,17 @@ fn progress_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             out.push(Command::BatchCancel);
         }
     });
+    if !batch.is_running() {
+        let replaced = state.batch_replaces();
+        if replaced > 0 {
+            ui.colored_label(
+                egui::Color32::from_rgb(215, 160, 40),
+                format!(
+                    "{replaced} B' file(s) of these names are in the folder already: a run replaces them."
+                ),
+            );
+        }
+    }
     let Some(run) = batch.run() else {
         return;
     };
