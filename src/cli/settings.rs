@@ -188,6 +188,10 @@ pub struct TransferSettingsArgs {
     /// Weight W of the prior that holds B''s mean pose near B's own (default 10).
     #[arg(long, value_name = "W", value_parser = finite)]
     pub mean_prior: Option<f64>,
+    /// F's regulariser per DOF from B's own motion: a DOF B moves less than its median
+    /// DOF weighs up to X times w_reg (default off, as ALGORITHM.md §5).
+    #[arg(long, value_name = "X", value_parser = finite)]
+    pub reg_from_target: Option<f64>,
     /// When B' steps.
     #[arg(long, value_enum, value_name = "TIMING")]
     pub retiming: Option<RetimingArg>,
@@ -240,6 +244,9 @@ impl TransferSettingsArgs {
         }
         if let Some(w) = self.mean_prior {
             s.transfer.w_mean = w;
+        }
+        if let Some(x) = self.reg_from_target {
+            s.transfer.reg_from_target = x;
         }
         if let Some(r) = self.retiming {
             s.retiming = r.into();

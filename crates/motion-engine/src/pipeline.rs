@@ -355,6 +355,36 @@ impl Prepared {
     }
 }
 
+/// F's regulariser per DOF from B's own motion (`TransferSettings::reg_from_target`):
+/// 1 for a DOF that moves at least as much as B's median moving DOF (by standard
+/// deviation), up to `max` for one B holds still. Empty when off or without B's motion.
+fn reg_scale_from(b: Option<&ClipAnalysis>, max: f64) -> Vec<f64> {
+    match b {
+        Some(b) if max > 1.0 => reg_scale_of(&b.body_dofs, max),
+        _ => Vec::new(),
+    }
+}
+
+/// `reg_scale_from` on B's body DOFs (d × K).
+fn reg_scale_of(body_dofs: &DMatrix<f64>, max: f64) -> Vec<f64> {
+    let sd: Vec<f64> = body_dofs
+        .row_iter()
+        .map(|r| {
+            let m = r.mean();
+            (r.iter().map(|v| (v - m).powi(2)).sum::<f64>() / r.len().max(1) as f64).sqrt()
+        })
+        .collect();
+    let mut moving: Vec<f64> = sd.iter().copied().filter(|&v| v > 1e-9).collect();
+    if moving.is_empty() {
+        return Vec::new();
+    }
+    moving.sort_by(f64::total_cmp);
+    let median = moving[moving.len() / 2];
+    sd.iter()
+        .map(|&v| (median / v.max(median / max)).clamp(1.0, max))
+        .collect()
+}
+
 fn mean_of_rows(m: &DMatrix<f64>) -> DVector<f64> {
     m.column_mean()
 }
@@ -632,6 +662,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
             &source_new_analysis,
             target_analysis.as_ref(),
         ),
+        reg_scale: reg_scale_from(target_analysis.as_ref(), s.transfer.reg_from_target),
         mean_pose_b,
         constraints,
         settings: s.transfer.clone(),
@@ -857,4 +888,26 @@ pub fn solve_prepared(
         solver_secs,
         total_secs: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::reg_scale_of;
+    use nalgebra::DMatrix;
+
+    #[test]
+    fn the_regulariser_from_b_weighs_the_dofs_b_holds_still() {
+        // Four DOFs over 40 frames: swinging by 1, 0.5 and 0.01, and still.
+        let amplitude = [1.0, 0.5, 0.01, 0.0];
+        let q = DMatrix::from_fn(4, 40, |r, t| amplitude[r] * (t as f64 * 0.3).sin());
+        let scale = reg_scale_of(&q, 100.0);
+        assert_eq!(scale[0], 1.0, "a DOF moving more than the median: w_reg");
+        assert_eq!(scale[1], 1.0, "the median DOF: w_reg");
+        assert!(
+            (scale[2] - 50.0).abs() < 1e-9,
+            "50 times less: 50 w_reg, {scale:?}"
+        );
+        assert_eq!(scale[3], 100.0, "still in B: the most");
+        assert!(reg_scale_of(&DMatrix::zeros(3, 10), 100.0).is_empty());
+    }
 }

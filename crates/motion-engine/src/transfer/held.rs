@@ -70,6 +70,11 @@ impl HeldDofs {
             ),
             constraints,
             settings: problem.settings.clone(),
+            reg_scale: if problem.reg_scale.is_empty() {
+                Vec::new()
+            } else {
+                kept.iter().map(|&d| problem.reg_scale[d]).collect()
+            },
         };
         Some(HeldDofs {
             problem: reduced,

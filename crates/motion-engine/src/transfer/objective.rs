@@ -144,7 +144,12 @@ fn target(problem: &TransferProblem, i: usize, t: usize) -> DVec3 {
 fn regularization_terms(problem: &TransferProblem, x: &Coordinations) -> (f64, f64, f64) {
     let s = &problem.settings;
     let mean = s.w_mean * (&x.mean_pose - &problem.mean_pose_b).norm_squared();
-    let reg = s.w_reg * x.coordinations.norm_squared();
+    let reg: f64 = x
+        .coordinations
+        .row_iter()
+        .enumerate()
+        .map(|(r, row)| problem.reg_weight(r) * row.norm_squared())
+        .sum();
     let mut pose = 0.0;
     for c in &problem.constraints {
         let q = x.pose(&problem.eigenmotion, c.frame);
@@ -901,8 +906,8 @@ fn add_regularizers(
     for c in 0..l1 - 1 {
         for r in 0..d {
             let i = d * (c + 1) + r;
-            h.add_pair(i, i, s.w_reg);
-            g[i] += s.w_reg * x.coordinations[(r, c)];
+            h.add_pair(i, i, problem.reg_weight(r));
+            g[i] += problem.reg_weight(r) * x.coordinations[(r, c)];
         }
     }
     for con in &problem.constraints {

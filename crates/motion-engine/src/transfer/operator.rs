@@ -226,8 +226,8 @@ pub fn model_with(
     }
     for c in 0..l1 - 1 {
         for r in 0..d {
-            regular[d * (c + 1) + r] = s.w_reg;
-            gradient[d * (c + 1) + r] += s.w_reg * x.coordinations[(r, c)];
+            regular[d * (c + 1) + r] = problem.reg_weight(r);
+            gradient[d * (c + 1) + r] += problem.reg_weight(r) * x.coordinations[(r, c)];
         }
     }
     for (a, block) in blocks.iter_mut().enumerate() {

@@ -55,6 +55,11 @@ pub struct TransferSettings {
     /// fewer unknowns. Off: every DOF is an unknown, as in ALGORITHM.md §5.
     #[serde(default = "default_true")]
     pub hold_unseen_dofs: bool,
+    /// F's regulariser per DOF from B's own motion: a DOF that moves less in B than
+    /// the median DOF weighs up to this many times w_reg (1 or less: w_reg on every
+    /// DOF, as ALGORITHM.md §5).
+    #[serde(default)]
+    pub reg_from_target: f64,
 }
 
 fn default_true() -> bool {
@@ -148,6 +153,7 @@ impl Default for TransferSettings {
             hessian_stride: 2,
             coarse_frames: 2400,
             hold_unseen_dofs: true,
+            reg_from_target: 0.0,
         }
     }
 }
@@ -192,6 +198,15 @@ pub struct TransferProblem {
     pub constraints: Vec<DofConstraint>,
     /// Weights and solver settings.
     pub settings: TransferSettings,
+    /// Per body DOF, the multiple of w_reg on its row of F (empty: 1 on every DOF).
+    pub reg_scale: Vec<f64>,
+}
+
+impl TransferProblem {
+    /// F's regulariser weight on DOF r's row.
+    pub fn reg_weight(&self, r: usize) -> f64 {
+        self.settings.w_reg * self.reg_scale.get(r).copied().unwrap_or(1.0)
+    }
 }
 
 /// The unknowns: v (d) and F (d × L).

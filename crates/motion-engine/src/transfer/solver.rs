@@ -120,7 +120,7 @@ pub fn initial_guess(problem: &TransferProblem) -> Coordinations {
         let s2: f64 = problem.eigenmotion.row(c).iter().map(|v| v * v).sum();
         let mut m = &a * s2;
         for r in 0..d {
-            m[(r, r)] += problem.settings.w_reg + 1e-9;
+            m[(r, r)] += problem.reg_weight(r % problem.dofs().max(1)) + 1e-9;
         }
         if let Some(ch) = m.cholesky() {
             f.set_column(c, &ch.solve(&rhs.column(c).into_owned()));
@@ -770,6 +770,7 @@ fn on_fewer_frames(problem: &TransferProblem, max_frames: usize) -> TransferProb
         mean_pose_b: problem.mean_pose_b.clone(),
         constraints: problem.constraints.clone(),
         settings: problem.settings.clone(),
+        reg_scale: problem.reg_scale.clone(),
     };
     for tm in &problem.tracked {
         let mut target = DMatrix::from_fn(3, keep.len(), |r, c| tm.target[(r, keep[c])]);
