@@ -416,55 +416,28 @@ fn a_target_range_per_target_reads_each_bs_own_part() {
         ],
     );
     assert_eq!(both.status.code(), Some(0));
-    for (b, range, name) in [(b1, "0:3", "dog_a"), (b2, "0.5:4", "dog_b")] {
-        let alone = format!("alone_{name}");
-        let o = batch(
-            dir.path(),
-            &[
-                "--source",
-                a,
-                "--target",
-                b,
-                "--target-range",
-                range,
-                "--out-dir",
-                &alone,
-                "--quiet",
-                a_new,
-            ],
-        );
+    // A batch onto one B with one part, into `out`.
+    let alone = |b: &str, range: &str, out: &str| {
+        let mut args = setup(a, b);
+        args.extend(["--target-range", range, "--out-dir", out, a_new]);
+        let o = batch(dir.path(), &args);
         assert_eq!(o.status.code(), Some(0));
+    };
+    let read = |out: &str, file: &str| std::fs::read(dir.path().join(out).join(file)).unwrap();
+    for (b, range, name) in [(b1, "0:3", "dog_a"), (b2, "0.5:4", "dog_b")] {
+        let out = format!("alone_{name}");
+        alone(b, range, &out);
         let file = format!("human_march__{name}.glb");
-        let together = std::fs::read(dir.path().join("both").join(&file)).unwrap();
-        let separate = std::fs::read(dir.path().join(&alone).join(&file)).unwrap();
         assert!(
-            together == separate,
+            read("both", &file) == read(&out, &file),
             "{file}: the per-target range applies to its B"
         );
     }
     // B under the second name with the first part is another B': each range reached
     // its own B.
-    let o = batch(
-        dir.path(),
-        &[
-            "--source",
-            a,
-            "--target",
-            b2,
-            "--target-range",
-            "0:3",
-            "--out-dir",
-            "b03",
-            "--quiet",
-            a_new,
-        ],
-    );
-    assert_eq!(o.status.code(), Some(0));
+    alone(b2, "0:3", "b03");
     let file = "human_march__dog_b.glb";
-    assert!(
-        std::fs::read(dir.path().join("both").join(file)).unwrap()
-            != std::fs::read(dir.path().join("b03").join(file)).unwrap()
-    );
+    assert!(read("both", file) != read("b03", file));
     let o = batch(
         dir.path(),
         &[

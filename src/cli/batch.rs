@@ -325,12 +325,6 @@ fn output_stem(name: &str) -> Result<String, String> {
     Ok(safe_stem(stem))
 }
 
-/// The A' clips of the inputs: files as given, folders searched recursively, in
-/// sorted order.
-fn clip_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    Ok(job::clip_files(inputs)?)
-}
-
 fn manifest_items(path: &Path) -> Result<Vec<ClipItem>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("--manifest {}", path.display()))?;
@@ -419,7 +413,7 @@ fn clip_items(a: &BatchArgs) -> Result<Vec<ClipItem>> {
         Some(m) => manifest_items(m)?,
         None => Vec::new(),
     };
-    for file in clip_files(&a.inputs)? {
+    for file in job::clip_files(&a.inputs)? {
         let animations = if a.all_animations
             && !file
                 .extension()

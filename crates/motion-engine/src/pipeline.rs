@@ -365,14 +365,18 @@ fn reg_scale_from(b: Option<&ClipAnalysis>, max: f64) -> Vec<f64> {
     }
 }
 
+/// The rms of a row about its mean (a DOF's or a marker coordinate's spread over
+/// frames).
+fn row_spread(x: &DMatrix<f64>, row: usize) -> f64 {
+    let r = x.row(row);
+    let mean = r.mean();
+    (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / r.len().max(1) as f64).sqrt()
+}
+
 /// `reg_scale_from` on B's body DOFs (d × K).
 fn reg_scale_of(body_dofs: &DMatrix<f64>, max: f64) -> Vec<f64> {
-    let sd: Vec<f64> = body_dofs
-        .row_iter()
-        .map(|r| {
-            let m = r.mean();
-            (r.iter().map(|v| (v - m).powi(2)).sum::<f64>() / r.len().max(1) as f64).sqrt()
-        })
+    let sd: Vec<f64> = (0..body_dofs.nrows())
+        .map(|r| row_spread(body_dofs, r))
         .collect();
     let mut moving: Vec<f64> = sd.iter().copied().filter(|&v| v > 1e-9).collect();
     if moving.is_empty() {
@@ -488,15 +492,10 @@ fn axis_gains_of(
     let (Some(b), false, Gains::PerAxis) = (b, m.manual, gains) else {
         return [m.gain; 3];
     };
-    let rms = |x: &DMatrix<f64>, row: usize| {
-        let r = x.row(row);
-        let mean = r.mean();
-        (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / r.len().max(1) as f64).sqrt()
-    };
     [0, 1, 2].map(|r| {
         let (rb, ra) = (
-            rms(&b.markers, 3 * m.target_marker + r),
-            rms(&a.markers, 3 * m.source_marker + r),
+            row_spread(&b.markers, 3 * m.target_marker + r),
+            row_spread(&a.markers, 3 * m.source_marker + r),
         );
         if ra <= 0.0 {
             return m.gain;

@@ -250,7 +250,9 @@ impl App {
             self.start_worker_quietly(live, live);
         }
         self.poll_worker();
-        if let Some(message) = self.state.batch_mut().poll() {
+        let batch_ended = self.state.batch_mut().poll();
+        self.state.refresh_batch_replaces(batch_ended.is_some());
+        if let Some(message) = batch_ended {
             self.info(message);
         }
         if self.state.solve().wants_solve_when_ready()

@@ -69,6 +69,9 @@ pub struct Batch {
     out_dir: Option<PathBuf>,
     run: Option<BatchRun>,
     wake: Wake,
+    /// How many of the files a run would write are in the folder already, and the
+    /// outputs it counted (`AppState::refresh_batch_replaces`).
+    replaces: (Vec<PathBuf>, usize),
 }
 
 impl Batch {
@@ -79,6 +82,22 @@ impl Batch {
             out_dir: None,
             run: None,
             wake,
+            replaces: (Vec::new(), 0),
+        }
+    }
+
+    /// How many of the files a run would write are in its folder already (a run
+    /// replaces them).
+    pub fn replaces(&self) -> usize {
+        self.replaces.1
+    }
+
+    /// Counts which of `outputs` exist, when they are not the ones last counted or
+    /// `recount` (a batch just wrote some).
+    pub(crate) fn count_replaced(&mut self, outputs: Vec<PathBuf>, recount: bool) {
+        if recount || outputs != self.replaces.0 {
+            let n = outputs.iter().filter(|p| p.exists()).count();
+            self.replaces = (outputs, n);
         }
     }
 

@@ -272,16 +272,19 @@ impl AppState {
         Some(motion_engine::job::safe_stem(&stem))
     }
 
-    /// How many of the files File → Batch… would write are in its folder already (a
-    /// run replaces them; the window says so before it starts).
-    pub fn batch_replaces(&self) -> usize {
-        let (Some(dir), Some(stem)) = (self.batch.out_dir(), self.batch_target_stem()) else {
-            return 0;
+    /// Counts how many of the files File → Batch… would write are in its folder already
+    /// (a run replaces them; the window says so before it starts). The disk is read
+    /// only when the clips, the folder or B change, or with `recount` (a batch just
+    /// wrote), never on every frame.
+    pub(crate) fn refresh_batch_replaces(&mut self, recount: bool) {
+        if !self.batch.is_open() || self.batch.is_running() {
+            return;
+        }
+        let outputs = match (self.batch.out_dir(), self.batch_target_stem()) {
+            (Some(dir), Some(stem)) => batch::output_paths(self.batch.clips(), &stem, dir),
+            _ => Vec::new(),
         };
-        batch::output_paths(self.batch.clips(), &stem, dir)
-            .iter()
-            .filter(|p| p.exists())
-            .count()
+        self.batch.count_replaced(outputs, recount);
     }
 
     /// The animation of B's file the transfer reads (chosen, or the first that moves).

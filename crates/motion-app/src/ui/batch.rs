@@ -263,7 +263,7 @@ fn progress_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
         }
     });
     if !batch.is_running() {
-        let replaced = state.batch_replaces();
+        let replaced = batch.replaces();
         if replaced > 0 {
             ui.colored_label(
                 egui::Color32::from_rgb(215, 160, 40),

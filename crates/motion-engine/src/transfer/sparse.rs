@@ -32,6 +32,9 @@ pub(super) struct Structure {
     rows: Vec<Vec<usize>>,
     /// Multiply–adds of one factorisation.
     flops: f64,
+    /// Which positions the factor's two workers take (`Split`), found once with the
+    /// structure: a solve factors on it every iteration.
+    split: Split,
 }
 
 impl Structure {
@@ -104,12 +107,14 @@ impl Structure {
                 s_f.powi(3) / 3.0 + m * s_f * s_f + 0.5 * m * m * s_f
             })
             .sum();
+        let split = Split::of(d, &rows);
         Structure {
             d,
             s,
             order,
             rows,
             flops,
+            split,
         }
     }
 
@@ -393,6 +398,7 @@ fn inverse_block(block: DMatrix<f64>, scale: f64) -> Option<(DMatrix<f64>, usize
 /// meets) splits into subtrees that share no position and update nothing of each other,
 /// only their common ancestors. The split is a function of the structure alone, never
 /// of the machine's cores, so the factor is the same number for number on any machine.
+#[derive(Clone, Debug)]
 struct Split {
     /// Per position: 0 or 1 for a worker's subtree, 2 for the positions after them.
     owner: Vec<u8>,
@@ -403,15 +409,9 @@ struct Split {
 const PARALLEL_MIN_FLOPS: f64 = 1e5;
 
 impl Split {
-    fn of(structure: &Structure) -> Split {
-        let d = structure.d;
-        let cost: Vec<f64> = structure
-            .rows
-            .iter()
-            .map(|r| (1 + r.len()).pow(2) as f64)
-            .collect();
-        let parent: Vec<Option<usize>> =
-            structure.rows.iter().map(|r| r.first().copied()).collect();
+    fn of(d: usize, rows: &[Vec<usize>]) -> Split {
+        let cost: Vec<f64> = rows.iter().map(|r| (1 + r.len()).pow(2) as f64).collect();
+        let parent: Vec<Option<usize>> = rows.iter().map(|r| r.first().copied()).collect();
         let mut children = vec![Vec::new(); d];
         let mut subtree = cost.clone();
         for j in 0..d {
@@ -558,7 +558,7 @@ impl SparseLdl {
             .flat_map(|p| (0..s).map(move |i| p[(i, i)].abs()))
             .fold(0.0f64, f64::max)
             .max(f64::MIN_POSITIVE);
-        let split = Split::of(&structure);
+        let split = &structure.split;
         let mut shares: Vec<Share> = (0..2u8)
             .map(|w| {
                 let positions: Vec<usize> = (0..d).filter(|&j| split.owner[j] == w).collect();
@@ -797,7 +797,7 @@ mod tests {
             }
         });
         let structure = Structure::new(d, s, &pairs);
-        let split = Split::of(&structure);
+        let split = &structure.split;
         let positions = |w: u8| (0..d).filter(|&j| split.owner[j] == w).count();
         assert_eq!((positions(0), positions(1)), (6, 6), "one arm a share");
         // A share holds whole subtrees: a position's parent is in its share or after.
