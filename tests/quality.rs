@@ -94,3 +94,47 @@ fn every_measure_is_judged_and_a_wrong_result_is_flagged() {
     assert_eq!(c.ok, Some(false), "a frozen B' passes: {c:?}");
     assert!(c.value.unwrap() >= 4.0, "{c:?}");
 }
+
+/// A walk onto a B that idles in place (the UE-style mannequin's default animation:
+/// its stance feet sweep at 0.004 h/s): speed(B')/speed(B) would divide by noise, so
+/// the report gives no number and says why, and the quality section does not judge it
+/// (before: "speed ratio 6.771 is +1182 % from the analogy's"). The README's dog,
+/// which walks, keeps its judged ratio (`every_measure_is_judged_…`).
+#[test]
+fn an_idle_b_gets_no_speed_ratio_and_says_why() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    let target = evaluate::load(
+        &dir.join("../rigs/humanoid/gdquest_mannequiny_uelike.glb"),
+        None,
+        None,
+        None,
+    )
+    .expect("the mannequin reads");
+    let request = TransferRequest {
+        source: evaluate::bandai(&dir, "normal").unwrap(),
+        source_new: evaluate::bandai(&dir, "old").unwrap(),
+        target,
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings: PipelineSettings::default(),
+    };
+    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs");
+    let r = report::build(&o.prepared, &o.result, &o.clip, o.prepared.timings());
+    let b = r.locomotion.target.as_ref().expect("B is measured");
+    assert!(b.in_place, "the mannequin's idle is in place");
+    let ratio = &r.locomotion.speed_ratio;
+    assert_eq!(ratio.value, None, "a speed ratio over an idle: {ratio:?}");
+    let reason = ratio.reason.as_deref().unwrap_or_default();
+    assert!(reason.contains("B does not walk"), "{reason}");
+    let speed = judged(&r.quality, "speed");
+    assert_eq!(speed.ok, None, "{}", speed.message);
+    assert!(
+        !r.quality.warnings.iter().any(|w| w.contains("speed ratio")),
+        "{:?}",
+        r.quality.warnings
+    );
+}

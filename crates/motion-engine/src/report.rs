@@ -182,15 +182,30 @@ pub fn result_gait(p: &Prepared, clip: &Clip) -> Gait {
     }
 }
 
+/// speed(B')/speed(B); no number when B does not walk: in place, its stance feet
+/// sweep slower than a clip must travel to walk (an idle, say), so the ratio would
+/// divide by noise (measured: 6.8 on a mannequin's idle, 0.002 h/s).
+fn speed_ratio(result: &Gait, b: &Gait) -> Measure {
+    let sweep = b.stance_sweep_h_per_sec.value.unwrap_or(0.0);
+    if b.in_place && sweep < gait::IN_PLACE_SPEED_H_PER_SEC {
+        return Measure::none(format!(
+            "speed(B')/speed(B): B does not walk (in place, its stance feet sweep at \
+             {sweep:.3} h/s, under {} h/s)",
+            gait::IN_PLACE_SPEED_H_PER_SEC
+        ));
+    }
+    result
+        .speed_h_per_sec
+        .ratio(&b.speed_h_per_sec, "speed(B')/speed(B)")
+}
+
 /// How B' steps and travels (the `locomotion` section of the report).
 pub fn locomotion_report(p: &Prepared, result: &Gait, clip: &Clip) -> LocomotionReport {
     let plan = &p.locomotion;
     let (jump, joint) = gait::max_joint_jump_deg(clip);
     let (speed_ratio, cadence_ratio) = match &plan.target {
         Some(b) => (
-            result
-                .speed_h_per_sec
-                .ratio(&b.speed_h_per_sec, "speed(B')/speed(B)"),
+            speed_ratio(result, b),
             result
                 .cadence_hz
                 .ratio(&b.cadence_hz, "cadence(B')/cadence(B)"),
