@@ -138,3 +138,46 @@ fn an_idle_b_gets_no_speed_ratio_and_says_why() {
         r.quality.warnings
     );
 }
+
+/// Planting keeps what the legs move above the floor, not only the planted foot: on
+/// the Mixamo rig with fingers (its Walk) a right toe sank 0.114 h below the floor and
+/// on the bird (its Walk) a toe 0.152 h, because the leg IK pinned the ankle and let the
+/// toes turn through the ground. The IK now lifts every marker of the leg that is under
+/// the floor (measured after: 0.040 h and 0.042 h, the rest of the table unchanged;
+/// docs/measurements.md).
+#[test]
+fn planted_legs_keep_their_toes_out_of_the_floor() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    for (file, before) in [
+        ("humanoid/mixamo_ybot_fingers.glb", 0.114),
+        ("bird/m2m_bird_walk.glb", 0.152),
+    ] {
+        let target = evaluate::load(
+            &dir.join("../rigs").join(file),
+            Some("Walk".to_string()),
+            None,
+            None,
+        )
+        .expect("the rig reads");
+        let request = TransferRequest {
+            source: evaluate::bandai(&dir, "normal").unwrap(),
+            source_new: evaluate::bandai(&dir, "old").unwrap(),
+            target,
+            target_has_example: true,
+            pairs: Vec::new(),
+            constraints: Vec::new(),
+            settings: PipelineSettings::default(),
+        };
+        let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+        let floor = judged(&quality_of(&o, &o.clip), "floor").clone();
+        let depth = floor.value.expect("the floor is measured");
+        assert!(
+            depth < 0.5 * before,
+            "{file}: sinks {depth:.3} h (before the fix {before} h): {}",
+            floor.message
+        );
+    }
+}

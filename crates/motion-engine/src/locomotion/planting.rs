@@ -30,6 +30,8 @@ const IK_MAX_STEP: f64 = 0.2;
 /// A foot is in contact below its own lowest height plus this multiple of the contact
 /// height, so a paw that never quite reaches the common floor still plants.
 const PIN_MARGIN: f64 = 2.0;
+/// A marker the IK moves may dip this far (h) below the floor before it is lifted.
+const FLOOR_SLACK_H: f64 = 1e-3;
 /// Contacts shorter than this (frames) are not pinned.
 const MIN_CONTACT_FRAMES: usize = 3;
 /// A stance frame whose foot the IK leaves farther than this (h) from its anchor is
@@ -276,7 +278,7 @@ pub fn plant_feet(
             .unwrap_or_else(|| contacts(&y, duty, steps.period))
         })
         .collect();
-    let legs = leg_dofs(kin, &q.column(0).clone_owned(), feet);
+    let legs = legs_of(kin, &q.column(0).clone_owned(), feet);
     let plan = Plan {
         original: &original,
         path,
@@ -466,7 +468,7 @@ fn track(
     offsets: &[Vec<Option<DVec3>>],
     floor: f64,
     feet: &[usize],
-    legs: &[Vec<usize>],
+    legs: &[Leg],
     constraints: &[DofConstraint],
     limits: Option<&JointLimits>,
 ) -> (DMatrix<f64>, Vec<Vec<f64>>) {
@@ -501,7 +503,16 @@ fn track(
         for &d in &held {
             start[d] = solved[d];
         }
-        let planted = leg_ik(kin, &solved, &start, &targets, feet, legs, &held, limits);
+        let planted = leg_ik(
+            kin,
+            &solved,
+            &start,
+            (&targets, floor),
+            feet,
+            legs,
+            &held,
+            limits,
+        );
         kin.forward(planted.as_slice(), &mut fk);
         for &(fi, x) in &targets {
             errors[fi][t] = (fk.markers[feet[fi]] - x).length();
@@ -565,6 +576,36 @@ impl Swing {
     }
 }
 
+/// What the IK of one foot may move, and what that moves.
+struct Leg {
+    /// The rotational DOFs of `leg_dofs`.
+    dofs: Vec<usize>,
+    /// The markers those DOFs move (the foot's, a toe past it, the knee's).
+    markers: Vec<usize>,
+}
+
+/// Per foot, its `Leg`: the rotational DOFs its IK may move (`leg_dofs`) and the
+/// markers they move.
+fn legs_of(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Leg> {
+    let mut fk = FrameKinematics::default();
+    kin.forward(q.as_slice(), &mut fk);
+    leg_dofs(kin, q, feet)
+        .into_iter()
+        .map(|dofs| {
+            let markers = (0..fk.markers.len())
+                .filter(|&m| {
+                    let mut moved = false;
+                    kin.marker_jacobian(&fk, m, |d, _, axis| {
+                        moved |= axis.is_some() && dofs.contains(&d);
+                    });
+                    moved
+                })
+                .collect();
+            Leg { dofs, markers }
+        })
+        .collect()
+}
+
 /// Per foot, the rotational DOFs its IK may move: the last `LEG_DOFS` of its chain
 /// that no other foot's chain shares (a leg moves, not the spine both legs hang
 /// from), less the body root's.
@@ -598,7 +639,8 @@ fn leg_dofs(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Vec<u
 }
 
 /// Damped Gauss–Newton on the leg DOFs so that each targeted foot reaches its target,
-/// staying near the solved pose `solved`; starts from `start`. The legs' DOFs are
+/// staying near the solved pose `solved`, with no marker the leg moves below `floor`;
+/// starts from `start`. The legs' DOFs are
 /// disjoint (`leg_dofs` keeps each foot's own) and below every shared joint, so the
 /// system is block diagonal: each leg is solved on its own, and stops once its DOFs
 /// move less than `IK_MIN_STEP` (after the joint limits' clamp).
@@ -607,9 +649,9 @@ fn leg_ik(
     kin: &BodyKinematics,
     solved: &DVector<f64>,
     start: &DVector<f64>,
-    targets: &[(usize, DVec3)],
+    (targets, floor): (&[(usize, DVec3)], f64),
     feet: &[usize],
-    legs: &[Vec<usize>],
+    legs: &[Leg],
     held: &[usize],
     limits: Option<&JointLimits>,
 ) -> DVector<f64> {
@@ -617,6 +659,7 @@ fn leg_ik(
     let mut fk = FrameKinematics::default();
     let mut moving = vec![true; targets.len()];
     let mut leg: Vec<(usize, DVec3)> = Vec::new();
+    let mut rows: Vec<(usize, f64)> = Vec::new();
     for _ in 0..IK_ITERATIONS {
         if !moving.contains(&true) {
             break;
@@ -629,7 +672,7 @@ fn leg_ik(
             let marker = feet[fi];
             leg.clear();
             kin.marker_jacobian(&fk, marker, |d, j, axis| {
-                if axis.is_some() && legs[fi].contains(&d) && !held.contains(&d) {
+                if axis.is_some() && legs[fi].dofs.contains(&d) && !held.contains(&d) {
                     leg.push((d, j));
                 }
             });
@@ -643,6 +686,30 @@ fn leg_ik(
                     a[(i, j)] = ji.dot(jj);
                 }
                 a[(i, i)] += IK_DAMPING + IK_POSE_PULL;
+            }
+            // Nothing the leg moves goes below the floor: a one-sided height residual
+            // for each of its markers under it (a toe past a planted ankle, a paw's
+            // tip), so the leg turns it up rather than through the ground.
+            for &m in &legs[fi].markers {
+                let x = fk.markers[m];
+                if m == marker || x.y >= floor - FLOOR_SLACK_H {
+                    continue;
+                }
+                rows.clear();
+                kin.marker_jacobian(&fk, m, |d, j, axis| {
+                    if axis.is_some() {
+                        if let Some(i) = leg.iter().position(|&(dl, _)| dl == d) {
+                            rows.push((i, j.y));
+                        }
+                    }
+                });
+                let ry = x.y - floor;
+                for &(i, ji) in &rows {
+                    g[i] += ji * ry;
+                    for &(k, jk) in &rows {
+                        a[(i, k)] += ji * jk;
+                    }
+                }
             }
             if n == 0 || g.norm() < 1e-9 {
                 *moving = false;
