@@ -181,3 +181,32 @@ fn planted_legs_keep_their_toes_out_of_the_floor() {
         );
     }
 }
+
+/// The joints no A marker drives play B's own motion in B': the MANN dog's tail (Tail,
+/// Tail1) was held at B's mean pose and flagged "frozen in B'"; now it wags as B's
+/// does, at B''s stride. The reference settings keep ALGORITHM.md's behaviour (the
+/// solve's mean pose), and the check still flags it there.
+#[test]
+fn joints_no_marker_drives_play_bs_own_motion() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    let mut request = TransferRequest {
+        source: evaluate::bandai(&dir, "normal").unwrap(),
+        source_new: evaluate::bandai(&dir, "old").unwrap(),
+        target: evaluate::dog_walk(&dir).unwrap(),
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings: PipelineSettings::default(),
+    };
+    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+    let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
+    assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
+    request.settings.unseen_from_b = false;
+    let held = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+    let frozen = judged(&quality_of(&held, &held.clip), "frozen").clone();
+    assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
+    assert!(frozen.message.contains("Tail"), "{}", frozen.message);
+}

@@ -66,6 +66,15 @@ pub struct PipelineSettings {
     /// match (ALGORITHM.md §4, the reference) or per axis of the travel frame.
     #[serde(default)]
     pub gains: Gains,
+    /// A DOF of B that no tracked marker sees and no pose constraint holds (a tail, an
+    /// ear, a toe no A marker follows) plays B's own motion in B', at B''s stride:
+    /// the solve leaves it at B's mean pose, which froze it (the reference).
+    #[serde(default = "default_true")]
+    pub unseen_from_b: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// The gain of a match in the tracking term (`--gains`).
@@ -110,6 +119,7 @@ impl Default for PipelineSettings {
             joint_limits: false,
             root_motion: RootMotion::default(),
             gains: Gains::default(),
+            unseen_from_b: true,
         }
     }
 }
@@ -131,6 +141,7 @@ impl PipelineSettings {
         s.joint_limits = false;
         s.root_motion = RootMotion::Travel;
         s.gains = Gains::Scalar;
+        s.unseen_from_b = false;
         s
     }
 }
@@ -265,6 +276,9 @@ pub struct Prepared {
     pub(crate) limits: Option<JointLimits>,
     /// Whether B' is held within `limits`.
     pub(crate) apply_limits: bool,
+    /// Whether the DOFs the solve does not see play B's own motion
+    /// (`PipelineSettings::unseen_from_b`).
+    pub(crate) unseen_from_b: bool,
     /// Joints outside B's body that follow a body joint in B's example (IK targets,
     /// foot controls); B' keeps them with their leaders.
     pub(crate) followers: Followers,
@@ -696,10 +710,70 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         foot_planting: s.foot_planting,
         limits,
         apply_limits: s.joint_limits,
+        unseen_from_b: s.unseen_from_b,
         followers,
         locomotion,
         timings,
     })
+}
+
+/// The DOFs the solve does not see (`TransferProblem::seen_dofs`) take B's own values
+/// at the same phase of its stride: B' frame t reads B at t · P_B / P_B' (B's stride
+/// period over B''s, in their frames), read between frames. A loop is read around its
+/// cycle; a take forth and back over its length (around it, the end of a take that is
+/// not exactly periodic would pop: 81° in a frame on the MANN dog). Nothing changes
+/// without B's motion or either period.
+fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
+    let (Some(b), Some(gait)) = (p.target_analysis.as_ref(), p.locomotion.target.as_ref()) else {
+        return;
+    };
+    let (Some(period_b), Some(period_bp)) = (
+        gait.period_secs.value.map(|s| s * b.fps),
+        p.locomotion.stepping.period,
+    ) else {
+        return;
+    };
+    let frames_b = b.body_dofs.ncols();
+    let span = if gait.looped {
+        (frames_b as f64 / period_b).floor() * period_b
+    } else {
+        (frames_b - 1) as f64
+    };
+    if !(period_b > 1.0 && period_bp > 1.0 && span >= 2.0) || b.body_dofs.nrows() != q.nrows() {
+        return;
+    }
+    let unseen: Vec<usize> = p
+        .problem
+        .seen_dofs()
+        .iter()
+        .enumerate()
+        .filter(|(_, &seen)| !seen)
+        .map(|(d, _)| d)
+        .collect();
+    for t in 0..q.ncols() {
+        let phase = t as f64 * period_b / period_bp;
+        let s = if gait.looped {
+            phase.rem_euclid(span)
+        } else {
+            let s = phase.rem_euclid(2.0 * span);
+            if s > span {
+                2.0 * span - s
+            } else {
+                s
+            }
+        };
+        let (i0, a) = (s.floor() as usize, s.fract());
+        let i1 = if gait.looped && (i0 + 1) as f64 >= span {
+            0
+        } else {
+            i0 + 1
+        };
+        let i0 = i0.min(frames_b - 1);
+        let i1 = i1.min(frames_b - 1);
+        for &d in &unseen {
+            q[(d, t)] = (1.0 - a) * b.body_dofs[(d, i0)] + a * b.body_dofs[(d, i1)];
+        }
+    }
 }
 
 /// B's markers (travel frame / h) in pose `q`, one column.
@@ -721,6 +795,9 @@ pub fn synthesize(p: &Prepared, x: &Coordinations) -> Clip {
 /// `synthesize`, planting the feet or not (a quick preview of an iterate).
 pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
     let mut q = x.motion(&p.problem.eigenmotion);
+    if p.unseen_from_b {
+        play_unseen_from_b(p, &mut q);
+    }
     let limits = p.limits.as_ref().filter(|_| p.apply_limits);
     if let Some(limits) = limits {
         limits.clamp(&mut q);
