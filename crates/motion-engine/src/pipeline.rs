@@ -718,11 +718,14 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
 }
 
 /// The DOFs the solve does not see (`TransferProblem::seen_dofs`) take B's own values
-/// at the same phase of its stride: B' frame t reads B at t · P_B / P_B' (B's stride
-/// period over B''s, in their frames), read between frames. A loop is read around its
-/// cycle; a take forth and back over its length (around it, the end of a take that is
-/// not exactly periodic would pop: 81° in a frame on the MANN dog). Nothing changes
-/// without B's motion or either period.
+/// at the same phase of its stride, read between frames: B' frame t reads B at
+/// t · P_B / P_B' (B's stride period over B''s, in their frames). A loop B is read
+/// around its cycle; a take forth and back over its length (read around, the end of a
+/// take that is not exactly periodic pops: 81° in a frame on the MANN dog's tail). When
+/// B' is itself a loop of c frames, it reads exactly one stride of B per cycle, so that
+/// it tiles: around B's cycle when B loops, else a stride of the take cross-faded into
+/// the stride before it (frame c is frame 0 again). Nothing changes without B's motion
+/// or either period.
 fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
     let (Some(b), Some(gait)) = (p.target_analysis.as_ref(), p.locomotion.target.as_ref()) else {
         return;
@@ -734,14 +737,53 @@ fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
         return;
     };
     let frames_b = b.body_dofs.ncols();
-    let span = if gait.looped {
-        (frames_b as f64 / period_b).floor() * period_b
-    } else {
-        (frames_b - 1) as f64
-    };
-    if !(period_b > 1.0 && period_bp > 1.0 && span >= 2.0) || b.body_dofs.nrows() != q.nrows() {
+    if !(period_b > 1.0 && period_bp > 1.0) || frames_b < 2 || b.body_dofs.nrows() != q.nrows() {
         return;
     }
+    let cycle = p.locomotion.warp.cycle.filter(|&c| c > 1);
+    // Where B' frame t reads B, as (frame, weight) pairs.
+    let last = (frames_b - 1) as f64;
+    let whole = (frames_b as f64 / period_b).floor() * period_b;
+    let read: Box<dyn Fn(usize) -> [(f64, f64); 2]> = match cycle {
+        Some(c) if gait.looped => {
+            let rate = period_b / c as f64;
+            Box::new(move |t| [((t as f64 * rate).rem_euclid(period_b), 1.0), (0.0, 0.0)])
+        }
+        Some(c) if last >= 2.0 * period_b => {
+            let rate = period_b / c as f64;
+            Box::new(move |t| {
+                let w = (t as f64 / c as f64).min(1.0);
+                let s = period_b + t as f64 * rate;
+                [(s.min(last), 1.0 - w), ((s - period_b).min(last), w)]
+            })
+        }
+        Some(_) => return,
+        None if gait.looped && whole >= 2.0 => {
+            let rate = period_b / period_bp;
+            Box::new(move |t| [((t as f64 * rate).rem_euclid(whole), 1.0), (0.0, 0.0)])
+        }
+        None => {
+            let rate = period_b / period_bp;
+            Box::new(move |t| {
+                let s = (t as f64 * rate).rem_euclid(2.0 * last);
+                [(if s > last { 2.0 * last - s } else { s }, 1.0), (0.0, 0.0)]
+            })
+        }
+    };
+    // B's value of DOF d at fractional frame s; a loop's last frame reads into its first.
+    let looped = gait.looped;
+    let at = |d: usize, s: f64| {
+        let i0 = (s.floor() as usize).min(frames_b - 1);
+        let a = s - i0 as f64;
+        let i1 = if i0 + 1 < frames_b {
+            i0 + 1
+        } else if looped {
+            0
+        } else {
+            i0
+        };
+        (1.0 - a) * b.body_dofs[(d, i0)] + a * b.body_dofs[(d, i1)]
+    };
     let unseen: Vec<usize> = p
         .problem
         .seen_dofs()
@@ -751,27 +793,9 @@ fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
         .map(|(d, _)| d)
         .collect();
     for t in 0..q.ncols() {
-        let phase = t as f64 * period_b / period_bp;
-        let s = if gait.looped {
-            phase.rem_euclid(span)
-        } else {
-            let s = phase.rem_euclid(2.0 * span);
-            if s > span {
-                2.0 * span - s
-            } else {
-                s
-            }
-        };
-        let (i0, a) = (s.floor() as usize, s.fract());
-        let i1 = if gait.looped && (i0 + 1) as f64 >= span {
-            0
-        } else {
-            i0 + 1
-        };
-        let i0 = i0.min(frames_b - 1);
-        let i1 = i1.min(frames_b - 1);
+        let [(s0, w0), (s1, w1)] = read(t);
         for &d in &unseen {
-            q[(d, t)] = (1.0 - a) * b.body_dofs[(d, i0)] + a * b.body_dofs[(d, i1)];
+            q[(d, t)] = w0 * at(d, s0) + if w1 > 0.0 { w1 * at(d, s1) } else { 0.0 };
         }
     }
 }
