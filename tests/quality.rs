@@ -210,3 +210,39 @@ fn joints_no_marker_drives_play_bs_own_motion() {
     assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
     assert!(frozen.message.contains("Tail"), "{}", frozen.message);
 }
+
+/// A bone outside the body that moves in B and stands still in B' was left behind, and
+/// the frozen check says so: the rat's front paws (skinned bones under the armature
+/// root, each on an IK control) follow no body joint closely enough to be carried, so
+/// B' leaves them where the rest pose puts them. The check compared only the turns of
+/// body joints and passed them; the independent judge (`tools/judge_bprime.py`) listed
+/// them as frozen.
+#[test]
+fn a_bone_left_behind_is_frozen() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    let target = evaluate::load(
+        &dir.join("../rigs/quadruped/quaternius_rat.glb"),
+        Some("Rat_Walk".to_string()),
+        None,
+        None,
+    )
+    .expect("the rat reads");
+    let request = TransferRequest {
+        source: evaluate::bandai(&dir, "normal").unwrap(),
+        source_new: evaluate::bandai(&dir, "old").unwrap(),
+        target,
+        target_has_example: true,
+        pairs: Vec::new(),
+        constraints: Vec::new(),
+        settings: PipelineSettings::default(),
+    };
+    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+    let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
+    assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
+    for paw in ["FrontFoot.R", "FrontFoot.L"] {
+        assert!(frozen.message.contains(paw), "{}", frozen.message);
+    }
+}

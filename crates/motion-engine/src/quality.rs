@@ -9,6 +9,7 @@ use crate::clip::Clip;
 use crate::limits::LimitViolation;
 use crate::locomotion::gait::{fastest_turns_deg, Gait, Measure};
 use crate::pipeline::Prepared;
+use glam::DVec3;
 use serde::Serialize;
 
 /// B''s body height (its root above the ground) must be at least this share of B's.
@@ -32,6 +33,11 @@ pub const TURN_SLACK_DEG: f64 = 2.0;
 pub const MOVES_DEG: f64 = 5.0;
 /// See `MOVES_DEG`.
 pub const FROZEN_DEG: f64 = 0.5;
+/// A joint whose place in the world moves over this (h) in B and under `STILL_H` in
+/// B' is frozen too (left behind: a control that does not follow the body).
+pub const MOVES_H: f64 = 0.05;
+/// See `MOVES_H`.
+pub const STILL_H: f64 = 1e-3;
 /// A joint beyond B's range (plus its margin) by more than this many degrees on more
 /// than `RANGE_FRAME_SHARE` of the frames is reported.
 pub const RANGE_EXCESS_DEG: f64 = 10.0;
@@ -143,6 +149,29 @@ fn ratio_check(measure: &'static str, got: &Measure, target: &Measure) -> Qualit
                 .unwrap_or_else(|| "no ratio".into()),
         ),
     }
+}
+
+/// Per joint, the largest extent of its world positions over `clip` on any axis (file
+/// units).
+fn world_spreads(clip: &Clip) -> Vec<f64> {
+    let n = clip.skeleton.len();
+    let (mut lo, mut hi) = (vec![DVec3::INFINITY; n], vec![DVec3::NEG_INFINITY; n]);
+    for pose in &clip.poses {
+        for (j, w) in clip.skeleton.world_transforms(pose).iter().enumerate() {
+            lo[j] = lo[j].min(w.position);
+            hi[j] = hi[j].max(w.position);
+        }
+    }
+    lo.iter()
+        .zip(&hi)
+        .map(|(l, h)| {
+            if clip.poses.is_empty() {
+                0.0
+            } else {
+                (*h - *l).max_element()
+            }
+        })
+        .collect()
 }
 
 /// What B' is judged on besides its clip: its gait and B's, the ratios B'/B with the
@@ -306,13 +335,19 @@ pub fn judge(p: &Prepared, clip: &Clip, m: &Measured) -> Quality {
             None => String::new(),
         },
     ));
-    // Frozen: moving in B, still in B'.
+    // Frozen: moving in B, still in B'. A body joint by its turns; any joint, a control
+    // or a bone outside the body among them, by its place in the world: one that moves
+    // in B and stands still in B' was left behind (an IK control, a paw on it).
     let (range_b, range_b2) = (turn_ranges(example), turn_ranges(clip));
+    let (spread_b, spread_b2) = (world_spreads(example), world_spreads(clip));
     let frozen: Vec<usize> = (0..clip.skeleton.len())
         .filter(|&j| {
-            clip.skeleton.is_descendant(j, p.target.body_root)
+            let turns_still = clip.skeleton.is_descendant(j, p.target.body_root)
                 && range_b[j] > MOVES_DEG
-                && range_b2[j] < FROZEN_DEG
+                && range_b2[j] < FROZEN_DEG;
+            let left_behind = spread_b.get(j).is_some_and(|&s| s > MOVES_H * b.h)
+                && spread_b2.get(j).is_some_and(|&s| s < STILL_H * b.h);
+            turns_still || left_behind
         })
         .collect();
     q.push(check(
