@@ -182,6 +182,10 @@ pub struct TransferSettingsArgs {
     /// Do not pin B''s feet in contact to the floor along its path.
     #[arg(long)]
     pub no_foot_planting: bool,
+    /// Hold the joints no A marker drives (a tail, ears) at B's mean pose, as the
+    /// reference does, instead of playing B's own motion on them.
+    #[arg(long)]
+    pub hold_undriven: bool,
     /// Weight W of the mean-shift analogy term (0 drops it, as the paper has none).
     #[arg(long, value_name = "W", value_parser = finite)]
     pub mean_shift: Option<f64>,
@@ -238,6 +242,9 @@ impl TransferSettingsArgs {
         }
         if self.no_foot_planting {
             s.foot_planting = false;
+        }
+        if self.hold_undriven {
+            s.unseen_from_b = false;
         }
         if let Some(w) = self.mean_shift {
             s.transfer.w_mean_shift = w;
@@ -326,6 +333,13 @@ mod tests {
             PipelineSettings::reference().transfer.w_pose
         );
         assert!(!s.foot_planting);
+        assert!(!s.unseen_from_b);
+        let held = TransferSettingsArgs {
+            hold_undriven: true,
+            ..Default::default()
+        };
+        assert!(!held.resolve().unseen_from_b);
+        assert!(TransferSettingsArgs::default().resolve().unseen_from_b);
     }
 
     #[test]

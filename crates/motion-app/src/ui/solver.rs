@@ -141,6 +141,18 @@ pub fn solver_ui(ui: &mut Ui, state: &AppState, out: &mut Vec<Command>) {
             d.settings.foot_planting = planting
         }));
     }
+    let mut undriven = s.unseen_from_b;
+    if ui
+        .checkbox(&mut undriven, "Undriven joints move as B's")
+        .on_hover_text(
+            "Joints no marker of A drives (a tail, ears) play B's own motion at B''s              stride; off, they hold B's mean pose (the paper's).",
+        )
+        .changed()
+    {
+        out.push(Command::edit("undriven joints", move |d| {
+            d.settings.unseen_from_b = undriven
+        }));
+    }
     ui.horizontal(|ui| {
         let timing_label = ui.label("Timing").on_hover_text(
             "When B' steps: at B's own cadence changed as A''s is (its strides stay B's), \
