@@ -10,19 +10,37 @@ use motion_engine::pipeline::{self, PipelineSettings, TransferOutcome, TransferR
 use motion_engine::quality::Quality;
 use motion_engine::report;
 use std::ops::ControlFlow;
+use std::path::Path;
 
-fn dog_transfer() -> Option<TransferOutcome> {
-    let dir = common::mocap_dir()?;
+/// Bandai normal → old onto `target` (with its example motion) under `settings`.
+fn walk_onto(dir: &Path, target: Clip, settings: PipelineSettings) -> TransferOutcome {
     let request = TransferRequest {
-        source: evaluate::bandai(&dir, "normal").unwrap(),
-        source_new: evaluate::bandai(&dir, "old").unwrap(),
-        target: evaluate::dog_walk(&dir).unwrap(),
+        source: evaluate::bandai(dir, "normal").unwrap(),
+        source_new: evaluate::bandai(dir, "old").unwrap(),
+        target,
         target_has_example: true,
         pairs: Vec::new(),
         constraints: Vec::new(),
-        settings: PipelineSettings::default(),
+        settings,
     };
-    Some(pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs"))
+    pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs")
+}
+
+/// A shared rig (`file` under ../rigs of the mocap folder), on `animation` if given.
+fn rig(dir: &Path, file: &str, animation: Option<&str>) -> Clip {
+    evaluate::load(
+        &dir.join("../rigs").join(file),
+        animation.map(str::to_string),
+        None,
+        None,
+    )
+    .unwrap_or_else(|e| panic!("{file} reads: {e:#}"))
+}
+
+fn dog_transfer() -> Option<TransferOutcome> {
+    let dir = common::mocap_dir()?;
+    let dog = evaluate::dog_walk(&dir).unwrap();
+    Some(walk_onto(&dir, dog, PipelineSettings::default()))
 }
 
 fn quality_of(o: &TransferOutcome, clip: &Clip) -> Quality {
@@ -106,23 +124,8 @@ fn an_idle_b_gets_no_speed_ratio_and_says_why() {
         common::missing("the shared mocap", "../shared/data");
         return;
     };
-    let target = evaluate::load(
-        &dir.join("../rigs/humanoid/gdquest_mannequiny_uelike.glb"),
-        None,
-        None,
-        None,
-    )
-    .expect("the mannequin reads");
-    let request = TransferRequest {
-        source: evaluate::bandai(&dir, "normal").unwrap(),
-        source_new: evaluate::bandai(&dir, "old").unwrap(),
-        target,
-        target_has_example: true,
-        pairs: Vec::new(),
-        constraints: Vec::new(),
-        settings: PipelineSettings::default(),
-    };
-    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs");
+    let target = rig(&dir, "humanoid/gdquest_mannequiny_uelike.glb", None);
+    let o = walk_onto(&dir, target, PipelineSettings::default());
     let r = report::build(&o.prepared, &o.result, &o.clip, o.prepared.timings());
     let b = r.locomotion.target.as_ref().expect("B is measured");
     assert!(b.in_place, "the mannequin's idle is in place");
@@ -155,23 +158,11 @@ fn planted_legs_keep_their_toes_out_of_the_floor() {
         ("humanoid/mixamo_ybot_fingers.glb", 0.114),
         ("bird/m2m_bird_walk.glb", 0.152),
     ] {
-        let target = evaluate::load(
-            &dir.join("../rigs").join(file),
-            Some("Walk".to_string()),
-            None,
-            None,
-        )
-        .expect("the rig reads");
-        let request = TransferRequest {
-            source: evaluate::bandai(&dir, "normal").unwrap(),
-            source_new: evaluate::bandai(&dir, "old").unwrap(),
-            target,
-            target_has_example: true,
-            pairs: Vec::new(),
-            constraints: Vec::new(),
-            settings: PipelineSettings::default(),
-        };
-        let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+        let o = walk_onto(
+            &dir,
+            rig(&dir, file, Some("Walk")),
+            PipelineSettings::default(),
+        );
         let floor = judged(&quality_of(&o, &o.clip), "floor").clone();
         let depth = floor.value.expect("the floor is measured");
         assert!(
@@ -192,20 +183,15 @@ fn joints_no_marker_drives_play_bs_own_motion() {
         common::missing("the shared mocap", "../shared/data");
         return;
     };
-    let mut request = TransferRequest {
-        source: evaluate::bandai(&dir, "normal").unwrap(),
-        source_new: evaluate::bandai(&dir, "old").unwrap(),
-        target: evaluate::dog_walk(&dir).unwrap(),
-        target_has_example: true,
-        pairs: Vec::new(),
-        constraints: Vec::new(),
-        settings: PipelineSettings::default(),
-    };
-    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+    let dog = evaluate::dog_walk(&dir).unwrap();
+    let o = walk_onto(&dir, dog.clone(), PipelineSettings::default());
     let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
     assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
-    request.settings.unseen_from_b = false;
-    let held = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+    let reference_undriven = PipelineSettings {
+        unseen_from_b: false,
+        ..PipelineSettings::default()
+    };
+    let held = walk_onto(&dir, dog, reference_undriven);
     let frozen = judged(&quality_of(&held, &held.clip), "frozen").clone();
     assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
     assert!(frozen.message.contains("Tail"), "{}", frozen.message);
@@ -223,23 +209,8 @@ fn a_bone_left_behind_is_frozen() {
         common::missing("the shared mocap", "../shared/data");
         return;
     };
-    let target = evaluate::load(
-        &dir.join("../rigs/quadruped/quaternius_rat.glb"),
-        Some("Rat_Walk".to_string()),
-        None,
-        None,
-    )
-    .expect("the rat reads");
-    let request = TransferRequest {
-        source: evaluate::bandai(&dir, "normal").unwrap(),
-        source_new: evaluate::bandai(&dir, "old").unwrap(),
-        target,
-        target_has_example: true,
-        pairs: Vec::new(),
-        constraints: Vec::new(),
-        settings: PipelineSettings::default(),
-    };
-    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("it runs");
+    let rat = rig(&dir, "quadruped/quaternius_rat.glb", Some("Rat_Walk"));
+    let o = walk_onto(&dir, rat, PipelineSettings::default());
     let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
     assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
     for paw in ["FrontFoot.R", "FrontFoot.L"] {

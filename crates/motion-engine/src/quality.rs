@@ -151,27 +151,25 @@ fn ratio_check(measure: &'static str, got: &Measure, target: &Measure) -> Qualit
     }
 }
 
-/// Per joint, the largest extent of its world positions over `clip` on any axis (file
-/// units).
-fn world_spreads(clip: &Clip) -> Vec<f64> {
-    let n = clip.skeleton.len();
-    let (mut lo, mut hi) = (vec![DVec3::INFINITY; n], vec![DVec3::NEG_INFINITY; n]);
+/// Per joint, the lowest and highest corner of its world positions over `clip` (file
+/// units), each coordinate on its own.
+fn world_bounds(clip: &Clip) -> Vec<(DVec3, DVec3)> {
+    let mut bounds = vec![(DVec3::INFINITY, DVec3::NEG_INFINITY); clip.skeleton.len()];
     for pose in &clip.poses {
         for (j, w) in clip.skeleton.world_transforms(pose).iter().enumerate() {
-            lo[j] = lo[j].min(w.position);
-            hi[j] = hi[j].max(w.position);
+            bounds[j] = (bounds[j].0.min(w.position), bounds[j].1.max(w.position));
         }
     }
-    lo.iter()
-        .zip(&hi)
-        .map(|(l, h)| {
-            if clip.poses.is_empty() {
-                0.0
-            } else {
-                (*h - *l).max_element()
-            }
-        })
-        .collect()
+    bounds
+}
+
+/// The largest extent of one joint's world positions on any axis (0 over no frames).
+fn spread((lo, hi): (DVec3, DVec3)) -> f64 {
+    if lo.x <= hi.x {
+        (hi - lo).max_element()
+    } else {
+        0.0
+    }
 }
 
 /// What B' is judged on besides its clip: its gait and B's, the ratios B'/B with the
@@ -235,16 +233,9 @@ pub fn judge(p: &Prepared, clip: &Clip, m: &Measured) -> Quality {
         Err(e) => q.push(unmeasured("height", height_limit, e)),
     }
     // Floor: no joint lower than the floor, nor than B's own lowest for that joint.
-    let lowest = |c: &Clip| {
-        let mut low = vec![f64::INFINITY; c.skeleton.len()];
-        for pose in &c.poses {
-            for (j, w) in c.skeleton.world_transforms(pose).iter().enumerate() {
-                low[j] = low[j].min(w.position.y);
-            }
-        }
-        low
-    };
-    let (low_b, low_b2) = (lowest(example), lowest(clip));
+    let (bounds_b, bounds_b2) = (world_bounds(example), world_bounds(clip));
+    let low_b: Vec<f64> = bounds_b.iter().map(|(lo, _)| lo.y).collect();
+    let low_b2: Vec<f64> = bounds_b2.iter().map(|(lo, _)| lo.y).collect();
     let (depth, worst) = (0..clip.skeleton.len())
         .map(|j| {
             let floor = low_b[j].min(b.ground_height);
@@ -339,14 +330,13 @@ pub fn judge(p: &Prepared, clip: &Clip, m: &Measured) -> Quality {
     // or a bone outside the body among them, by its place in the world: one that moves
     // in B and stands still in B' was left behind (an IK control, a paw on it).
     let (range_b, range_b2) = (turn_ranges(example), turn_ranges(clip));
-    let (spread_b, spread_b2) = (world_spreads(example), world_spreads(clip));
     let frozen: Vec<usize> = (0..clip.skeleton.len())
         .filter(|&j| {
             let turns_still = clip.skeleton.is_descendant(j, p.target.body_root)
                 && range_b[j] > MOVES_DEG
                 && range_b2[j] < FROZEN_DEG;
-            let left_behind = spread_b.get(j).is_some_and(|&s| s > MOVES_H * b.h)
-                && spread_b2.get(j).is_some_and(|&s| s < STILL_H * b.h);
+            let left_behind = bounds_b.get(j).is_some_and(|&w| spread(w) > MOVES_H * b.h)
+                && bounds_b2.get(j).is_some_and(|&w| spread(w) < STILL_H * b.h);
             turns_still || left_behind
         })
         .collect();

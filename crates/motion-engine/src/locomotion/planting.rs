@@ -589,7 +589,7 @@ struct Leg {
 fn legs_of(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Leg> {
     let mut fk = FrameKinematics::default();
     kin.forward(q.as_slice(), &mut fk);
-    leg_dofs(kin, q, feet)
+    leg_dofs(kin, &fk, feet)
         .into_iter()
         .map(|dofs| {
             let markers = (0..fk.markers.len())
@@ -609,14 +609,12 @@ fn legs_of(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Leg> {
 /// Per foot, the rotational DOFs its IK may move: the last `LEG_DOFS` of its chain
 /// that no other foot's chain shares (a leg moves, not the spine both legs hang
 /// from), less the body root's.
-fn leg_dofs(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Vec<usize>> {
-    let mut fk = FrameKinematics::default();
-    kin.forward(q.as_slice(), &mut fk);
+fn leg_dofs(kin: &BodyKinematics, fk: &FrameKinematics, feet: &[usize]) -> Vec<Vec<usize>> {
     let chains: Vec<Vec<usize>> = feet
         .iter()
         .map(|&f| {
             let mut v = Vec::new();
-            kin.marker_jacobian(&fk, f, |d, _, axis| {
+            kin.marker_jacobian(fk, f, |d, _, axis| {
                 // The body root's rotation (DOFs 1..4) belongs to the whole body.
                 if axis.is_some() && !(1..4).contains(&d) {
                     v.push(d);
