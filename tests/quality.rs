@@ -6,6 +6,7 @@ mod common;
 
 use motion_analogies::evaluate;
 use motion_engine::clip::Clip;
+use motion_engine::locomotion::gait::fastest_turns_deg;
 use motion_engine::pipeline::{self, PipelineSettings, TransferOutcome, TransferRequest};
 use motion_engine::quality::Quality;
 use motion_engine::report;
@@ -169,6 +170,64 @@ fn planted_legs_keep_their_toes_out_of_the_floor() {
             depth < 0.5 * before,
             "{file}: sinks {depth:.3} h (before the fix {before} h): {}",
             floor.message
+        );
+    }
+}
+
+/// A foot marked at its toe's tip is planted through its hip and knee, and its ankle
+/// and toe turn no faster than B's own. The leg IK took each leg's last three joints by
+/// count, which on the Mixamo rig (an end joint past the toe) left out hip and knee: it
+/// reached through ankle and toe, turned 'mixamorig:RightFoot' 115° in one frame (B:
+/// 16°) and left the feet sliding 0.32 h/s. On Xia (CMU-style, its foot at the toe
+/// joint) it turned 'RightFoot' 47° (B: 10°).
+#[test]
+fn a_foot_plants_through_its_hip_and_does_not_flip() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    for (file, animation, prefix, skate_before) in [
+        (
+            "humanoid/mixamo_ybot_fingers.glb",
+            Some("Walk"),
+            "mixamorig:",
+            0.324,
+        ),
+        ("humanoid/xia_normal_walk.bvh", None, "", 0.023),
+    ] {
+        let o = walk_onto(
+            &dir,
+            rig(&dir, file, animation),
+            PipelineSettings::default(),
+        );
+        let b = o.prepared.target_clip();
+        let (fast_b, fast_b2) = (fastest_turns_deg(b), fastest_turns_deg(&o.clip));
+        for side in ["Left", "Right"] {
+            for part in ["Foot", "ToeBase"] {
+                let name = format!("{prefix}{side}{part}");
+                let j = b
+                    .skeleton
+                    .find(&name)
+                    .unwrap_or_else(|| panic!("{file}: {name}"));
+                eprintln!(
+                    "{file} {name}: B' {:.1}° in a frame, B {:.1}°",
+                    fast_b2[j], fast_b[j]
+                );
+                assert!(
+                    fast_b2[j] <= 1.2 * fast_b[j] + 5.0,
+                    "{file}: '{name}' turns {:.1}° in a frame (B: {:.1}°)",
+                    fast_b2[j],
+                    fast_b[j]
+                );
+            }
+        }
+        let skate = judged(&quality_of(&o, &o.clip), "skate").clone();
+        let value = skate.value.expect("the skate is measured");
+        eprintln!("{file}: skate {value:.3} h/s (before {skate_before})");
+        assert!(
+            value <= 1.1 * skate_before,
+            "{file}: feet slide {value:.3} h/s (before the fix {skate_before}): {}",
+            skate.message
         );
     }
 }

@@ -169,6 +169,7 @@ impl LocomotionPlan {
                     .iter()
                     .map(|&f| b.markers.row(3 * f + 1).iter().copied().collect())
                     .collect::<Vec<_>>(),
+                &b.body_dofs,
             ),
             None => planting::Stepping::default(),
         };

@@ -4,8 +4,9 @@
 //! the moving body at the travel speed (stride length = speed / cadence) even where
 //! v + F n swings them less. Between two contacts the correction is blended from the
 //! one that ends to the one that begins, so the swing carries the foot forward without
-//! a jump. A damped least-squares IK on the last joints of each leg reaches the
-//! targets; pose-constrained DOFs are left alone. Nothing here knows names.
+//! a jump. A damped least-squares IK on each leg's last joints that move the foot (hip
+//! to toe) reaches the targets, with ankle and toe turning no faster than B's own;
+//! pose-constrained DOFs are left alone. Nothing here knows names.
 
 use crate::limits::JointLimits;
 use crate::measures::CONTACT_HEIGHT_H;
@@ -14,8 +15,17 @@ use crate::transfer::problem::DofConstraint;
 use glam::{DQuat, DVec3};
 use nalgebra::{DMatrix, DVector};
 
-/// Rotational DOFs nearest the foot that the IK may move (three joints).
-const LEG_DOFS: usize = 9;
+/// The joints nearest a foot that move it and that its IK may turn: hip, knee, ankle
+/// and toe of a foot marked at the toe's tip.
+const LEG_JOINTS: usize = 4;
+/// A leg joint nearer the foot than this share of the leg's top joint's distance is on
+/// a short lever (an ankle, a toe): reaching through it takes large turns.
+const SHORT_LEVER_SHARE: f64 = 0.3;
+/// In a frame, a DOF on a short lever turns at most this many times B's fastest turn
+/// of it...
+const STEP_MARGIN: f64 = 1.2;
+/// ... or this much (radians, 5°), or as fast as the solve turns it, whichever is most.
+const MIN_STEP_RAD: f64 = 0.087;
 const IK_ITERATIONS: usize = 12;
 /// Levenberg damping of each IK step.
 const IK_DAMPING: f64 = 1e-3;
@@ -213,12 +223,27 @@ pub struct Stepping {
     pub clearance: Vec<Option<f64>>,
     /// Stride period of B' (its frames).
     pub period: Option<f64>,
+    /// Per body DOF, its largest change from one frame to the next in B's example
+    /// (B' is at the same rate; empty without an example).
+    pub dof_step: Vec<f64>,
 }
 
 impl Stepping {
-    /// Measured on B's example: `heights[f]` is foot f's height per frame (h).
-    pub fn of_example(heights: &[Vec<f64>]) -> Stepping {
-        let mut s = Stepping::default();
+    /// Measured on B's example: `heights[f]` is foot f's height per frame (h), `dofs`
+    /// its body DOFs (d × K).
+    pub fn of_example(heights: &[Vec<f64>], dofs: &DMatrix<f64>) -> Stepping {
+        let mut s = Stepping {
+            dof_step: dofs
+                .row_iter()
+                .map(|r| {
+                    r.iter()
+                        .zip(r.iter().skip(1))
+                        .map(|(a, b)| (b - a).abs())
+                        .fold(0.0, f64::max)
+                })
+                .collect(),
+            ..Stepping::default()
+        };
         for y in heights {
             let spans = contacts(y, None, None);
             let down: usize = spans.iter().map(|c| c.1 - c.0).sum();
@@ -300,6 +325,7 @@ pub fn plant_feet(
             &legs,
             constraints,
             limits,
+            &steps.dof_step,
         );
         out = planted;
         // Where a leg cannot reach its anchor, the stance is shorter: its ends are
@@ -458,8 +484,10 @@ impl Plan<'_> {
 }
 
 /// The IK over the clip: each frame starts from the solved pose plus the previous
-/// frame's correction, so the legs follow their targets continuously. Returns the
-/// corrected DOFs and, per foot and frame, how far the foot stays from its target (h).
+/// frame's correction, so the legs follow their targets continuously; the DOFs on a
+/// leg's short levers turn at most `max_step` (B's fastest, per DOF; `STEP_MARGIN`,
+/// `MIN_STEP_RAD`) from the frame before. Returns the corrected DOFs and, per foot and
+/// frame, how far the foot stays from its target (h).
 #[allow(clippy::too_many_arguments)]
 fn track(
     kin: &BodyKinematics,
@@ -471,11 +499,13 @@ fn track(
     legs: &[Leg],
     constraints: &[DofConstraint],
     limits: Option<&JointLimits>,
+    max_step: &[f64],
 ) -> (DMatrix<f64>, Vec<Vec<f64>>) {
     let k = q.ncols();
     let mut out = q.clone();
     let mut errors = vec![vec![0.0; k]; feet.len()];
     let mut correction = DVector::<f64>::zeros(q.nrows());
+    let mut previous: Option<(DVector<f64>, DVector<f64>)> = None;
     let mut fk = FrameKinematics::default();
     for (t, mut column) in out.column_iter_mut().enumerate() {
         let targets: Vec<(usize, DVec3)> = offsets
@@ -503,7 +533,7 @@ fn track(
         for &d in &held {
             start[d] = solved[d];
         }
-        let planted = leg_ik(
+        let mut planted = leg_ik(
             kin,
             &solved,
             &start,
@@ -513,12 +543,26 @@ fn track(
             &held,
             limits,
         );
+        // An ankle or a toe turns no faster than B's own fastest turn of it (with a
+        // margin), or than the solve turns it: where the targets ask more of the leg
+        // than it gives smoothly, the IK does not flip the foot from one frame to the
+        // next to reach.
+        if let Some((solved_before, before)) = &previous {
+            for &d in legs.iter().flat_map(|l| &l.short) {
+                let own = (solved[d] - solved_before[d]).abs();
+                let allowed = (STEP_MARGIN * max_step.get(d).copied().unwrap_or(f64::INFINITY))
+                    .max(own)
+                    .max(MIN_STEP_RAD);
+                planted[d] = planted[d].clamp(before[d] - allowed, before[d] + allowed);
+            }
+        }
         kin.forward(planted.as_slice(), &mut fk);
         for &(fi, x) in &targets {
             errors[fi][t] = (fk.markers[feet[fi]] - x).length();
         }
         correction = &planted - &solved;
         column.copy_from(&planted);
+        previous = Some((solved, planted));
     }
     (out, errors)
 }
@@ -580,6 +624,8 @@ impl Swing {
 struct Leg {
     /// The rotational DOFs of `leg_dofs`.
     dofs: Vec<usize>,
+    /// Those of `dofs` on a short lever, whose turn per frame is limited (`track`).
+    short: Vec<usize>,
     /// The markers those DOFs move (the foot's, a toe past it, the knee's).
     markers: Vec<usize>,
 }
@@ -591,7 +637,13 @@ fn legs_of(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Leg> {
     kin.forward(q.as_slice(), &mut fk);
     leg_dofs(kin, &fk, feet)
         .into_iter()
-        .map(|dofs| {
+        .map(|joints| {
+            let dofs: Vec<usize> = joints.iter().flat_map(|(d, _)| d.clone()).collect();
+            let short = joints
+                .iter()
+                .filter(|(_, short)| *short)
+                .flat_map(|(d, _)| d.clone())
+                .collect();
             let markers = (0..fk.markers.len())
                 .filter(|&m| {
                     let mut moved = false;
@@ -601,37 +653,59 @@ fn legs_of(kin: &BodyKinematics, q: &DVector<f64>, feet: &[usize]) -> Vec<Leg> {
                     moved
                 })
                 .collect();
-            Leg { dofs, markers }
+            Leg {
+                dofs,
+                short,
+                markers,
+            }
         })
         .collect()
 }
 
-/// Per foot, the rotational DOFs its IK may move: the last `LEG_DOFS` of its chain
-/// that no other foot's chain shares (a leg moves, not the spine both legs hang
-/// from), less the body root's.
-fn leg_dofs(kin: &BodyKinematics, fk: &FrameKinematics, feet: &[usize]) -> Vec<Vec<usize>> {
-    let chains: Vec<Vec<usize>> = feet
+/// Per foot, the joints its IK may turn, each as its rotational DOFs and whether it
+/// is on a short lever: the last `LEG_JOINTS` joints of its chain that move the foot
+/// and that no other foot's chain shares (a leg moves, not the spine both legs hang
+/// from; never the body root). A leg's last joints by count alone left out the hip of
+/// a foot marked at the toe's tip, and the IK reached through ankle and toe instead,
+/// turning them 60–115° in a frame.
+fn leg_dofs(
+    kin: &BodyKinematics,
+    fk: &FrameKinematics,
+    feet: &[usize],
+) -> Vec<Vec<(std::ops::Range<usize>, bool)>> {
+    let chains: Vec<Vec<(std::ops::Range<usize>, f64)>> = feet
         .iter()
         .map(|&f| {
             let mut v = Vec::new();
-            kin.marker_jacobian(fk, f, |d, _, axis| {
+            kin.rotation_levers(fk, f, |dofs, lever| {
                 // The body root's rotation (DOFs 1..4) belongs to the whole body.
-                if axis.is_some() && !(1..4).contains(&d) {
-                    v.push(d);
+                if dofs.start >= 4 {
+                    v.push((dofs, lever));
                 }
             });
             v
         })
         .collect();
+    let shared = |dofs: &std::ops::Range<usize>| {
+        chains
+            .iter()
+            .filter(|c| c.iter().any(|(d, _)| d == dofs))
+            .count()
+            > 1
+    };
     chains
         .iter()
         .map(|chain| {
-            let own: Vec<usize> = chain
+            // A joint at the foot's own place (an end joint) does not move it.
+            let own: Vec<&(std::ops::Range<usize>, f64)> = chain
                 .iter()
-                .copied()
-                .filter(|d| chains.iter().filter(|c| c.contains(d)).count() == 1)
+                .filter(|(dofs, lever)| *lever > 1e-6 && !shared(dofs))
                 .collect();
-            own[own.len().saturating_sub(LEG_DOFS)..].to_vec()
+            let leg = &own[own.len().saturating_sub(LEG_JOINTS)..];
+            let length = leg.first().map_or(0.0, |j| j.1);
+            leg.iter()
+                .map(|(dofs, lever)| (dofs.clone(), *lever < SHORT_LEVER_SHARE * length))
+                .collect()
         })
         .collect()
 }

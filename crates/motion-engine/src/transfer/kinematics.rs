@@ -277,6 +277,26 @@ impl BodyKinematics {
         );
     }
 
+    /// Each joint with rotational DOFs on `marker`'s chain (root first): its DOFs and
+    /// the distance (h) from it to the marker, how far turning it moves the marker per
+    /// radian at most.
+    pub fn rotation_levers(
+        &self,
+        frame: &FrameKinematics,
+        marker: usize,
+        mut f: impl FnMut(std::ops::Range<usize>, f64),
+    ) {
+        let x = frame.markers[marker];
+        for &s in &self.chains[marker] {
+            if let Some(d) = self.dofs[s].rotation {
+                f(
+                    d..d + self.dofs[s].rotation_count,
+                    (x - frame.positions[s]).length(),
+                );
+            }
+        }
+    }
+
     /// The non-zero columns of ∂x_marker/∂q after `forward`, outermost DOF first:
     /// calls `f(dof, ∂x/∂q_dof, axis)` where `axis` is the world rotation axis of a
     /// rotational DOF. For DOFs a before b on the chain the second derivative is
