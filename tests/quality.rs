@@ -232,6 +232,35 @@ fn a_foot_plants_through_its_hip_and_does_not_flip() {
     }
 }
 
+/// On a single-cycle game loop each foot shows one contact; the clearance of its swing
+/// (split by the seam) was not measured, so the planting IK kept that foot on the
+/// ground through its swing, and the slide measure counted it: the casual man's feet
+/// slid 0.83 h/s, the bird's 0.93, the husky's 0.63.
+#[test]
+fn a_loops_feet_lift_in_their_swings() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    for (file, before) in [
+        ("humanoid/quaternius_casual_male.glb", 0.828),
+        ("bird/m2m_bird_walk.glb", 0.929),
+    ] {
+        let o = walk_onto(
+            &dir,
+            rig(&dir, file, Some("Walk")),
+            PipelineSettings::default(),
+        );
+        let skate = judged(&quality_of(&o, &o.clip), "skate").clone();
+        let value = skate.value.expect("the skate is measured");
+        assert!(
+            value < 0.5 * before,
+            "{file}: feet slide {value:.3} h/s (before the fix {before}): {}",
+            skate.message
+        );
+    }
+}
+
 /// The joints no A marker drives play B's own motion in B': the MANN dog's tail (Tail,
 /// Tail1) was held at B's mean pose and flagged "frozen in B'"; now it wags as B's
 /// does, at B''s stride. The reference settings keep ALGORITHM.md's behaviour (the

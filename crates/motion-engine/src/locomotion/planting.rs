@@ -252,10 +252,18 @@ impl Stepping {
                 .iter()
                 .flat_map(|&(a, b)| y[a..b].iter().copied())
                 .fold(f64::INFINITY, f64::min);
-            let mut apexes: Vec<f64> = spans
-                .windows(2)
-                .map(|w| y[w[0].1..w[1].0].iter().copied().fold(f64::MIN, f64::max) - stance)
-                .collect();
+            let apex = |from: usize, to: usize| {
+                y[from..to].iter().copied().fold(f64::MIN, f64::max) - stance
+            };
+            let mut apexes: Vec<f64> = spans.windows(2).map(|w| apex(w[0].1, w[1].0)).collect();
+            // One contact in the clip (a single-cycle loop): its swing is what lies
+            // around it, before and after, which the loop joins across its seam.
+            if let ([(first, last)], true) = (spans.as_slice(), apexes.is_empty()) {
+                let around = apex(0, *first).max(apex(*last, y.len()));
+                if around > 0.0 {
+                    apexes.push(around);
+                }
+            }
             s.clearance.push((!apexes.is_empty()).then(|| {
                 apexes.sort_by(f64::total_cmp);
                 apexes[apexes.len() / 2]
@@ -861,6 +869,29 @@ mod tests {
             );
         }
         assert_eq!(contacts_by_sweep(&[0.0; 80], 0.6, 20.0), None);
+    }
+
+    /// A single-cycle loop shows a foot's contact once; its swing is the rest of the
+    /// clip, split by the seam. Its clearance was not measured, so B' dragged that foot
+    /// along the ground (the casual man's right foot: 84 % of frames low, skating 0.92
+    /// h/s).
+    #[test]
+    fn a_loop_with_one_contact_still_has_its_clearance() {
+        let y: Vec<f64> = (0..40)
+            .map(|t| {
+                if (10..28).contains(&t) {
+                    0.0
+                } else {
+                    // Up and down around the seam: highest at frames 0 and 39.
+                    let u = if t < 10 { 10 - t } else { t - 27 } as f64;
+                    0.3 * (u / 12.0).min(1.0)
+                }
+            })
+            .collect();
+        let s = Stepping::of_example(&[y], &DMatrix::zeros(1, 40));
+        // The highest point of the swing, at the seam's far side (frame 39).
+        let clearance = s.clearance[0].expect("the clearance is measured");
+        assert!((clearance - 0.3).abs() < 1e-9, "{clearance}");
     }
 
     #[test]
