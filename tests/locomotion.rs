@@ -270,3 +270,54 @@ fn an_in_place_game_loop_gives_an_in_place_b_prime_unless_root_motion_is_asked()
         }
     }
 }
+
+/// A pose constraint wins over planting for the DOFs it holds, the ankles' turn limit
+/// included: a key that bends the demo dog's front paws at one frame mid-walk is in B'
+/// as the solve gives it, planted or not. (The limit had held every short-lever DOF to
+/// its previous frame's value give or take 5°, a key's DOFs too.)
+#[test]
+fn a_pose_key_on_the_paws_survives_planting() {
+    use motion_engine::constraints::PoseConstraint;
+    let mut request = motion_engine::demo::case_request("dog-march").unwrap();
+    let frame = 40;
+    let skeleton = &request.target.skeleton;
+    let paws: Vec<usize> = ["LeftHand", "RightHand"]
+        .iter()
+        .map(|n| {
+            skeleton.find(n).unwrap_or_else(|| {
+                let names: Vec<&str> = skeleton.joints.iter().map(|j| j.name.as_str()).collect();
+                panic!("no {n} in {names:?}")
+            })
+        })
+        .collect();
+    request.constraints = vec![PoseConstraint {
+        frame,
+        weight: 1.0,
+        joints: paws
+            .iter()
+            .map(|&j| (skeleton.joints[j].name.clone(), vec![70.0, 0.0, 0.0]))
+            .collect(),
+        root_height_h: None,
+    }];
+    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs");
+    let unplanted = pipeline::synthesize_with(&o.prepared, &o.result.solution, false);
+    for &j in &paws {
+        let (planted, solved) = (
+            o.clip.poses[frame].rotations[j],
+            unplanted.poses[frame].rotations[j],
+        );
+        let apart = planted.angle_between(solved).to_degrees();
+        assert!(
+            apart < 0.01,
+            "'{}' at the key's frame is {apart:.2}° from the solve's pose",
+            o.clip.skeleton.joints[j].name
+        );
+        let before = o.clip.poses[frame - 1].rotations[j];
+        eprintln!(
+            "'{}': {:.1}° from frame {} to the key",
+            o.clip.skeleton.joints[j].name,
+            before.angle_between(planted).to_degrees(),
+            frame - 1
+        );
+    }
+}

@@ -555,8 +555,13 @@ fn track(
         // margin), or than the solve turns it: where the targets ask more of the leg
         // than it gives smoothly, the IK does not flip the foot from one frame to the
         // next to reach.
+        // A pose constraint's DOFs keep the value it gives.
         if let Some((solved_before, before)) = &previous {
-            for &d in legs.iter().flat_map(|l| &l.short) {
+            for &d in legs
+                .iter()
+                .flat_map(|l| &l.short)
+                .filter(|d| !held.contains(d))
+            {
                 let own = (solved[d] - solved_before[d]).abs();
                 let allowed = (STEP_MARGIN * max_step.get(d).copied().unwrap_or(f64::INFINITY))
                     .max(own)
