@@ -554,8 +554,7 @@ fn track(
         // An ankle or a toe turns no faster than B's own fastest turn of it (with a
         // margin), or than the solve turns it: where the targets ask more of the leg
         // than it gives smoothly, the IK does not flip the foot from one frame to the
-        // next to reach.
-        // A pose constraint's DOFs keep the value it gives.
+        // next to reach. A pose constraint's DOFs keep the value it gives.
         if let Some((solved_before, before)) = &previous {
             for &d in legs
                 .iter()
