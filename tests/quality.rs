@@ -48,6 +48,15 @@ fn quality_of(o: &TransferOutcome, clip: &Clip) -> Quality {
     report::build(&o.prepared, &o.result, clip, o.prepared.timings()).quality
 }
 
+/// The value of `measure` on `o`'s B' (it must be measured) and the check's message.
+fn measured(o: &TransferOutcome, measure: &str) -> (f64, String) {
+    let check = judged(&quality_of(o, &o.clip), measure).clone();
+    let value = check
+        .value
+        .unwrap_or_else(|| panic!("the {measure} is not measured: {}", check.message));
+    (value, check.message)
+}
+
 fn judged<'a>(q: &'a Quality, measure: &str) -> &'a motion_engine::quality::QualityCheck {
     q.checks
         .iter()
@@ -164,12 +173,10 @@ fn planted_legs_keep_their_toes_out_of_the_floor() {
             rig(&dir, file, Some("Walk")),
             PipelineSettings::default(),
         );
-        let floor = judged(&quality_of(&o, &o.clip), "floor").clone();
-        let depth = floor.value.expect("the floor is measured");
+        let (depth, message) = measured(&o, "floor");
         assert!(
             depth < 0.5 * before,
-            "{file}: sinks {depth:.3} h (before the fix {before} h): {}",
-            floor.message
+            "{file}: sinks {depth:.3} h (before the fix {before} h): {message}"
         );
     }
 }
@@ -221,13 +228,11 @@ fn a_foot_plants_through_its_hip_and_does_not_flip() {
                 );
             }
         }
-        let skate = judged(&quality_of(&o, &o.clip), "skate").clone();
-        let value = skate.value.expect("the skate is measured");
+        let (value, message) = measured(&o, "skate");
         eprintln!("{file}: skate {value:.3} h/s (before {skate_before})");
         assert!(
             value <= 1.1 * skate_before,
-            "{file}: feet slide {value:.3} h/s (before the fix {skate_before}): {}",
-            skate.message
+            "{file}: feet slide {value:.3} h/s (before the fix {skate_before}): {message}"
         );
     }
 }
@@ -251,12 +256,10 @@ fn a_loops_feet_lift_in_their_swings() {
             rig(&dir, file, Some("Walk")),
             PipelineSettings::default(),
         );
-        let skate = judged(&quality_of(&o, &o.clip), "skate").clone();
-        let value = skate.value.expect("the skate is measured");
+        let (value, message) = measured(&o, "skate");
         assert!(
             value < 0.5 * before,
-            "{file}: feet slide {value:.3} h/s (before the fix {before}): {}",
-            skate.message
+            "{file}: feet slide {value:.3} h/s (before the fix {before}): {message}"
         );
     }
 }
