@@ -321,3 +321,18 @@ fn a_pose_key_on_the_paws_survives_planting() {
         );
     }
 }
+
+/// The demo's reared dog (a pose key at mid-walk) keeps its paws planted while its
+/// ankles turn no faster than the limit: where the limit holds an ankle back, hip and
+/// knee reach for the anchor instead. Before, the held-back ankles left the paws
+/// sliding 0.181 h/s (0.056 h/s before the limit, and again now).
+#[test]
+fn the_reared_dogs_paws_hold_while_its_ankles_are_limited() {
+    let request = motion_engine::demo::case_request("dog-march-pose").unwrap();
+    let o = pipeline::run(&request, |_| ControlFlow::Continue(())).expect("the transfer runs");
+    let r = report_of(&o);
+    let skate = r.foot_skate_h_per_sec.mean.expect("paws touch the ground");
+    eprintln!("dog-march-pose: skate {skate:.3} h/s");
+    assert_eq!(r.foot_skate_h_per_sec.feet, 4, "a dog has four paws");
+    assert!(skate < 0.1, "the reared dog's paws slide {skate:.3} h/s");
+}

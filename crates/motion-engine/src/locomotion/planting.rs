@@ -556,6 +556,8 @@ fn track(
         // than it gives smoothly, the IK does not flip the foot from one frame to the
         // next to reach. A pose constraint's DOFs keep the value it gives.
         if let Some((solved_before, before)) = &previous {
+            let mut limited = held.clone();
+            let mut any = false;
             for &d in legs
                 .iter()
                 .flat_map(|l| &l.short)
@@ -565,7 +567,24 @@ fn track(
                 let allowed = (STEP_MARGIN * max_step.get(d).copied().unwrap_or(f64::INFINITY))
                     .max(own)
                     .max(MIN_STEP_RAD);
-                planted[d] = planted[d].clamp(before[d] - allowed, before[d] + allowed);
+                let clamped = planted[d].clamp(before[d] - allowed, before[d] + allowed);
+                any |= clamped != planted[d];
+                planted[d] = clamped;
+                limited.push(d);
+            }
+            // Where one was held back, the hip and knee reach for what it no longer
+            // does, with every short lever kept where the limit left it.
+            if any {
+                planted = leg_ik(
+                    kin,
+                    &solved,
+                    &planted,
+                    (&targets, floor),
+                    feet,
+                    legs,
+                    &limited,
+                    limits,
+                );
             }
         }
         kin.forward(planted.as_slice(), &mut fk);
