@@ -288,23 +288,44 @@ fn joints_no_marker_drives_play_bs_own_motion() {
     assert!(frozen.message.contains("Tail"), "{}", frozen.message);
 }
 
-/// A bone outside the body that moves in B and stands still in B' was left behind, and
-/// the frozen check says so: the rat's front paws (skinned bones under the armature
-/// root, each on an IK control) follow no body joint closely enough to be carried, so
-/// B' leaves them where the rest pose puts them. The check compared only the turns of
-/// body joints and passed them; the independent judge (`tools/judge_bprime.py`) listed
-/// them as frozen.
+/// A bone outside the body that moves in B and follows no body joint plays B's own
+/// local motion in B', at B''s stride, as the undriven DOFs do: the rat's front paws
+/// (skinned bones under the armature root, each on an IK control) follow no body joint
+/// closely enough to be carried, and stood where B's first frame puts them (the
+/// independent judge, `tools/judge_bprime.py`, listed them as frozen). The reference
+/// settings keep them held, and the frozen check still says so there.
 #[test]
-fn a_bone_left_behind_is_frozen() {
+fn a_bone_no_body_joint_carries_plays_bs_own_motion() {
     let Some(dir) = common::mocap_dir() else {
         common::missing("the shared mocap", "../shared/data");
         return;
     };
     let rat = rig(&dir, "quadruped/quaternius_rat.glb", Some("Rat_Walk"));
-    let o = walk_onto(&dir, rat, PipelineSettings::default());
+    let o = walk_onto(&dir, rat.clone(), PipelineSettings::default());
     let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
-    assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
+    assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
+    let sk = &o.clip.skeleton;
     for paw in ["FrontFoot.R", "FrontFoot.L"] {
-        assert!(frozen.message.contains(paw), "{}", frozen.message);
+        let j = sk.find(paw).unwrap_or_else(|| panic!("the rat has {paw}"));
+        let turn = |c: &Clip| {
+            c.poses
+                .iter()
+                .map(|p| p.rotations[j].angle_between(c.poses[0].rotations[j]))
+                .fold(0.0, f64::max)
+                .to_degrees()
+        };
+        let (in_b, in_bp) = (turn(&rat), turn(&o.clip));
+        assert!(
+            in_bp > 0.5 * in_b,
+            "{paw} turns {in_bp:.1}° in B' and {in_b:.1}° in B"
+        );
     }
+    let reference_undriven = PipelineSettings {
+        unseen_from_b: false,
+        ..PipelineSettings::default()
+    };
+    let held = walk_onto(&dir, rat, reference_undriven);
+    let frozen = judged(&quality_of(&held, &held.clip), "frozen").clone();
+    assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
+    assert!(frozen.message.contains("FrontFoot"), "{}", frozen.message);
 }

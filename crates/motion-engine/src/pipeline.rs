@@ -20,6 +20,7 @@ use crate::locomotion::planting::{plant_feet, plant_feet_looped, Path};
 use crate::locomotion::retime::Retiming;
 use crate::locomotion::{GaitInputs, LocomotionPlan, RootMotion, Travel};
 use crate::pca::Pca;
+use crate::skeleton::Pose;
 use crate::transfer::kinematics::BodyKinematics;
 use crate::transfer::{Coordinations, TrackedMarker, TransferProblem, TransferSettings};
 use nalgebra::{DMatrix, DVector};
@@ -28,6 +29,11 @@ use std::time::Instant;
 
 /// Common analysis rate (ALGORITHM.md §1).
 pub const DEFAULT_FPS: f64 = 30.0;
+/// A joint outside the body moves in B when it turns more than this (rad) from B's first
+/// frame (`free_joints_from_b`)...
+const FREE_JOINT_MOVES_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// ... or shifts more than this (h).
+const FREE_JOINT_MOVES_H: f64 = 1e-3;
 
 /// The settings of a whole transfer: analysis rate, correspondence, components, the
 /// solver's terms and the locomotion rules. `Default` is the project's measured best;
@@ -717,71 +723,95 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
     })
 }
 
-/// The DOFs the solve does not see (`TransferProblem::seen_dofs`) take B's own values
-/// at the same phase of its stride, read between frames: B' frame t reads B at
-/// t · P_B / P_B' (B's stride period over B''s, in their frames). A loop B is read
-/// around its cycle; a take forth and back over its length (read around, the end of a
-/// take that is not exactly periodic pops: 81° in a frame on the MANN dog's tail). When
-/// B' is itself a loop of c frames, it reads exactly one stride of B per cycle, so that
-/// it tiles: around B's cycle when B loops, else a stride of the take cross-faded into
-/// the stride before it (frame c is frame 0 again). Nothing changes without B's motion
-/// or either period.
-fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
-    let (Some(b), Some(gait)) = (p.target_analysis.as_ref(), p.locomotion.target.as_ref()) else {
-        return;
-    };
-    let (Some(period_b), Some(period_bp)) = (
-        gait.period_secs.value.map(|s| s * b.fps),
-        p.locomotion.stepping.period,
-    ) else {
-        return;
-    };
-    let frames_b = b.body_dofs.ncols();
-    if !(period_b > 1.0 && period_bp > 1.0) || frames_b < 2 || b.body_dofs.nrows() != q.nrows() {
-        return;
+/// Where each frame of B' reads B's own motion: at the same phase of its stride, between
+/// frames. B' frame t reads B at t · P_B / P_B' (B's stride period over B''s, in their
+/// frames). A loop B is read around its cycle; a take forth and back over its length
+/// (read around, the end of a take that is not exactly periodic pops: 81° in a frame on
+/// the MANN dog's tail). When B' is itself a loop of c frames, it reads exactly one
+/// stride of B per cycle, so that it tiles: around B's cycle when B loops, else a stride
+/// of the take cross-faded into the stride before it (frame c is frame 0 again).
+struct PhaseInB {
+    /// Per B' frame, up to two (fractional frame of B, weight) pairs.
+    read: Box<dyn Fn(usize) -> [(f64, f64); 2]>,
+    /// B's frames.
+    frames: usize,
+    /// B is a loop: its last frame reads into its first.
+    looped: bool,
+}
+
+impl PhaseInB {
+    /// `None` without B's motion or either period.
+    fn of(p: &Prepared) -> Option<PhaseInB> {
+        let (b, gait) = (p.target_analysis.as_ref()?, p.locomotion.target.as_ref()?);
+        let period_b = gait.period_secs.value.map(|s| s * b.fps)?;
+        let period_bp = p.locomotion.stepping.period?;
+        let frames_b = b.body_dofs.ncols();
+        if !(period_b > 1.0 && period_bp > 1.0) || frames_b < 2 {
+            return None;
+        }
+        let cycle = p.locomotion.warp.cycle.filter(|&c| c > 1);
+        // Where B' frame t reads B, as (frame, weight) pairs.
+        let last = (frames_b - 1) as f64;
+        let whole = (frames_b as f64 / period_b).floor() * period_b;
+        let read: Box<dyn Fn(usize) -> [(f64, f64); 2]> = match cycle {
+            Some(c) if gait.looped => {
+                let rate = period_b / c as f64;
+                Box::new(move |t| [((t as f64 * rate).rem_euclid(period_b), 1.0), (0.0, 0.0)])
+            }
+            Some(c) if last >= 2.0 * period_b => {
+                let rate = period_b / c as f64;
+                Box::new(move |t| {
+                    let w = (t as f64 / c as f64).min(1.0);
+                    let s = period_b + t as f64 * rate;
+                    [(s.min(last), 1.0 - w), ((s - period_b).min(last), w)]
+                })
+            }
+            Some(_) => return None,
+            None if gait.looped && whole >= 2.0 => {
+                let rate = period_b / period_bp;
+                Box::new(move |t| [((t as f64 * rate).rem_euclid(whole), 1.0), (0.0, 0.0)])
+            }
+            None => {
+                let rate = period_b / period_bp;
+                Box::new(move |t| {
+                    let s = (t as f64 * rate).rem_euclid(2.0 * last);
+                    [(if s > last { 2.0 * last - s } else { s }, 1.0), (0.0, 0.0)]
+                })
+            }
+        };
+        Some(PhaseInB {
+            read,
+            frames: frames_b,
+            looped: gait.looped,
+        })
     }
-    let cycle = p.locomotion.warp.cycle.filter(|&c| c > 1);
-    // Where B' frame t reads B, as (frame, weight) pairs.
-    let last = (frames_b - 1) as f64;
-    let whole = (frames_b as f64 / period_b).floor() * period_b;
-    let read: Box<dyn Fn(usize) -> [(f64, f64); 2]> = match cycle {
-        Some(c) if gait.looped => {
-            let rate = period_b / c as f64;
-            Box::new(move |t| [((t as f64 * rate).rem_euclid(period_b), 1.0), (0.0, 0.0)])
-        }
-        Some(c) if last >= 2.0 * period_b => {
-            let rate = period_b / c as f64;
-            Box::new(move |t| {
-                let w = (t as f64 / c as f64).min(1.0);
-                let s = period_b + t as f64 * rate;
-                [(s.min(last), 1.0 - w), ((s - period_b).min(last), w)]
-            })
-        }
-        Some(_) => return,
-        None if gait.looped && whole >= 2.0 => {
-            let rate = period_b / period_bp;
-            Box::new(move |t| [((t as f64 * rate).rem_euclid(whole), 1.0), (0.0, 0.0)])
-        }
-        None => {
-            let rate = period_b / period_bp;
-            Box::new(move |t| {
-                let s = (t as f64 * rate).rem_euclid(2.0 * last);
-                [(if s > last { 2.0 * last - s } else { s }, 1.0), (0.0, 0.0)]
-            })
-        }
-    };
-    // B's value of DOF d at fractional frame s; a loop's last frame reads into its first.
-    let looped = gait.looped;
-    let at = |d: usize, s: f64| {
-        let i0 = (s.floor() as usize).min(frames_b - 1);
-        let a = s - i0 as f64;
-        let i1 = if i0 + 1 < frames_b {
+
+    /// The two frames of B around fractional frame `s` and the weight of the second.
+    fn between(&self, s: f64) -> (usize, usize, f64) {
+        let i0 = (s.floor() as usize).min(self.frames - 1);
+        let i1 = if i0 + 1 < self.frames {
             i0 + 1
-        } else if looped {
+        } else if self.looped {
             0
         } else {
             i0
         };
+        (i0, i1, s - i0 as f64)
+    }
+}
+
+/// The DOFs the solve does not see (`TransferProblem::seen_dofs`) take B's own values
+/// at the same phase of its stride (`PhaseInB`). Nothing changes without B's motion or
+/// either period.
+fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
+    let (Some(b), Some(phase)) = (p.target_analysis.as_ref(), PhaseInB::of(p)) else {
+        return;
+    };
+    if b.body_dofs.nrows() != q.nrows() {
+        return;
+    }
+    let at = |d: usize, s: f64| {
+        let (i0, i1, a) = phase.between(s);
         (1.0 - a) * b.body_dofs[(d, i0)] + a * b.body_dofs[(d, i1)]
     };
     let unseen: Vec<usize> = p
@@ -793,11 +823,61 @@ fn play_unseen_from_b(p: &Prepared, q: &mut DMatrix<f64>) {
         .map(|(d, _)| d)
         .collect();
     for t in 0..q.ncols() {
-        let [(s0, w0), (s1, w1)] = read(t);
+        let [(s0, w0), (s1, w1)] = (phase.read)(t);
         for &d in &unseen {
             q[(d, t)] = w0 * at(d, s0) + if w1 > 0.0 { w1 * at(d, s1) } else { 0.0 };
         }
     }
+}
+
+/// The joints outside the body that follow no body joint (`Followers`) and move in B
+/// (a pole target, a control that sways on its own) play B's own local motion at the
+/// same phase of its stride, as the unseen DOFs do; before, they held B's first frame
+/// and stood frozen in B'. Returns what sets them in B' frame t, before the followers
+/// are placed (a follower may hang below one); `None` when there are none.
+fn free_joints_from_b(p: &Prepared) -> Option<impl Fn(usize, &mut Pose) + '_> {
+    let phase = PhaseInB::of(p)?;
+    let (sk, b) = (&p.target.skeleton, &p.target_clip.poses);
+    if b.len() != phase.frames {
+        return None;
+    }
+    let root = p.target.body_root;
+    let h = p.target_scale();
+    let free: Vec<usize> = (0..sk.len())
+        .filter(|&j| {
+            !sk.is_descendant(j, root)
+                && !sk.is_descendant(root, j)
+                && !p.followers.list.iter().any(|f| f.joint == j)
+                && b.iter().any(|pose| {
+                    pose.rotations[j].angle_between(b[0].rotations[j]) > FREE_JOINT_MOVES_RAD
+                        || (pose.translations[j] - b[0].translations[j]).length()
+                            > FREE_JOINT_MOVES_H * h
+                })
+        })
+        .collect();
+    if free.is_empty() {
+        return None;
+    }
+    Some(move |t: usize, pose: &mut Pose| {
+        let local = |j: usize, s: f64| {
+            let (i0, i1, a) = phase.between(s);
+            (
+                b[i0].rotations[j].slerp(b[i1].rotations[j], a),
+                b[i0].translations[j].lerp(b[i1].translations[j], a),
+            )
+        };
+        let [(s0, w0), (s1, w1)] = (phase.read)(t);
+        for &j in &free {
+            let (mut r, mut x) = local(j, s0);
+            if w1 > 0.0 {
+                let (r1, x1) = local(j, s1);
+                r = r.slerp(r1, w1 / (w0 + w1));
+                x = x * w0 + x1 * w1;
+            }
+            pose.rotations[j] = r.normalize();
+            pose.translations[j] = x;
+        }
+    })
 }
 
 /// B's markers (travel frame / h) in pose `q`, one column.
@@ -865,12 +945,16 @@ pub fn synthesize_with(p: &Prepared, x: &Coordinations, plant: bool) -> Clip {
     } else {
         q
     };
+    let free_joints = p.unseen_from_b.then(|| free_joints_from_b(p)).flatten();
     let poses = (0..q.ncols())
         .map(|t| {
             let col: Vec<f64> = q.column(t).iter().copied().collect();
             let mut pose =
                 p.target
                     .pose_from_body_dofs(&col, path.heading[t], path.ground[t], h_b, 0.0);
+            if let Some(set) = &free_joints {
+                set(t, &mut pose);
+            }
             p.followers.apply(&p.target.skeleton, &mut pose);
             pose
         })
