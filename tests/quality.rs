@@ -329,3 +329,35 @@ fn a_bone_no_body_joint_carries_plays_bs_own_motion() {
     assert_eq!(frozen.ok, Some(false), "{}", frozen.message);
     assert!(frozen.message.contains("FrontFoot"), "{}", frozen.message);
 }
+
+/// A joint whose turn moves no marker plays B's own motion in B', as the undriven DOFs
+/// do: the Xia actor's toes end in BVH end sites of length 0, so their markers sit at
+/// the toe joints and the toes' own turns move none. They were counted as seen, and
+/// the solve, with nothing to fit, held them still ("frozen in B'").
+#[test]
+fn a_joint_whose_turn_moves_no_marker_plays_bs_own_motion() {
+    let Some(dir) = common::mocap_dir() else {
+        common::missing("the shared mocap", "../shared/data");
+        return;
+    };
+    let xia = rig(&dir, "humanoid/xia_normal_walk.bvh", None);
+    let o = walk_onto(&dir, xia.clone(), PipelineSettings::default());
+    let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
+    assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
+    let sk = &o.clip.skeleton;
+    for toe in ["LeftToeBase", "RightToeBase"] {
+        let j = sk.find(toe).unwrap_or_else(|| panic!("Xia has {toe}"));
+        let spread = |c: &Clip| {
+            c.poses
+                .iter()
+                .map(|p| p.rotations[j].angle_between(c.poses[0].rotations[j]))
+                .fold(0.0, f64::max)
+                .to_degrees()
+        };
+        let (in_b, in_bp) = (spread(&xia), spread(&o.clip));
+        assert!(
+            in_bp > 0.5 * in_b,
+            "{toe} turns {in_bp:.1}° in B' and {in_b:.1}° in B"
+        );
+    }
+}

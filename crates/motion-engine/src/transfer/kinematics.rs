@@ -35,6 +35,10 @@ pub struct BodyKinematics {
     dof_count: usize,
 }
 
+/// A marker closer than this (h) to a joint's origin, along every offset below the
+/// joint, does not move when the joint turns (`BodyKinematics::dofs_moving`).
+const MARKER_AT_JOINT_H: f64 = 1e-9;
+
 /// Marker positions and the per-DOF derivatives needed for the Jacobian at one frame.
 #[derive(Clone, Debug, Default)]
 pub struct FrameKinematics {
@@ -141,25 +145,37 @@ impl BodyKinematics {
         self.dof_count
     }
 
-    /// Which body DOFs move at least one of `markers`: those of the joints on the
-    /// markers' chains, and the root height. The others leave every one of these
-    /// markers where it is, whatever their value.
+    /// Which body DOFs move at least one of `markers`: the translations of the joints
+    /// on the markers' chains, their rotations where the marker lies away from the
+    /// joint, and the root height. The others leave every one of these markers where
+    /// it is, whatever their value.
     pub fn dofs_moving(&self, markers: impl IntoIterator<Item = usize>) -> Vec<bool> {
         let mut moving = vec![false; self.dof_count];
         if let Some(root_height) = moving.first_mut() {
             *root_height = true;
         }
-        let mut on_chain = vec![false; self.joints.len()];
+        // Per joint slot: whether its translation, and its rotation, move some marker.
+        let mut translates = vec![false; self.joints.len()];
+        let mut turns = vec![false; self.joints.len()];
         for m in markers {
-            for &s in &self.chains[m] {
-                on_chain[s] = true;
+            // Walking up from the marker's joint: a joint's rotation moves the marker
+            // only when the marker lies away from the joint's origin, which holds once
+            // some offset below it (a bone, the marker's own point, a translating
+            // joint) has length. A marker at the joint's origin (a BVH end site of
+            // length 0, a leaf bone's own place) does not turn with it.
+            let mut away = self.markers[m].1.length() > MARKER_AT_JOINT_H;
+            for &s in self.chains[m].iter().rev() {
+                translates[s] = true;
+                turns[s] |= away;
+                away |= self.translations_h[s].length() > MARKER_AT_JOINT_H
+                    || self.dofs[s].translation.is_some();
             }
         }
-        for (dofs, _) in self.dofs.iter().zip(&on_chain).filter(|(_, on)| **on) {
-            if let Some(d) = dofs.translation {
+        for (s, dofs) in self.dofs.iter().enumerate() {
+            if let (Some(d), true) = (dofs.translation, translates[s]) {
                 moving[d..d + 3].iter_mut().for_each(|m| *m = true);
             }
-            if let Some(d) = dofs.rotation {
+            if let (Some(d), true) = (dofs.rotation, turns[s]) {
                 moving[d..d + dofs.rotation_count]
                     .iter_mut()
                     .for_each(|m| *m = true);
@@ -361,6 +377,48 @@ mod tests {
                 assert!((want[old] - got[new]).length() < 1e-12);
             }
         }
+    }
+
+    /// `dofs_moving` of one marker holds exactly the DOFs that move it: a DOF it leaves
+    /// out moves the marker nowhere (finite differences), and the joint marker's own
+    /// turn is left out, since the marker sits at that joint's origin.
+    #[test]
+    fn the_dofs_moving_a_marker_are_those_that_move_it() {
+        let clip = demo_assets::dog_walk();
+        let ch = Character::new(clip.skeleton.clone(), Some(&clip));
+        let analysis = ch.analyze(&clip).unwrap();
+        let kin = BodyKinematics::new(&ch, analysis.h, analysis.travel_angle);
+        let mut q: Vec<f64> = analysis.body_dofs.column(5).iter().copied().collect();
+        for (i, v) in q.iter_mut().enumerate() {
+            *v += 0.05 * ((i * 37 % 11) as f64 / 11.0 - 0.5);
+        }
+        let moved_by = |m: usize, d: usize| {
+            let eps = 1e-5;
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[d] += eps;
+            qm[d] -= eps;
+            let (mut fp, mut fm) = (FrameKinematics::default(), FrameKinematics::default());
+            kin.forward(&qp, &mut fp);
+            kin.forward(&qm, &mut fm);
+            (fp.markers[m] - fm.markers[m]).length() / (2.0 * eps)
+        };
+        let mut own_turns_left_out = 0;
+        for m in 0..kin.marker_count() {
+            let moving = kin.dofs_moving([m]);
+            for d in (1..q.len()).filter(|&d| !moving[d]) {
+                let speed = moved_by(m, d);
+                assert!(
+                    speed < 1e-9,
+                    "DOF {d} moves marker {m} ({speed}) but is left out"
+                );
+            }
+            let (slot, point) = kin.markers[m];
+            if let (Some(d), true) = (kin.dofs[slot].rotation, point.length() == 0.0) {
+                assert!(!moving[d], "marker {m} at its joint's origin turns with it");
+                own_turns_left_out += 1;
+            }
+        }
+        assert!(own_turns_left_out > 0, "the dog has joint markers");
     }
 
     #[test]
