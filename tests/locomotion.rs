@@ -336,3 +336,38 @@ fn the_reared_dogs_paws_hold_while_its_ankles_are_limited() {
     assert_eq!(r.foot_skate_h_per_sec.feet, 4, "a dog has four paws");
     assert!(skate < 0.1, "the reared dog's paws slide {skate:.3} h/s");
 }
+
+/// A paw on an IK control lifts in B''s swings as high as it does in B: the Quaternius
+/// T-rex's feet are bones under the armature root, and its legs are marked at a tip
+/// fixed to the shin. In B the paw folds under the shin as it swings back, so the tip
+/// rose 0.76 h where the paw rose 0.31 h, and B', lifting the tip as high, kicked the
+/// left paw up 0.95 h (3.3× B's) and turned it 40° in a frame.
+#[test]
+fn a_paw_on_a_control_lifts_as_high_as_in_b() {
+    use motion_engine::import::{import_clip, ImportOptions};
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let options = ImportOptions {
+        animation: Some("Armature|TRex_Walk".into()),
+        ..ImportOptions::default()
+    };
+    let trex = import_clip(&dir.join("../rigs/bird/quaternius_trex.glb"), &options)
+        .expect("the T-rex reads")
+        .clip;
+    let o = transfer(&dir, "old", trex.clone(), PipelineSettings::default());
+    let lift = |c: &Clip, j: usize| {
+        let y: Vec<f64> = (0..c.frame_count())
+            .map(|t| c.world_transforms(t)[j].position.y)
+            .collect();
+        y.iter().copied().fold(f64::MIN, f64::max) - y.iter().copied().fold(f64::MAX, f64::min)
+    };
+    for paw in ["BackFoot.L", "BackFoot.R"] {
+        let j = trex.skeleton.find(paw).expect("the T-rex has its paws");
+        let (in_b, in_bp) = (lift(&trex, j), lift(&o.clip, j));
+        assert!(
+            in_bp < 1.6 * in_b,
+            "{paw} lifts {in_bp:.2} units in B', {in_b:.2} in B"
+        );
+    }
+}

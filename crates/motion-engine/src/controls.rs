@@ -22,7 +22,7 @@ pub struct Follower {
     /// The body joint it follows.
     pub leader: usize,
     /// Its mean placement in the leader's frame (file units; rotation leader→joint).
-    offset: DVec3,
+    pub(crate) offset: DVec3,
     rotation: DQuat,
 }
 

@@ -16,9 +16,10 @@ use crate::correspondence::{
 };
 use crate::limits::JointLimits;
 use crate::locomotion::gait::FOOT_HEIGHT_H;
-use crate::locomotion::planting::{plant_feet, plant_feet_looped, Path};
+use crate::locomotion::planting::{foot_steps, plant_feet, plant_feet_looped, Path};
 use crate::locomotion::retime::Retiming;
 use crate::locomotion::{GaitInputs, LocomotionPlan, RootMotion, Travel};
+use crate::markers::MarkerKind;
 use crate::pca::Pca;
 use crate::skeleton::Pose;
 use crate::transfer::kinematics::BodyKinematics;
@@ -648,7 +649,7 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         .map_or(target.example_scale, |a| a.h);
     let c_b = target_analysis.as_ref().map_or(0.0, |a| a.travel_angle);
     let kinematics = BodyKinematics::new(&target, h_b, c_b);
-    let locomotion = LocomotionPlan::new(
+    let mut locomotion = LocomotionPlan::new(
         &GaitInputs {
             source: &source_analysis,
             source_markers: &source.markers,
@@ -696,6 +697,9 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         .map_or_else(Followers::default, |b| {
             Followers::learn(&target.skeleton, target.body_root, &target_clip, b.h)
         });
+    if let Some(b) = &target_analysis {
+        clear_as_the_feet_in_b(&mut locomotion, &target, &followers, &target_clip, b.h);
+    }
     let timings = Timings {
         pca: (pca_done - started).as_secs_f64(),
         correspondence: (correspondence_done - pca_done).as_secs_f64(),
@@ -721,6 +725,49 @@ pub fn prepare(request: &TransferRequest) -> Result<Prepared, PipelineError> {
         locomotion,
         timings,
     })
+}
+
+/// A foot marked at a limb tip that stands for a paw on an IK control (`Followers`) lifts
+/// in B''s swings as high as that paw does in B, not as the tip does. The tip is a point
+/// fixed to the shin (`controls::tip_markers`), and in B the paw folds under the shin
+/// as it swings back: on the Quaternius T-rex the tip rises 0.76 h in B's swing where
+/// the paw rises 0.31 h, and B', whose paw follows the shin, kicked it up 0.95 h.
+fn clear_as_the_feet_in_b(
+    plan: &mut LocomotionPlan,
+    target: &Character,
+    followers: &Followers,
+    example: &Clip,
+    h: f64,
+) {
+    let worlds: Vec<_> = example
+        .poses
+        .iter()
+        .map(|p| target.skeleton.world_transforms(p))
+        .collect();
+    for (fi, &m) in plan.feet.iter().enumerate() {
+        let marker = &target.markers.markers[m];
+        if marker.kind != MarkerKind::Tip {
+            continue;
+        }
+        let paw = followers
+            .list
+            .iter()
+            .filter(|f| f.leader == marker.joint)
+            .min_by(|a, b| {
+                let d =
+                    |f: &&crate::controls::Follower| (f.offset - marker.point_in_joint).length();
+                d(a).total_cmp(&d(b))
+            });
+        let Some(paw) = paw else {
+            continue;
+        };
+        let heights: Vec<f64> = worlds.iter().map(|w| w[paw.joint].position.y / h).collect();
+        if let (Some(slot), (_, Some(clearance))) =
+            (plan.stepping.clearance.get_mut(fi), foot_steps(&heights))
+        {
+            *slot = Some(clearance);
+        }
+    }
 }
 
 /// Where each frame of B' reads B's own motion: at the same phase of its stride, between

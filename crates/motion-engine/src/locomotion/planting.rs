@@ -245,32 +245,41 @@ impl Stepping {
             ..Stepping::default()
         };
         for y in heights {
-            let spans = contacts(y, None, None);
-            let down: usize = spans.iter().map(|c| c.1 - c.0).sum();
-            s.duty.push(Some(down as f64 / y.len().max(1) as f64));
-            let stance = spans
-                .iter()
-                .flat_map(|&(a, b)| y[a..b].iter().copied())
-                .fold(f64::INFINITY, f64::min);
-            let apex = |from: usize, to: usize| {
-                y[from..to].iter().copied().fold(f64::MIN, f64::max) - stance
-            };
-            let mut apexes: Vec<f64> = spans.windows(2).map(|w| apex(w[0].1, w[1].0)).collect();
-            // One contact in the clip (a single-cycle loop): its swing is what lies
-            // around it, before and after, which the loop joins across its seam.
-            if let ([(first, last)], true) = (spans.as_slice(), apexes.is_empty()) {
-                let around = apex(0, *first).max(apex(*last, y.len()));
-                if around > 0.0 {
-                    apexes.push(around);
-                }
-            }
-            s.clearance.push((!apexes.is_empty()).then(|| {
-                apexes.sort_by(f64::total_cmp);
-                apexes[apexes.len() / 2]
-            }));
+            let (duty, clearance) = foot_steps(y);
+            s.duty.push(duty);
+            s.clearance.push(clearance);
         }
         s
     }
+}
+
+/// One foot's share of the time down and its clearance (median apex above its stance)
+/// in B's example, from its height per frame (h); `None` for a clearance when it never
+/// swings between contacts.
+pub fn foot_steps(y: &[f64]) -> (Option<f64>, Option<f64>) {
+    let spans = contacts(y, None, None);
+    let down: usize = spans.iter().map(|c| c.1 - c.0).sum();
+    let duty = Some(down as f64 / y.len().max(1) as f64);
+    let stance = spans
+        .iter()
+        .flat_map(|&(a, b)| y[a..b].iter().copied())
+        .fold(f64::INFINITY, f64::min);
+    let apex =
+        |from: usize, to: usize| y[from..to].iter().copied().fold(f64::MIN, f64::max) - stance;
+    let mut apexes: Vec<f64> = spans.windows(2).map(|w| apex(w[0].1, w[1].0)).collect();
+    // One contact in the clip (a single-cycle loop): its swing is what lies around it,
+    // before and after, which the loop joins across its seam.
+    if let ([(first, last)], true) = (spans.as_slice(), apexes.is_empty()) {
+        let around = apex(0, *first).max(apex(*last, y.len()));
+        if around > 0.0 {
+            apexes.push(around);
+        }
+    }
+    let clearance = (!apexes.is_empty()).then(|| {
+        apexes.sort_by(f64::total_cmp);
+        apexes[apexes.len() / 2]
+    });
+    (duty, clearance)
 }
 
 /// Pins planted feet of body DOFs `q` (d × K) walking along `path`. Returns the
