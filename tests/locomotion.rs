@@ -371,3 +371,45 @@ fn a_paw_on_a_control_lifts_as_high_as_in_b() {
         );
     }
 }
+
+/// A single-cycle game loop whose last key misses its first is re-timed as a loop is:
+/// the M2M horse's Walk (0.93 s) ends 30 % of its range from where it starts, so it
+/// had no stride period, B' stepped at A''s timing (the judge: cadence 0.822 where the
+/// analogy asks 0.917) and its tail stood frozen. Its own motion is read forth and
+/// back, so the miss does not pop.
+#[test]
+fn a_loop_whose_end_misses_its_start_is_retimed() {
+    use motion_engine::import::{import_clip, ImportOptions};
+    let Some(dir) = common::mocap_dir() else {
+        return;
+    };
+    let options = ImportOptions {
+        animation: Some("Walk".into()),
+        ..ImportOptions::default()
+    };
+    let horse = import_clip(&dir.join("../rigs/quadruped/m2m_horse_trot.glb"), &options)
+        .expect("the horse reads")
+        .clip;
+    let o = transfer(&dir, "old", horse, PipelineSettings::default());
+    let r = report_of(&o);
+    let l = &r.locomotion;
+    let b = l.target.as_ref().expect("B has its example");
+    assert!(
+        !b.looped && b.seam_share.is_some_and(|s| s > 0.2),
+        "{:?}",
+        b.seam_share
+    );
+    let cadence = value(&l.cadence_ratio, "cadence ratio");
+    let target = value(&l.cadence_ratio_target, "cadence ratio target");
+    assert!(
+        (cadence / target - 1.0).abs() < 0.05,
+        "cadence ratio {cadence:.3}, the analogy's {target:.3}"
+    );
+    let frozen = r
+        .quality
+        .checks
+        .iter()
+        .find(|c| c.measure == "frozen")
+        .expect("a frozen check");
+    assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
+}

@@ -234,7 +234,13 @@ pub fn inspect(a: &InspectArgs) -> Result<i32> {
             Some(p) if g.looped => {
                 format!("stride {p:.2} s, taken as a loop (it ends where it starts)")
             }
-            Some(p) => format!("stride {p:.2} s"),
+            Some(p) => match g.seam_share {
+                Some(share) => format!(
+                    "stride {p:.2} s, taken as one cycle (its end misses its start by {:.0} % of its range)",
+                    100.0 * share
+                ),
+                None => format!("stride {p:.2} s"),
+            },
             None => g.period_secs.reason.clone().unwrap_or_default(),
         };
         println!(
@@ -815,6 +821,12 @@ fn summary(r: &report::TransferReport, outputs: &[PathBuf]) -> Vec<String> {
             if g.looped {
                 lines.push(format!(
                     "note: {clip} is taken as a loop (it ends where it starts): stride {p:.2} s"
+                ));
+            } else if let Some(share) = g.seam_share {
+                lines.push(format!(
+                    "note: {clip} is taken as one cycle, though its end misses its start by {:.0} % \
+                     of its range: stride {p:.2} s",
+                    100.0 * share
                 ));
             }
         }

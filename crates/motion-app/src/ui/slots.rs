@@ -126,7 +126,13 @@ fn slot_ui(ui: &mut Ui, state: &AppState, slot: Slot, out: &mut Vec<Command>) {
                         .map_or("not periodic".into(), |p| format!(
                             "{p:.2} s ({:.2} strides/s){}",
                             1.0 / p,
-                            if g.looped { ", taken as a loop" } else { "" }
+                            if g.looped {
+                                ", taken as a loop"
+                            } else if g.seam_share.is_some() {
+                                ", taken as one cycle"
+                            } else {
+                                ""
+                            }
                         ))
                 ));
             }

@@ -20,6 +20,12 @@ const SAME_FOOT_H: f64 = 0.35;
 /// Periods are searched between these (seconds).
 const MIN_PERIOD_SECS: f64 = 0.25;
 const MAX_PERIOD_SECS: f64 = 3.0;
+/// A clip too short for two strides that does not tile is still taken as one cycle
+/// when its end comes back to within this share of the farthest it goes from its first
+/// frame (a game loop whose last key misses its first: the M2M horse's and dragon's
+/// walks, 30 % and 35 %). A clip that goes one way (a start, a turn) ends far from
+/// where it began.
+const MAX_SEAM_SHARE: f64 = 0.5;
 /// A clip whose root moves slower than this (h/s), or than this share of its stance
 /// feet's sweep, walks in place.
 pub const IN_PLACE_SPEED_H_PER_SEC: f64 = 0.05;
@@ -312,6 +318,27 @@ pub fn stride_period_or_loop(markers: &DMatrix<f64>, fps: f64) -> Option<(f64, b
     loop_period_frames(markers, n, fps).map(|p| (p, true))
 }
 
+/// The stride period in frames of a clip that is one cycle of a loop whose end misses
+/// its start (`MAX_SEAM_SHARE`), with that miss as a share of the clip's range: for a
+/// clip that `stride_period_or_loop` finds no period in. `None` for a clip long enough
+/// for two strides, one that does not move, or one that ends far from where it began.
+pub fn seamed_cycle_frames(markers: &DMatrix<f64>, fps: f64) -> Option<(f64, f64)> {
+    let k = markers.ncols();
+    if k < 4 || k as f64 > 2.0 * MAX_PERIOD_SECS * fps {
+        return None;
+    }
+    let distance = |a: usize| (markers.column(a) - markers.column(0)).norm();
+    let far = (0..k).map(distance).fold(0.0, f64::max);
+    if far <= 1e-9 {
+        return None;
+    }
+    let share = distance(k - 1) / far;
+    if share > MAX_SEAM_SHARE {
+        return None;
+    }
+    loop_period_frames(markers, k, fps).map(|p| (p, share))
+}
+
 /// One foot's measures over a clip.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FootMeasures {
@@ -338,6 +365,13 @@ pub struct Gait {
     /// The clip was taken as a loop (it ends where it starts): its period is its length
     /// over the strides it holds.
     pub looped: bool,
+    /// The clip was taken as one cycle although its end misses its start (a game loop
+    /// whose last key does not meet its first): the miss, as a share of how far the
+    /// clip goes from its first frame (`seamed_cycle_frames`). Its own motion is then
+    /// read forth and back, not around, so the miss does not pop. Left out of the
+    /// report when the clip is not such a cycle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seam_share: Option<f64>,
     /// Strides per second.
     pub cadence_hz: Measure,
     /// Mean speed of the root over the ground, averaged over a stride (h/s).
@@ -396,7 +430,13 @@ pub(crate) fn smoothed_cyclic(v: &[[f64; 2]], half: usize, cycle: usize) -> Vec<
 pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> Gait {
     let fps = analysis.fps;
     let k = analysis.frames;
-    let found = stride_period_or_loop(&analysis.markers, fps);
+    let (found, seam_share) = match stride_period_or_loop(&analysis.markers, fps) {
+        Some(found) => (Some(found), None),
+        None => match seamed_cycle_frames(&analysis.markers, fps) {
+            Some((p, share)) => (Some((p, false)), Some(share)),
+            None => (None, None),
+        },
+    };
     let period = found.map(|(p, _)| p);
     let looped = found.is_some_and(|(_, l)| l);
     let period_secs = Measure::from_option(period.map(|p| p / fps), || {
@@ -530,6 +570,7 @@ pub fn measure(analysis: &ClipAnalysis, markers: &MarkerSet, feet: &[usize]) -> 
         }),
         period_secs,
         looped,
+        seam_share,
         root_speed_h_per_sec: root_speed,
         stance_sweep_h_per_sec: sweep,
         in_place,
@@ -564,6 +605,7 @@ impl Gait {
         Gait {
             period_secs: none(),
             looped: false,
+            seam_share: None,
             cadence_hz: none(),
             root_speed_h_per_sec: 0.0,
             stance_sweep_h_per_sec: none(),
@@ -694,6 +736,35 @@ mod tests {
         // A long take keeps the autocorrelation's period, not taken as a loop.
         let (p, looped) = stride_period_or_loop(&walk(300, 19.4), 30.0).unwrap();
         assert!(!looped && (p - 19.4).abs() < 0.15, "{p}");
+    }
+
+    /// A one-cycle game loop whose last key misses its first is still one cycle: the
+    /// M2M horse's and dragon's walks end 30 % and 37 % of their range from where they
+    /// start, and got no stride period (so B' was not re-timed).
+    #[test]
+    fn a_loop_whose_end_misses_its_start_is_one_cycle() {
+        let fps = 30.0;
+        // One stride of 28 frames, its second half drifting away by up to 30 % of the
+        // range, so that its end misses its start.
+        let mut seamed = walk(28, 28.0);
+        for t in 14..28 {
+            for r in 0..seamed.nrows() {
+                seamed[(r, t)] += 0.6 * (t - 14) as f64 / 14.0;
+            }
+        }
+        assert_eq!(stride_period_or_loop(&seamed, fps), None);
+        let (p, share) = seamed_cycle_frames(&seamed, fps).expect("one cycle");
+        assert!((p - 28.0).abs() < 1e-9, "{p}");
+        assert!(share > 0.1 && share <= MAX_SEAM_SHARE, "{share}");
+        // Motion that goes one way (a start, a turn) is no cycle.
+        let drift = DMatrix::from_fn(8, 30, |r, t| (t * (r + 1)) as f64);
+        assert_eq!(seamed_cycle_frames(&drift, fps), None);
+        // Nor is a still clip, or one long enough for two strides.
+        assert_eq!(
+            seamed_cycle_frames(&DMatrix::from_element(8, 30, 1.0), fps),
+            None
+        );
+        assert_eq!(seamed_cycle_frames(&walk(200, 28.0), fps), None);
     }
 
     #[test]
