@@ -146,7 +146,9 @@ pub fn contacts(heights: &[f64], duty: Option<f64>, period: Option<f64>) -> Vec<
 /// The contacts of one foot of B' from how it sweeps: a foot is down while it moves
 /// back under the body, so each stride's contact is centred where the foot moves back
 /// fastest (relative to the body, along the travel direction `fore_aft`) and lasts
-/// `duty` of the stride `period`, as in B's own gait. `None` when the foot does not
+/// `duty` of the stride `period`, as in B's own gait. There is one contact a stride, a
+/// period apart, each free to move a quarter period: a stride whose sweep is weak
+/// keeps its step. `None` when the foot does not
 /// sweep fore and aft (then its height decides, `contacts`).
 pub fn contacts_by_sweep(fore_aft: &[f64], duty: f64, period: f64) -> Option<Vec<(usize, usize)>> {
     let k = fore_aft.len();
@@ -165,29 +167,47 @@ pub fn contacts_by_sweep(fore_aft: &[f64], duty: f64, period: f64) -> Option<Vec
         })
         .collect();
     let fastest = velocity.iter().copied().fold(0.0, f64::min);
-    let mut candidates: Vec<usize> = (1..k - 1)
-        .filter(|&t| {
-            velocity[t] < 0.3 * fastest
-                && velocity[t] <= velocity[t - 1]
-                && velocity[t] <= velocity[t + 1]
-        })
-        .collect();
-    candidates.sort_by(|&a, &b| velocity[a].total_cmp(&velocity[b]));
-    let mut centres: Vec<usize> = Vec::new();
-    for c in candidates {
-        if centres
-            .iter()
-            .all(|&x| (x as f64 - c as f64).abs() > 0.6 * period)
-        {
-            centres.push(c);
-        }
+    if fastest >= 0.0 {
+        return None;
     }
-    centres.sort_unstable();
+    // One step a stride, at B''s rhythm: the strides' centres lie a period apart, each
+    // free to move a quarter of a period to where the foot sweeps back fastest. The
+    // phase is the one whose centres sweep back fastest in all.
+    let window = (0.25 * period).round() as isize;
+    let centre_near = |at: f64| -> Option<usize> {
+        let c = at.round() as isize;
+        (c - window..=c + window)
+            .filter(|&t| t >= 0 && (t as usize) < k)
+            .map(|t| t as usize)
+            .min_by(|&a, &b| velocity[a].total_cmp(&velocity[b]))
+    };
+    let grid = |phase: f64| -> Vec<usize> {
+        let mut at = phase - period * (phase / period).floor();
+        let mut out = Vec::new();
+        while at < k as f64 + 0.5 * period {
+            if let Some(c) = centre_near(at) {
+                if out.last() != Some(&c) {
+                    out.push(c);
+                }
+            }
+            at += period;
+        }
+        out
+    };
+    let score = |centres: &[usize]| centres.iter().map(|&c| velocity[c]).sum::<f64>();
+    let steps = period.ceil() as usize;
+    let mut centres = (0..steps)
+        .map(|o| grid(o as f64))
+        .min_by(|a, b| score(a).total_cmp(&score(b)))
+        .unwrap_or_default();
+    // A centre where the foot does not sweep back at all (the end of the clip cut
+    // through a swing) is no stance.
+    centres.retain(|&c| velocity[c] < 0.0);
     if centres.is_empty() {
         return None;
     }
     let half = 0.5 * duty.clamp(0.05, 0.95) * period;
-    let min_swing = (0.5 * (1.0 - duty) * period).max(1.0).round() as usize;
+    let min_swing = ((1.0 - duty) * period).max(1.0).round() as usize;
     let mut spans: Vec<(usize, usize)> = centres
         .iter()
         .map(|&c| {
@@ -321,11 +341,23 @@ pub fn plant_feet(
         })
         .collect();
     let legs = legs_of(kin, &q.column(0).clone_owned(), feet);
+    // Per foot, the frames where a pose key holds its leg.
+    let keyed: Vec<Vec<usize>> = legs
+        .iter()
+        .map(|leg| {
+            constraints
+                .iter()
+                .filter(|c| c.frame < k && c.values.iter().any(|v| leg.dofs.contains(&v.0)))
+                .map(|c| c.frame)
+                .collect()
+        })
+        .collect();
     let plan = Plan {
         original: &original,
         path,
         floor,
         clearance: &steps.clearance,
+        keyed: &keyed,
     };
     let mut out = q.clone();
     for pass in 0..=MAX_TRIM_PASSES {
@@ -350,7 +382,9 @@ pub fn plant_feet(
         let mut trimmed = false;
         for (fi, foot_spans) in spans.iter_mut().enumerate() {
             for span in foot_spans.iter_mut() {
-                let bad = |t: usize| errors[fi][t] > REACH_TOLERANCE_H;
+                // A frame a pose key holds stays in its contact: the key, not the
+                // reach, decides where the foot is there.
+                let bad = |t: usize| errors[fi][t] > REACH_TOLERANCE_H && !keyed[fi].contains(&t);
                 while span.1 > span.0 + MIN_CONTACT_FRAMES && bad(span.0) {
                     span.0 += 1;
                     trimmed = true;
@@ -457,6 +491,8 @@ struct Plan<'a> {
     path: &'a Path<'a>,
     floor: f64,
     clearance: &'a [Option<f64>],
+    /// Per foot, the frames a pose key holds its leg at.
+    keyed: &'a [Vec<usize>],
 }
 
 impl Plan<'_> {
@@ -465,9 +501,16 @@ impl Plan<'_> {
     fn offsets(&self, fi: usize, spans: &[(usize, usize)]) -> Vec<Option<DVec3>> {
         let (original, path, floor) = (self.original, self.path, self.floor);
         let mut row = vec![None; original.len()];
+        // A contact's anchor is the foot's mean place over it; where a pose key holds
+        // the leg within it, the place the key gives the foot (the key wins, and the
+        // foot stays where it puts it rather than leaping to the mean the frame after).
+        let keyed = self.keyed.get(fi).map_or(&[][..], Vec::as_slice);
         let anchors: Vec<[f64; 2]> = spans
             .iter()
             .map(|&(start, end)| {
+                if let Some(&t) = keyed.iter().find(|&&t| (start..end).contains(&t)) {
+                    return path.to_world(t, original[t][fi]);
+                }
                 let n = (end - start) as f64;
                 (start..end).fold([0.0, 0.0], |a, s| {
                     let w = path.to_world(s, original[s][fi]);
@@ -892,15 +935,45 @@ mod tests {
         let spans = contacts_by_sweep(&z, 0.6, 20.0).expect("it sweeps");
         assert!(spans.len() >= 3, "{spans:?}");
         for &(a, b) in &spans {
+            // A contact the clip's ends cut short is centred off its stride.
+            if a == 0 || b == 80 {
+                continue;
+            }
             let centre = (a + b - 1) as f64 / 2.0;
             let phase = centre % 20.0;
             assert!(!(1.5..=18.5).contains(&phase), "{spans:?}");
-            assert!(
-                (10..=14).contains(&(b - a)) || a == 0 || b == 80,
-                "{spans:?}"
-            );
+            assert!((10..=14).contains(&(b - a)), "{spans:?}");
         }
         assert_eq!(contacts_by_sweep(&[0.0; 80], 0.6, 20.0), None);
+    }
+
+    /// A stride whose back-sweep is weak still has its step, at the rhythm of the
+    /// others: the solved foot of B' may barely sweep in one stride (the T-rex's did),
+    /// and its contact went missing, leaving a swing two strides long (50 frames at a
+    /// period of 45) and steps the judge found no period in.
+    #[test]
+    fn a_weak_stride_keeps_its_step() {
+        let period = 20.0;
+        let z: Vec<f64> = (0..100)
+            .map(|t| {
+                // The third stride (frames 40..60) sweeps a tenth as far.
+                let amplitude = if (40..60).contains(&t) { 0.02 } else { 0.2 };
+                -amplitude * (2.0 * std::f64::consts::PI * t as f64 / period).sin()
+            })
+            .collect();
+        let spans = contacts_by_sweep(&z, 0.6, period).expect("it sweeps");
+        let centres: Vec<f64> = spans
+            .iter()
+            .map(|&(a, b)| (a + b - 1) as f64 / 2.0)
+            .collect();
+        for pair in centres.windows(2) {
+            let gap = pair[1] - pair[0];
+            assert!((0.75 * period..=1.25 * period).contains(&gap), "{spans:?}");
+        }
+        assert!(
+            centres.iter().any(|c| (35.0..=45.0).contains(c)),
+            "the weak stride's step: {spans:?}"
+        );
     }
 
     /// A single-cycle loop shows a foot's contact once; its swing is the rest of the
