@@ -344,17 +344,10 @@ fn the_reared_dogs_paws_hold_while_its_ankles_are_limited() {
 /// left paw up 0.95 h (3.3× B's) and turned it 40° in a frame.
 #[test]
 fn a_paw_on_a_control_lifts_as_high_as_in_b() {
-    use motion_engine::import::{import_clip, ImportOptions};
     let Some(dir) = common::mocap_dir() else {
         return;
     };
-    let options = ImportOptions {
-        animation: Some("Armature|TRex_Walk".into()),
-        ..ImportOptions::default()
-    };
-    let trex = import_clip(&dir.join("../rigs/bird/quaternius_trex.glb"), &options)
-        .expect("the T-rex reads")
-        .clip;
+    let trex = shared_rig(&dir, "bird/quaternius_trex.glb", "Armature|TRex_Walk");
     let o = transfer(&dir, "old", trex.clone(), PipelineSettings::default());
     let lift = |c: &Clip, j: usize| {
         let y: Vec<f64> = (0..c.frame_count())
@@ -379,17 +372,10 @@ fn a_paw_on_a_control_lifts_as_high_as_in_b() {
 /// back, so the miss does not pop.
 #[test]
 fn a_loop_whose_end_misses_its_start_is_retimed() {
-    use motion_engine::import::{import_clip, ImportOptions};
     let Some(dir) = common::mocap_dir() else {
         return;
     };
-    let options = ImportOptions {
-        animation: Some("Walk".into()),
-        ..ImportOptions::default()
-    };
-    let horse = import_clip(&dir.join("../rigs/quadruped/m2m_horse_trot.glb"), &options)
-        .expect("the horse reads")
-        .clip;
+    let horse = shared_rig(&dir, "quadruped/m2m_horse_trot.glb", "Walk");
     let o = transfer(&dir, "old", horse, PipelineSettings::default());
     let r = report_of(&o);
     let l = &r.locomotion;
@@ -412,4 +398,16 @@ fn a_loop_whose_end_misses_its_start_is_retimed() {
         .find(|c| c.measure == "frozen")
         .expect("a frozen check");
     assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
+}
+
+/// A shared rig (`file` under ../rigs of the mocap folder) on its `animation`.
+fn shared_rig(dir: &Path, file: &str, animation: &str) -> Clip {
+    use motion_engine::import::{import_clip, ImportOptions};
+    let options = ImportOptions {
+        animation: Some(animation.into()),
+        ..ImportOptions::default()
+    };
+    import_clip(&dir.join("../rigs").join(file), &options)
+        .unwrap_or_else(|e| panic!("{file} reads: {e:#}"))
+        .clip
 }

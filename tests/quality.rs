@@ -304,22 +304,7 @@ fn a_bone_no_body_joint_carries_plays_bs_own_motion() {
     let o = walk_onto(&dir, rat.clone(), PipelineSettings::default());
     let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
     assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
-    let sk = &o.clip.skeleton;
-    for paw in ["FrontFoot.R", "FrontFoot.L"] {
-        let j = sk.find(paw).unwrap_or_else(|| panic!("the rat has {paw}"));
-        let turn = |c: &Clip| {
-            c.poses
-                .iter()
-                .map(|p| p.rotations[j].angle_between(c.poses[0].rotations[j]))
-                .fold(0.0, f64::max)
-                .to_degrees()
-        };
-        let (in_b, in_bp) = (turn(&rat), turn(&o.clip));
-        assert!(
-            in_bp > 0.5 * in_b,
-            "{paw} turns {in_bp:.1}° in B' and {in_b:.1}° in B"
-        );
-    }
+    turn_at_least_half_as_far(&rat, &o.clip, &["FrontFoot.R", "FrontFoot.L"]);
     let reference_undriven = PipelineSettings {
         unseen_from_b: false,
         ..PipelineSettings::default()
@@ -344,20 +329,28 @@ fn a_joint_whose_turn_moves_no_marker_plays_bs_own_motion() {
     let o = walk_onto(&dir, xia.clone(), PipelineSettings::default());
     let frozen = judged(&quality_of(&o, &o.clip), "frozen").clone();
     assert_eq!(frozen.ok, Some(true), "{}", frozen.message);
-    let sk = &o.clip.skeleton;
-    for toe in ["LeftToeBase", "RightToeBase"] {
-        let j = sk.find(toe).unwrap_or_else(|| panic!("Xia has {toe}"));
-        let spread = |c: &Clip| {
+    turn_at_least_half_as_far(&xia, &o.clip, &["LeftToeBase", "RightToeBase"]);
+}
+
+/// Each of `joints` turns in `b_prime` at least half as far from its first frame as in
+/// `b` (degrees, largest over the clip): it moves as B's does, not held.
+fn turn_at_least_half_as_far(b: &Clip, b_prime: &Clip, joints: &[&str]) {
+    for name in joints {
+        let j = b
+            .skeleton
+            .find(name)
+            .unwrap_or_else(|| panic!("B has {name}"));
+        let turn = |c: &Clip| {
             c.poses
                 .iter()
                 .map(|p| p.rotations[j].angle_between(c.poses[0].rotations[j]))
                 .fold(0.0, f64::max)
                 .to_degrees()
         };
-        let (in_b, in_bp) = (spread(&xia), spread(&o.clip));
+        let (in_b, in_bp) = (turn(b), turn(b_prime));
         assert!(
             in_bp > 0.5 * in_b,
-            "{toe} turns {in_bp:.1}° in B' and {in_b:.1}° in B"
+            "{name} turns {in_bp:.1}° in B' and {in_b:.1}° in B"
         );
     }
 }
