@@ -8,7 +8,7 @@
 use crate::character::{AnalysisError, Character, ClipAnalysis};
 use crate::clip::Clip;
 use crate::constraints::{to_dof_constraints, ConstraintError, PoseConstraint};
-use crate::controls::Followers;
+use crate::controls::{Follower, Followers};
 use crate::correspondence::structure::BodyStructure;
 use crate::correspondence::{
     automatic, with_manual_pairs, Correspondence, CorrespondenceError, CorrespondenceSettings,
@@ -739,29 +739,36 @@ fn clear_as_the_feet_in_b(
     example: &Clip,
     h: f64,
 ) {
+    // Per foot marked at a tip, the paw it stands for: the follower of the tip's joint
+    // nearest the tip.
+    let paws: Vec<(usize, usize)> = plan
+        .feet
+        .iter()
+        .enumerate()
+        .filter_map(|(fi, &m)| {
+            let marker = &target.markers.markers[m];
+            if marker.kind != MarkerKind::Tip {
+                return None;
+            }
+            let distance = |f: &Follower| (f.offset - marker.point_in_joint).length();
+            followers
+                .list
+                .iter()
+                .filter(|f| f.leader == marker.joint)
+                .min_by(|a, b| distance(a).total_cmp(&distance(b)))
+                .map(|paw| (fi, paw.joint))
+        })
+        .collect();
+    if paws.is_empty() {
+        return;
+    }
     let worlds: Vec<_> = example
         .poses
         .iter()
         .map(|p| target.skeleton.world_transforms(p))
         .collect();
-    for (fi, &m) in plan.feet.iter().enumerate() {
-        let marker = &target.markers.markers[m];
-        if marker.kind != MarkerKind::Tip {
-            continue;
-        }
-        let paw = followers
-            .list
-            .iter()
-            .filter(|f| f.leader == marker.joint)
-            .min_by(|a, b| {
-                let d =
-                    |f: &&crate::controls::Follower| (f.offset - marker.point_in_joint).length();
-                d(a).total_cmp(&d(b))
-            });
-        let Some(paw) = paw else {
-            continue;
-        };
-        let heights: Vec<f64> = worlds.iter().map(|w| w[paw.joint].position.y / h).collect();
+    for (fi, paw) in paws {
+        let heights: Vec<f64> = worlds.iter().map(|w| w[paw].position.y / h).collect();
         if let (Some(slot), (_, Some(clearance))) =
             (plan.stepping.clearance.get_mut(fi), foot_steps(&heights))
         {

@@ -23,7 +23,7 @@ const MAX_PERIOD_SECS: f64 = 3.0;
 /// A clip too short for two strides that does not tile is still taken as one cycle
 /// when its end comes back to within this share of the farthest it goes from its first
 /// frame (a game loop whose last key misses its first: the M2M horse's and dragon's
-/// walks, 30 % and 35 %). A clip that goes one way (a start, a turn) ends far from
+/// walks, 30 % and 37 %). A clip that goes one way (a start, a turn) ends far from
 /// where it began.
 const MAX_SEAM_SHARE: f64 = 0.5;
 /// A clip whose root moves slower than this (h/s), or than this share of its stance

@@ -148,8 +148,8 @@ pub fn contacts(heights: &[f64], duty: Option<f64>, period: Option<f64>) -> Vec<
 /// fastest (relative to the body, along the travel direction `fore_aft`) and lasts
 /// `duty` of the stride `period`, as in B's own gait. There is one contact a stride, a
 /// period apart, each free to move a quarter period: a stride whose sweep is weak
-/// keeps its step. `None` when the foot does not
-/// sweep fore and aft (then its height decides, `contacts`).
+/// keeps its step. `None` when the foot does not sweep fore and aft (then its height
+/// decides, `contacts`).
 pub fn contacts_by_sweep(fore_aft: &[f64], duty: f64, period: f64) -> Option<Vec<(usize, usize)>> {
     let k = fore_aft.len();
     if k < 5 || period < 4.0 {
